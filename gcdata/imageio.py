@@ -1,0 +1,157 @@
+"""The one place images are read and written: PNG (8-bit sRGB, optional alpha) and float32 EXR.
+
+Writes are atomic: the file is written under a temporary name in the same folder and renamed into place, so a killed
+run never leaves a half-written image under the final name. Every reader raises :class:`ImageReadError` naming the
+file and the reason.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+
+class ImageReadError(ValueError):
+    """An image file that cannot be read; the message names the file and the reason."""
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a temporary path beside ``path``; on success rename it onto ``path``, on error remove it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    write_bytes_atomic(path, text.encode("utf-8"))
+
+
+# -- colour ------------------------------------------------------------------------------------------------------
+def linear_to_srgb(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+
+
+def srgb_to_linear(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
+
+
+def to_uint8(x: np.ndarray) -> np.ndarray:
+    """Floats in [0, 1] -> uint8 with rounding (not truncation)."""
+    return np.clip(np.rint(np.asarray(x, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
+
+
+# -- PNG -----------------------------------------------------------------------------------------------------------
+def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
+    """Write uint8 (H,W), (H,W,3) or (H,W,4) or floats in [0, 1] (values stored as given: pass sRGB-encoded data)."""
+    from PIL import Image
+
+    a = np.asarray(image)
+    if a.dtype != np.uint8:
+        a = to_uint8(a)
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    mode = {2: "L", 3: {3: "RGB", 4: "RGBA"}}.get(a.ndim)
+    if isinstance(mode, dict):
+        mode = mode.get(a.shape[2])
+    if mode is None:
+        raise ValueError(f"cannot write an image of shape {a.shape} as PNG ({path})")
+    with atomic_path(path) as tmp:
+        # No timestamps or other varying chunks: the same pixels give the same bytes.
+        Image.fromarray(a, mode=mode).save(tmp, format="PNG", compress_level=6)
+
+
+def read_png(path: str | os.PathLike) -> np.ndarray:
+    """Read an 8-bit image as uint8 (H,W), (H,W,3) or (H,W,4); palette/LA images are expanded."""
+    from PIL import Image, UnidentifiedImageError
+
+    path = Path(path)
+    try:
+        with Image.open(path) as im:
+            im.load()
+            if im.mode in ("P", "PA"):
+                im = im.convert("RGBA" if "transparency" in im.info or im.mode == "PA" else "RGB")
+            elif im.mode == "LA":
+                im = im.convert("RGBA")
+            elif im.mode in ("I;16", "I", "F"):
+                raise ImageReadError(f"{path}: {im.mode} images are not 8-bit; expected an 8-bit PNG/JPEG")
+            elif im.mode not in ("L", "RGB", "RGBA"):
+                im = im.convert("RGB")
+            return np.asarray(im).copy()
+    except FileNotFoundError:
+        raise ImageReadError(f"{path}: file not found") from None
+    except (UnidentifiedImageError, OSError, SyntaxError) as e:
+        raise ImageReadError(f"{path}: not a readable image ({e})") from None
+
+
+def read_rgb_float(path: str | os.PathLike, background: float | tuple = 1.0, with_alpha: bool = False):
+    """Read an 8-bit image as float RGB in [0, 1] (sRGB values as stored), alpha composited over ``background``.
+
+    With ``with_alpha`` also return the alpha channel (ones where the file has none)."""
+    a = read_png(path).astype(np.float64) / 255.0
+    if a.ndim == 2:
+        a = np.repeat(a[..., None], 3, axis=2)
+    alpha = np.ones(a.shape[:2])
+    if a.shape[2] == 4:
+        alpha = a[..., 3]
+        bg = np.broadcast_to(np.asarray(background, dtype=np.float64), (3,))
+        a = a[..., :3] * alpha[..., None] + bg * (1.0 - alpha[..., None])
+    return (a, alpha) if with_alpha else a
+
+
+# -- EXR -----------------------------------------------------------------------------------------------------------
+def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray]) -> None:
+    """Write float32 channels to a ZIP-compressed scanline EXR. A (H,W,3) array becomes channels NAME.R/G/B... as
+    OpenEXR names them; a (H,W) array one channel named as given (use 'Z' for depth, 'Y' for masks)."""
+    import OpenEXR
+
+    out = {}
+    for name, arr in channels.items():
+        a = np.ascontiguousarray(arr, dtype=np.float32)
+        if a.ndim not in (2, 3):
+            raise ValueError(f"EXR channel {name!r} must be (H,W) or (H,W,C), got {a.shape} ({path})")
+        out[name] = a
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with atomic_path(path) as tmp:
+        OpenEXR.File(header, out).write(str(tmp))
+
+
+def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """All channels of an EXR as float32 arrays (RGB groups as (H,W,3))."""
+    import OpenEXR
+
+    path = Path(path)
+    if not path.is_file():
+        raise ImageReadError(f"{path}: file not found")
+    try:
+        with OpenEXR.File(str(path)) as f:
+            return {k: np.asarray(v.pixels, dtype=np.float32).copy() for k, v in f.channels().items()}
+    except Exception as e:  # OpenEXR raises bare RuntimeError/OSError for corrupt or truncated files
+        raise ImageReadError(f"{path}: not a readable EXR ({e})") from None
+
+
+def read_exr_channel(path: str | os.PathLike, name: str) -> np.ndarray:
+    ch = read_exr(path)
+    if name not in ch:
+        raise ImageReadError(f"{path}: no channel {name!r} (has {', '.join(sorted(ch))})")
+    return ch[name]
