@@ -189,10 +189,10 @@ def look_at(eye: np.ndarray, target: np.ndarray = np.zeros(3), up: np.ndarray = 
     eye = np.asarray(eye, dtype=np.float64)
     z = np.asarray(target, dtype=np.float64) - eye
     z /= np.linalg.norm(z)
-    x = np.cross(z, -np.asarray(up, dtype=np.float64))  # OpenCV: x = y cross z, with y = -up
+    x = np.cross(-np.asarray(up, dtype=np.float64), z)  # OpenCV: x = y cross z, with y = -up
     n = np.linalg.norm(x)
     if n < 1e-9:  # looking straight along up: pick any perpendicular
-        x = np.cross(z, np.array([0.0, 0.0, -1.0]))
+        x = np.cross(np.array([0.0, 0.0, 1.0]), z)
         n = np.linalg.norm(x)
     x /= n
     y = np.cross(z, x)

@@ -1,0 +1,179 @@
+"""Mitsuba 3 ground-truth renderer: RGB with alpha from coverage, plus exact per-pixel depth, mask and normals.
+
+* RGB: Mitsuba path tracing (``direct`` integrator by default) of a two-sided diffuse garment under a uniform white
+  environment that the camera does not see (so background is transparent, alpha = pixel coverage), box pixel filter,
+  ``spp`` samples per pixel. Output is *linear* RGB premultiplied by alpha.
+* Geometry: one primary ray through each pixel centre (:meth:`gcdata.camera.Camera.rays`), intersected with the same
+  Mitsuba scene -- never the filtered multi-sample average, which mixes depths at silhouettes. Depth is **z-depth**
+  (planar), 0 on background; normals are world-space geometric normals flipped to face the camera.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assets import GarmentAsset, MeshPart
+from .camera import Camera
+from .imageio import srgb_to_linear
+
+# Mitsuba's camera frame is x left, y up, z forward; OpenCV's is x right, y down, z forward.
+OPENCV_TO_MITSUBA = np.diag([-1.0, -1.0, 1.0, 1.0])
+
+
+@dataclass
+class ViewRender:
+    rgba: np.ndarray  # (H,W,4) float32, linear RGB premultiplied by alpha, alpha = coverage
+    depth: np.ndarray  # (H,W) float32 z-depth, 0 on background
+    mask: np.ndarray  # (H,W) bool, pixel centre ray hits the garment
+    normals: np.ndarray  # (H,W,3) float32 world-space unit normals facing the camera, 0 on background
+    part: np.ndarray  # (H,W) int16 index of the mesh part hit, -1 on background
+    rgb_seconds: float
+    geometry_seconds: float
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    spp: int = 32
+    integrator: str = "direct"  # 'direct' or 'path'
+    max_depth: int = 3  # for 'path'
+    env_radiance: float = 1.0
+
+
+class SceneRenderer:
+    """One Mitsuba scene per (normalised) asset; render any number of views of it."""
+
+    def __init__(self, asset: GarmentAsset, settings: RenderSettings = RenderSettings()):
+        import mitsuba as mi
+
+        self.mi = mi
+        self.settings = settings
+        self.asset = asset
+        scene = {"type": "scene"}
+        for i, part in enumerate(asset.parts):
+            scene[f"part_{i:03d}"] = self._mesh(part, f"part_{i:03d}")
+        scene["env"] = {"type": "constant", "radiance": {"type": "rgb", "value": float(settings.env_radiance)}}
+        if settings.integrator == "direct":
+            # Under a uniform environment, cosine-weighted BSDF sampling alone is the ideal importance sampler for
+            # a diffuse surface (zero variance where unoccluded), and costs one ray fewer per sample than MIS.
+            scene["integrator"] = {"type": "direct", "hide_emitters": True, "emitter_samples": 0, "bsdf_samples": 1}
+        elif settings.integrator == "path":
+            scene["integrator"] = {"type": "path", "max_depth": int(settings.max_depth), "hide_emitters": True}
+        else:
+            raise ValueError(f"unknown integrator {settings.integrator!r}; use 'direct' or 'path'")
+        self.scene = mi.load_dict(scene)
+        shapes = self.scene.shapes()
+        # map shape object -> part index (scene.shapes() order is not guaranteed to be insertion order)
+        self._shape_part = {}
+        for s in shapes:
+            self._shape_part[s.id()] = int(s.id().split("_")[1])
+        self._shape_ids = [s.id() for s in shapes]
+
+    # -- scene ---------------------------------------------------------------------------------------------------
+    def _reflectance(self, part: MeshPart) -> dict:
+        mi = self.mi
+        mat = part.material
+        if mat.texture is not None and part.uv is not None:
+            tex = mat.texture
+            if np.allclose(mat.base_color, 1.0):
+                bitmap = mi.Bitmap(np.array(tex, dtype=np.uint8, order="C"))  # uint8: sRGB-encoded, linearised by Mitsuba
+                bitmap.set_srgb_gamma(True)
+                return {"type": "bitmap", "bitmap": bitmap, "filter_type": "bilinear", "wrap_mode": "repeat"}
+            lin = srgb_to_linear(tex.astype(np.float32) / 255.0) * mat.base_color[None, None, :]
+            return {"type": "bitmap", "bitmap": mi.Bitmap(np.array(lin, dtype=np.float32, order="C")), "raw": True,
+                    "filter_type": "bilinear", "wrap_mode": "repeat"}
+        if part.vertex_colors is not None:
+            return {"type": "mesh_attribute", "name": "vertex_color"}
+        return {"type": "rgb", "value": np.clip(mat.base_color, 0.0, 1.0).tolist()}
+
+    def _mesh(self, part: MeshPart, name: str):
+        mi = self.mi
+        bsdf = mi.load_dict({"type": "twosided", "material": {"type": "diffuse", "reflectance": self._reflectance(part)}})
+        props = mi.Properties()
+        props["bsdf"] = bsdf
+        has_uv = part.uv is not None
+        mesh = mi.Mesh(name, len(part.vertices), len(part.faces), props=props, has_vertex_texcoords=has_uv)
+        params = mi.traverse(mesh)
+        params["vertex_positions"] = mi.Float(part.vertices.astype(np.float32).ravel())
+        params["faces"] = mi.UInt32(part.faces.astype(np.uint32).ravel())
+        if has_uv:
+            # Mitsuba's bitmap lookup has v = 0 at the top row; our UVs are OBJ-style (v up).
+            uv = np.stack([part.uv[:, 0], 1.0 - part.uv[:, 1]], axis=1)
+            params["vertex_texcoords"] = mi.Float(uv.astype(np.float32).ravel())
+        if part.vertex_colors is not None:
+            lin = srgb_to_linear(part.vertex_colors).astype(np.float32)
+            mesh.add_attribute("vertex_color", 3, mi.Float(lin.ravel()))
+        params.update()
+        return mesh
+
+    def sensor(self, camera: Camera, spp: int):
+        mi = self.mi
+        to_world = mi.ScalarTransform4f(camera.c2w @ OPENCV_TO_MITSUBA)
+        k = camera.intrinsics
+        return mi.load_dict({
+            "type": "perspective",
+            "fov": k.fov_x_deg,
+            "fov_axis": "x",
+            "principal_point_offset_x": (k.cx - k.width / 2.0) / k.width,
+            "principal_point_offset_y": (k.cy - k.height / 2.0) / k.height,
+            "near_clip": 1e-3,
+            "far_clip": 1e4,
+            "to_world": to_world,
+            "film": {"type": "hdrfilm", "width": k.width, "height": k.height, "pixel_format": "rgba",
+                     "rfilter": {"type": "box"}, "sample_border": False},
+            "sampler": {"type": "independent", "sample_count": int(spp)},
+        })
+
+    # -- passes --------------------------------------------------------------------------------------------------
+    def render_rgba(self, camera: Camera, seed: int, spp: int | None = None) -> np.ndarray:
+        """Linear premultiplied RGBA (H,W,4) float32 with alpha = coverage."""
+        mi = self.mi
+        spp = int(spp or self.settings.spp)
+        img = mi.render(self.scene, sensor=self.sensor(camera, spp), spp=spp, seed=int(seed) & 0xFFFFFFFF)
+        return np.array(img, dtype=np.float32).reshape(camera.height, camera.width, 4)
+
+    def _camera_space_directions(self, camera: Camera):
+        """Unit camera-space directions through every pixel centre, as a Dr.Jit array (cached per intrinsics)."""
+        mi = self.mi
+        key = camera.intrinsics
+        if getattr(self, "_dir_key", None) != key:
+            d = camera.camera_directions(camera.pixel_centers()).reshape(-1, 3)
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            self._dir_cam = mi.Vector3f(*[mi.Float(np.ascontiguousarray(d[:, i], dtype=np.float32)) for i in range(3)])
+            self._dir_key = key
+        return self._dir_cam
+
+    def render_geometry(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Exact per-pixel-centre z-depth, mask, camera-facing normals and part index.
+
+        The rays are :meth:`Camera.rays` (pixel centres), built on the Dr.Jit side to keep the pass cheap."""
+        mi = self.mi
+        import drjit as dr
+
+        d_cam = self._camera_space_directions(camera)
+        rot = mi.Matrix3f(camera.c2w[:3, :3].astype(np.float32))
+        d = rot @ d_cam
+        o = mi.Point3f(*[float(x) for x in camera.center])
+        si = self.scene.ray_intersect(mi.Ray3f(o, d), ray_flags=mi.RayFlags.Minimal, coherent=True)
+        valid = si.is_valid()
+        z = dr.select(valid, si.t * d_cam.z, 0.0)  # ray distance * cos(angle to the optical axis) = z-depth
+        n = dr.select(dr.dot(si.n, d) > 0, -si.n, si.n)
+        n = dr.select(valid, n, mi.Vector3f(0.0))
+        part = dr.full(mi.Int32, -1, dr.width(valid))
+        for s in self.scene.shapes():
+            part = dr.select(valid & (si.shape == mi.ShapePtr(s)), self._shape_part[s.id()], part)
+        dr.eval(z, n, part)
+        h, w = camera.height, camera.width
+        depth = np.array(z, dtype=np.float32).reshape(h, w)
+        normals = np.array(dr.ravel(n), dtype=np.float32).reshape(h, w, 3)
+        part_np = np.array(part, dtype=np.int16).reshape(h, w)
+        return depth, part_np >= 0, normals, part_np
+
+    def render_view(self, camera: Camera, seed: int, spp: int | None = None) -> ViewRender:
+        t0 = time.perf_counter()
+        rgba = self.render_rgba(camera, seed, spp)
+        t1 = time.perf_counter()
+        depth, mask, normals, part = self.render_geometry(camera)
+        t2 = time.perf_counter()
+        return ViewRender(rgba, depth, mask, normals, part, t1 - t0, t2 - t1)

@@ -1,0 +1,99 @@
+"""Choose the Mitsuba variant: ``cuda_ad_rgb`` where a GPU works, ``llvm_ad_rgb`` where a working LLVM is found,
+else ``scalar_rgb`` with a warning.
+
+Dr.Jit 1.5 aborts the whole process (``LLVM ERROR: Cannot select ... fmaximum``) when it JIT-compiles with Debian's
+default LLVM 15, so every candidate is probed in a *subprocess* that renders a tiny scene; the caller's process only
+ever sets a variant that rendered there. For LLVM the probe tries drjit's default library first, then installed
+``libLLVM`` versions from newest to oldest, and sets ``DRJIT_LIBLLVM_PATH`` to the one that works.
+"""
+from __future__ import annotations
+
+import glob
+import os
+import re
+import subprocess
+import sys
+import warnings
+
+_PROBE = r"""
+import sys
+import mitsuba as mi
+mi.set_variant(sys.argv[1])
+scene = mi.load_dict({'type': 'scene', 's': {'type': 'sphere'}, 'e': {'type': 'constant'},
+                      'integrator': {'type': 'direct'},
+                      'sensor': {'type': 'perspective', 'to_world': mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
+                                 'film': {'type': 'hdrfilm', 'width': 8, 'height': 8}}})
+img = mi.render(scene, spp=2)
+import drjit as dr
+v = float(dr.mean(mi.TensorXf(img)).array[0])
+assert v == v and v > 0.0, v
+print('PROBE_OK')
+"""
+
+_chosen: str | None = None
+
+FAST_INSTALL_HINT = ("install LLVM 19 for Dr.Jit's fast CPU backend, e.g. `apt-get install libllvm19` on Debian "
+                     "(Debian's default LLVM 15 crashes Dr.Jit 1.5), or set DRJIT_LIBLLVM_PATH to a libLLVM >= 16")
+
+
+def _probe(variant: str, env_extra: dict | None = None, timeout: float = 120.0) -> bool:
+    env = dict(os.environ)
+    env.update(env_extra or {})
+    try:
+        r = subprocess.run([sys.executable, "-c", _PROBE, variant], env=env, capture_output=True, text=True, timeout=timeout)
+    except (subprocess.TimeoutExpired, OSError):
+        return False
+    return r.returncode == 0 and "PROBE_OK" in r.stdout
+
+
+def llvm_candidates() -> list[str]:
+    """Installed libLLVM shared libraries, newest version first (LLVM 15 last: known to crash Dr.Jit 1.5)."""
+    paths = set()
+    for pattern in ("/usr/lib/x86_64-linux-gnu/libLLVM*.so*", "/usr/lib/aarch64-linux-gnu/libLLVM*.so*",
+                    "/usr/lib/llvm-*/lib/libLLVM*.so*", "/lib/x86_64-linux-gnu/libLLVM*.so*", "/usr/lib/libLLVM*.so*",
+                    "/opt/homebrew/opt/llvm/lib/libLLVM.dylib", "/usr/local/opt/llvm/lib/libLLVM.dylib"):
+        paths.update(os.path.realpath(p) for p in glob.glob(pattern))
+
+    def version(p: str) -> int:
+        m = re.search(r"LLVM[-.]?(?:so\.)?(\d+)", os.path.basename(p)) or re.search(r"llvm-(\d+)", p)
+        return int(m.group(1)) if m else 0
+
+    return sorted(paths, key=lambda p: (-version(p), p))
+
+
+def choose_variant(requested: str = "auto") -> str:
+    """Probe (once per process) and set the Mitsuba variant; returns its name. ``requested`` may name one."""
+    global _chosen
+    import mitsuba as mi
+
+    if _chosen is not None and requested in ("auto", _chosen):
+        return _chosen
+    requested = os.environ.get("GCDATA_VARIANT", requested)
+    if requested != "auto":
+        if requested.startswith("llvm") and not _probe(requested):
+            lib = _find_working_llvm(requested)
+            if lib is None:
+                raise RuntimeError(f"Mitsuba variant {requested} does not work here: {FAST_INSTALL_HINT}")
+        mi.set_variant(requested)
+        _chosen = requested
+        return requested
+    available = set(mi.variants())
+    if "cuda_ad_rgb" in available and _probe("cuda_ad_rgb"):
+        _chosen = "cuda_ad_rgb"
+    elif "llvm_ad_rgb" in available and (_probe("llvm_ad_rgb") or _find_working_llvm("llvm_ad_rgb")):
+        _chosen = "llvm_ad_rgb"
+    else:
+        warnings.warn(f"Mitsuba falls back to scalar_rgb, which is much slower: {FAST_INSTALL_HINT}", RuntimeWarning, stacklevel=2)
+        _chosen = "scalar_rgb"
+    mi.set_variant(_chosen)
+    return _chosen
+
+
+def _find_working_llvm(variant: str) -> str | None:
+    if os.environ.get("DRJIT_LIBLLVM_PATH") and _probe(variant):
+        return os.environ["DRJIT_LIBLLVM_PATH"]
+    for lib in llvm_candidates():
+        if _probe(variant, {"DRJIT_LIBLLVM_PATH": lib}):
+            os.environ["DRJIT_LIBLLVM_PATH"] = lib  # read by drjit when the LLVM backend first initialises
+            return lib
+    return None
