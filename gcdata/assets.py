@@ -90,12 +90,13 @@ def apply_transform(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def asset_id_for(path: Path, root: Path | None = None) -> str:
-    """A stable id: the path relative to ``root`` without suffix, '/' replaced by '__', plus the format when a
-    sibling of another format could share the stem (e.g. ``shirt`` from shirt.obj, ``shirt_glb`` from shirt.glb)."""
-    rel = path.relative_to(root) if root is not None else Path(path.name)
+    """A stable, readable id: the file stem, plus the format for non-OBJ files (``shirt`` from shirt.obj,
+    ``shirt_glb`` from shirt.glb). With ``root``, the path relative to it is used instead ('/' -> '__'), which
+    :func:`gcdata.render_job.collect_jobs` does only for stems that two files share."""
+    rel = Path(path).relative_to(root) if root is not None else Path(Path(path).name)
     stem = str(rel.with_suffix("")).replace("\\", "/").strip("/")
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", stem.replace("/", "__"))
-    suffix = path.suffix.lower().lstrip(".")
+    suffix = Path(path).suffix.lower().lstrip(".")
     return stem if suffix == "obj" else f"{stem}_{suffix}"
 
 
@@ -135,7 +136,8 @@ def load_asset(path: str | Path, asset_id: str | None = None) -> GarmentAsset:
     except AssetError:
         raise
     except Exception as e:  # parsers raise anything from KeyError to struct.error on corrupt/truncated input
-        raise AssetError(f"{path}: cannot parse {suffix[1:].upper()} ({type(e).__name__}: {e})") from None
+        detail = " ".join(str(e).split())[:300]  # one line, whatever the parser printed
+        raise AssetError(f"{path}: cannot parse {suffix[1:].upper()} ({type(e).__name__}: {detail})") from None
     _validate(asset)
     return asset
 

@@ -184,15 +184,22 @@ class BatchSummary:
 
 
 def collect_jobs(inputs: list[Path]) -> list[Job]:
-    jobs, seen = [], {}
+    """Every asset file under ``inputs`` with its id: the stem (see :func:`asset_id_for`), or the path relative to
+    its input folder where two files would share a stem."""
+    found = []
     for root in inputs:
         root = Path(root)
         for p in find_assets(root):
-            aid = asset_id_for(p, root if root.is_dir() else None)
-            if aid in seen:
-                raise AssetError(f"{p}: asset id {aid!r} is also used by {seen[aid]}; rename one of them")
-            seen[aid] = p
-            jobs.append(Job(p, aid))
+            found.append((p, root if root.is_dir() else p.parent))
+    short = [asset_id_for(p) for p, _ in found]
+    jobs, seen = [], {}
+    for (p, root), aid in zip(found, short):
+        if short.count(aid) > 1:
+            aid = asset_id_for(p, root)
+        if aid in seen:
+            raise AssetError(f"{p}: asset id {aid!r} is also used by {seen[aid]}; rename one of them")
+        seen[aid] = p
+        jobs.append(Job(p, aid))
     return jobs
 
 

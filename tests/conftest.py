@@ -1,0 +1,41 @@
+"""Shared fixtures: the outside test assets (../shared) and small renders of them, made once per session."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = (ROOT / ".." / "shared").resolve()
+ASSETS = SHARED / "assets"
+REFERENCE = SHARED / "reference"
+
+
+def shared_assets() -> list[dict]:
+    """Entries of ../shared/assets/index.json (empty list if the folder is missing)."""
+    index = ASSETS / "index.json"
+    if not index.is_file():
+        return []
+    return json.loads(index.read_text())
+
+
+def require_shared() -> None:
+    if not (ASSETS / "index.json").is_file():
+        pytest.skip(f"shared test assets not found at {ASSETS} (expected ../shared/assets beside the project)")
+
+
+SMALL = {"resolution": 128, "spp": 4, "random_views": 2}
+
+
+@pytest.fixture(scope="session")
+def small_render_dir(tmp_path_factory):
+    """Every shared asset rendered once at 128 px, 4 spp (zigzag + 2 random views)."""
+    require_shared()
+    from gcdata.render_job import load_render_config, render_dataset
+
+    out = tmp_path_factory.mktemp("render_small")
+    cfg = load_render_config(None, SMALL)
+    summary = render_dataset([ASSETS], out, cfg, show_progress=False)
+    assert summary.ok, summary.text()
+    return out
