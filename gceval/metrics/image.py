@@ -1,0 +1,122 @@
+"""PSNR and SSIM on RGB images in [0, 1], optionally restricted to a mask.
+
+Conventions (written into every result by :func:`gceval.metrics.image_metrics`):
+
+* Inputs are float arrays (H, W, 3) with values in [0, 1] (sRGB values as stored in the PNG, already composited over
+  the background colour); ``data_range`` is 1.
+* PSNR = 10 log10(1 / MSE), MSE averaged over all pixels and the three channels (or over the masked pixels and the
+  three channels). Identical images (MSE = 0) give ``inf``.
+* SSIM follows Wang et al. 2004 exactly as scikit-image's "paper settings":
+  ``structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1.0,
+  channel_axis=-1)``: an 11x11 Gaussian window (sigma 1.5, truncate 3.5), K1 = 0.01, K2 = 0.03, population
+  (co)variances, 'reflect' borders, the SSIM map averaged per channel over the frame minus a 5-pixel border (as
+  scikit-image crops it), then averaged over channels. With a mask the SSIM map is averaged over the masked pixels
+  inside that same cropped frame (an all-ones mask gives the full-frame value). The filtering is done here on all
+  channels at once with scipy.ndimage and agrees with scikit-image to ~1e-12.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+SSIM_SIGMA = 1.5
+SSIM_TRUNCATE = 3.5
+SSIM_K1 = 0.01
+SSIM_K2 = 0.03
+SSIM_RADIUS = int(SSIM_TRUNCATE * SSIM_SIGMA + 0.5)  # 5 -> an 11x11 window
+SSIM_CONVENTION = (
+    "SSIM (Wang et al. 2004): Gaussian window sigma=1.5 (11x11), K1=0.01, K2=0.03, population covariance, "
+    "data_range=1, reflect borders, per-channel mean over the frame cropped by 5 px then averaged over RGB "
+    "(= skimage structural_similarity paper settings); with a mask: mean of the SSIM map over the mask within that crop"
+)
+PSNR_CONVENTION = "PSNR = 10*log10(1/MSE), data_range=1, MSE over RGB (over masked pixels with a mask); identical -> inf"
+
+
+def check_image(x, name: str = "image") -> np.ndarray:
+    """Validate a float RGB image (H, W, 3) in [0, 1]; return it as float64. Raises ValueError naming ``name``."""
+    a = np.asarray(x)
+    if a.ndim != 3 or a.shape[2] != 3:
+        raise ValueError(f"{name}: expected an RGB image of shape (H, W, 3), got shape {a.shape}")
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise ValueError(f"{name}: expected a numeric image, got dtype {a.dtype}")
+    a = a.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    if a.min() < 0.0 or a.max() > 1.0:
+        raise ValueError(f"{name}: values must lie in [0, 1] (got [{a.min():.4g}, {a.max():.4g}])")
+    return a
+
+
+def check_pair(a, b, names=("a", "b")):
+    a = check_image(a, names[0])
+    b = check_image(b, names[1])
+    if a.shape != b.shape:
+        raise ValueError(f"{names[1]}: shape {b.shape} differs from {names[0]}'s shape {a.shape}")
+    return a, b
+
+
+def check_mask(mask, shape, name: str = "mask") -> np.ndarray:
+    """A boolean (H, W) mask for images of ``shape``; must select at least one pixel."""
+    m = np.asarray(mask)
+    if m.ndim == 3 and m.shape[2] == 1:
+        m = m[..., 0]
+    if m.ndim != 2:
+        raise ValueError(f"{name}: expected a single-channel (H, W) mask, got shape {m.shape}")
+    if m.shape != tuple(shape[:2]):
+        raise ValueError(f"{name}: shape {m.shape} differs from the image size {tuple(shape[:2])}")
+    if m.dtype != bool:
+        m = m.astype(np.float64)
+        if not np.all(np.isfinite(m)):
+            raise ValueError(f"{name}: contains NaN or infinite values")
+        m = m > 0.5
+    if not m.any():
+        raise ValueError(f"{name}: the mask is empty (selects no pixel)")
+    return m
+
+
+def psnr(a, b, mask=None) -> float:
+    """PSNR in dB of two RGB images in [0, 1]; ``inf`` for identical images (over the mask, if given)."""
+    a, b = check_pair(a, b)
+    se = np.square(a - b)
+    if mask is not None:
+        m = check_mask(mask, a.shape)
+        mse = float(se[m].mean())
+    else:
+        mse = float(se.mean())
+    if mse == 0.0:
+        return float("inf")
+    return float(10.0 * np.log10(1.0 / mse))
+
+
+def ssim_map(a, b) -> np.ndarray:
+    """The per-pixel, per-channel SSIM map (H, W, 3) with the paper settings (see module doc)."""
+    a, b = check_pair(a, b)
+    if min(a.shape[:2]) < 2 * SSIM_RADIUS + 1:
+        raise ValueError(f"images of size {a.shape[:2]} are smaller than the 11x11 SSIM window")
+    C1 = (SSIM_K1 * 1.0) ** 2
+    C2 = (SSIM_K2 * 1.0) ** 2
+    # One filter call per moment on a (5, H, W, 3) stack: sigma 0 on the stack and channel axes.
+    stack = np.stack([a, b, a * a, b * b, a * b])
+    f = ndimage.gaussian_filter(stack, sigma=(0, SSIM_SIGMA, SSIM_SIGMA, 0), truncate=SSIM_TRUNCATE, mode="reflect")
+    ux, uy, uxx, uyy, uxy = f
+    vx = uxx - ux * ux
+    vy = uyy - uy * uy
+    vxy = uxy - ux * uy
+    A1 = 2 * ux * uy + C1
+    A2 = 2 * vxy + C2
+    B1 = ux**2 + uy**2 + C1
+    B2 = vx + vy + C2
+    return (A1 * A2) / (B1 * B2)
+
+
+def ssim(a, b, mask=None) -> float:
+    """SSIM of two RGB images in [0, 1] (Wang et al. 2004, scikit-image paper settings; see module doc)."""
+    s = ssim_map(a, b)
+    r = SSIM_RADIUS
+    crop = s[r:-r, r:-r]
+    if mask is None:
+        return float(np.mean([crop[..., c].mean() for c in range(crop.shape[2])]))
+    m = check_mask(mask, s.shape)[r:-r, r:-r]
+    if not m.any():
+        raise ValueError("mask: selects no pixel inside the SSIM frame (all masked pixels lie in the 5-px border)")
+    return float(crop[m].mean(axis=0).mean())
