@@ -1,0 +1,51 @@
+"""Image and geometry metrics. Every result dict carries the options and conventions it was computed with."""
+from __future__ import annotations
+
+import numpy as np
+
+from .chamfer import CHAMFER_CONVENTION, MeshDistance, chamfer, point_to_mesh_distance, sample_surface
+from .image import PSNR_CONVENTION, SSIM_CONVENTION, check_mask, check_pair, psnr, ssim
+from .lpips import LPIPS, LPIPS_CONVENTION, LPIPSWeightsError
+
+_LPIPS = None
+
+BACKGROUNDS = {"white": (1.0, 1.0, 1.0), "black": (0.0, 0.0, 0.0)}
+
+
+def default_lpips() -> LPIPS:
+    """A process-wide LPIPS model (weights loaded once)."""
+    global _LPIPS
+    if _LPIPS is None:
+        _LPIPS = LPIPS()
+    return _LPIPS
+
+
+def image_metrics(a, b, mask=None, background: str = "white", metrics=("psnr", "ssim", "lpips"),
+                  lpips_model: LPIPS | None = None, names=("a", "b")) -> dict:
+    """PSNR, SSIM and LPIPS of one image pair (float (H, W, 3) in [0, 1], already composited over ``background``,
+    which is recorded), optionally over a boolean mask (H, W). Returns the values and the options used."""
+    a, b = check_pair(a, b, names)
+    m = None if mask is None else check_mask(mask, a.shape)
+    out = {}
+    if "psnr" in metrics:
+        out["psnr"] = psnr(a, b, m)
+    if "ssim" in metrics:
+        out["ssim"] = ssim(a, b, m)
+    if "lpips" in metrics:
+        out["lpips"] = (lpips_model or default_lpips())(a, b, m)
+    out["options"] = {
+        "background": background,
+        "region": "mask" if m is not None else "full_frame",
+        "mask_pixels": int(m.sum()) if m is not None else None,
+        "resolution": [int(a.shape[0]), int(a.shape[1])],
+        "resampling": "none (inputs must have the same resolution)",
+        "color": "sRGB values as stored, in [0, 1]",
+    }
+    out["conventions"] = {"psnr": PSNR_CONVENTION, "ssim": SSIM_CONVENTION, "lpips": LPIPS_CONVENTION}
+    return out
+
+
+__all__ = [
+    "psnr", "ssim", "LPIPS", "LPIPSWeightsError", "default_lpips", "image_metrics", "chamfer",
+    "point_to_mesh_distance", "sample_surface", "MeshDistance", "BACKGROUNDS", "CHAMFER_CONVENTION",
+]

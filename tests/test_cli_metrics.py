@@ -1,0 +1,104 @@
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from gcdata.imageio import write_png
+from gceval.cli import main
+
+
+@pytest.fixture
+def imgs(tmp_path):
+    r = np.random.default_rng(0)
+    a = r.random((48, 48, 3))
+    b = np.clip(a + 0.05 * r.standard_normal(a.shape), 0, 1)
+    write_png(tmp_path / "a.png", a)
+    write_png(tmp_path / "b.png", b)
+    return tmp_path
+
+
+def test_image_metrics_json(imgs, capsys):
+    assert main(["image-metrics", str(imgs / "a.png"), str(imgs / "b.png"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"psnr", "ssim", "lpips", "options"} <= set(out)
+    assert 20 < out["psnr"] < 40 and 0 < out["ssim"] < 1 and 0 < out["lpips"] < 1
+    assert out["options"]["background"] == "white" and out["options"]["region"] == "full_frame"
+
+
+def test_image_metrics_identical_and_mask(imgs, capsys):
+    m = np.zeros((48, 48), np.uint8)
+    m[10:30, 10:30] = 255
+    write_png(imgs / "m.png", m)
+    assert main(["image-metrics", str(imgs / "a.png"), str(imgs / "a.png"), "--mask", str(imgs / "m.png"),
+                 "--background", "black", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["psnr"] == "inf" and out["lpips"] == 0.0
+    assert out["options"]["region"] == "mask" and out["options"]["mask_pixels"] == 400
+
+
+def _err(capsys):
+    e = capsys.readouterr().err.strip()
+    assert len(e.splitlines()) == 1
+    return e
+
+
+def test_image_metrics_errors(imgs, capsys):
+    write_png(imgs / "small.png", np.zeros((40, 48, 3)))
+    assert main(["image-metrics", str(imgs / "a.png"), str(imgs / "small.png")]) != 0
+    assert "small.png" in _err(capsys)
+    write_png(imgs / "empty.png", np.zeros((48, 48), np.uint8))
+    assert main(["image-metrics", str(imgs / "a.png"), str(imgs / "b.png"), "--mask", str(imgs / "empty.png")]) != 0
+    e = _err(capsys)
+    assert "empty.png" in e and "empty" in e
+    (imgs / "bad.png").write_bytes(b"not a png")
+    assert main(["image-metrics", str(imgs / "bad.png"), str(imgs / "b.png")]) != 0
+    assert "bad.png" in _err(capsys)
+    x = np.full((48, 48, 3), 0.5)
+    x[3, 3, 1] = np.nan
+    np.save(imgs / "nan.npy", x)
+    assert main(["image-metrics", str(imgs / "nan.npy"), str(imgs / "b.png")]) != 0
+    e = _err(capsys)
+    assert "nan.npy" in e and "NaN" in e
+
+
+@pytest.fixture
+def geo(tmp_path):
+    m = trimesh.creation.icosphere(subdivisions=3)
+    m.export(tmp_path / "gt.obj")
+    np.save(tmp_path / "pts.npy", m.vertices * 1.01)
+    np.savetxt(tmp_path / "pts.xyz", m.vertices * 1.01)
+    return tmp_path
+
+
+def test_chamfer_cli(geo, capsys):
+    assert main(["chamfer", str(geo / "pts.npy"), str(geo / "gt.obj"), "--samples", "5000", "--seed", "3",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"chamfer", "pred_to_gt", "gt_to_pred", "fscore"} <= set(out)
+    assert out["seed"] == 3 and out["samples"] == 5000
+    assert out["pred_to_gt"] == pytest.approx(0.01, abs=1e-9)  # vertices scaled by 1.01 from a unit-radius mesh
+    assert main(["chamfer", str(geo / "pts.xyz"), str(geo / "gt.obj"), "--samples", "5000", "--seed", "3",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["chamfer"] == pytest.approx(out["chamfer"], abs=1e-9)
+    assert main(["chamfer", str(geo / "gt.obj"), str(geo / "gt.obj"), "--samples", "2000"]) == 0
+    assert "Chamfer" in capsys.readouterr().out
+
+
+def test_chamfer_cli_errors(geo, capsys):
+    p = np.zeros((10, 3))
+    p[2, 1] = np.nan
+    np.save(geo / "nan.npy", p)
+    assert main(["chamfer", str(geo / "nan.npy"), str(geo / "gt.obj")]) != 0
+    e = _err(capsys)
+    assert "nan.npy" in e and "NaN" in e
+    np.save(geo / "flat.npy", np.zeros((10, 2)))
+    assert main(["chamfer", str(geo / "flat.npy"), str(geo / "gt.obj")]) != 0
+    assert "flat.npy" in _err(capsys)
+    assert main(["chamfer", str(geo / "pts.npy"), str(geo / "pts.npy")]) != 0
+    assert "pts.npy" in _err(capsys)
+    assert main(["chamfer", str(geo / "missing.ply"), str(geo / "gt.obj")]) != 0
+    assert "missing.ply" in _err(capsys)
+    (geo / "junk.obj").write_text("this is not an obj\x00\x01")
+    assert main(["chamfer", str(geo / "pts.npy"), str(geo / "junk.obj")]) != 0
+    assert "junk.obj" in _err(capsys)

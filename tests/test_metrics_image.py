@@ -1,0 +1,113 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from skimage.metrics import structural_similarity
+
+from gcdata.imageio import read_rgb_float
+from gceval.metrics import LPIPS, image_metrics, psnr, ssim
+
+REF = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "lpips"
+
+
+@pytest.fixture(scope="module")
+def lp():
+    return LPIPS()
+
+
+def _pair(shape=(64, 72, 3), seed=0, noise=0.1):
+    r = np.random.default_rng(seed)
+    a = r.random(shape)
+    return a, np.clip(a + noise * r.standard_normal(shape), 0, 1)
+
+
+def test_psnr_identical_is_inf_and_known_value():
+    a, _ = _pair()
+    assert psnr(a, a) == float("inf")
+    b = np.clip(a + 0.1, 0, 1)
+    mse = np.mean((a - b) ** 2)
+    assert psnr(a, b) == pytest.approx(10 * np.log10(1 / mse), abs=1e-12)
+
+
+def test_psnr_mask_uses_only_masked_pixels():
+    a = np.zeros((16, 16, 3))
+    b = a.copy()
+    b[:8] = 0.5  # error only in the top half
+    m = np.zeros((16, 16), bool)
+    m[8:] = True
+    assert psnr(a, b, m) == float("inf")
+    assert psnr(a, b, ~m) == pytest.approx(10 * np.log10(1 / 0.25))
+
+
+@pytest.mark.parametrize("shape,seed", [((64, 72, 3), 0), ((33, 47, 3), 1), ((128, 96, 3), 2)])
+def test_ssim_matches_skimage_paper_settings(shape, seed):
+    a, b = _pair(shape, seed)
+    ref = structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+                                data_range=1.0, channel_axis=-1)
+    assert abs(ssim(a, b) - ref) < 1e-6
+    assert ssim(a, a) == pytest.approx(1.0, abs=1e-12)
+    # an all-ones mask gives the full-frame value
+    assert abs(ssim(a, b, np.ones(shape[:2], bool)) - ref) < 1e-12
+
+
+def test_ssim_mask_is_mean_of_map_over_mask():
+    a, b = _pair((64, 64, 3), 3)
+    _, smap = structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+                                    data_range=1.0, channel_axis=-1, full=True)
+    m = np.zeros((64, 64), bool)
+    m[10:40, 20:50] = True
+    assert abs(ssim(a, b, m) - smap[m].mean()) < 1e-9
+
+
+def test_bad_inputs_raise():
+    a, b = _pair()
+    with pytest.raises(ValueError, match="shape"):
+        psnr(a, b[:10])
+    c = a.copy()
+    c[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        ssim(c, b)
+    with pytest.raises(ValueError, match="empty"):
+        psnr(a, b, np.zeros(a.shape[:2], bool))
+
+
+def test_lpips_reference_values(lp):
+    if not REF.is_dir():
+        pytest.skip(f"reference folder {REF} is missing (the shared/ checkout beside the repo)")
+    exp = json.loads((REF / "expected.json").read_text())
+    for pair in exp["pairs"]:
+        a = read_rgb_float(REF / pair["a"])
+        b = read_rgb_float(REF / pair["b"])
+        assert abs(lp(a, b) - pair["lpips"]) <= pair["tolerance"], pair
+
+
+def test_lpips_identical_zero_and_ordering(lp):
+    a, b = _pair((64, 64, 3), 4, noise=0.05)
+    _, c = _pair((64, 64, 3), 4, noise=0.3)
+    assert lp(a, a) == 0.0
+    assert 0 < lp(a, b) < lp(a, c)
+    # batch == single calls; symmetric
+    batch = lp.batch(np.stack([a, a]), np.stack([b, c]))
+    assert np.allclose(batch, [lp(a, b), lp(a, c)], atol=1e-6)
+    assert lp(a, b) == pytest.approx(lp(b, a), abs=1e-6)
+
+
+def test_lpips_mask_all_ones_close_to_full_and_local(lp):
+    a, b = _pair((64, 64, 3), 5, noise=0.0)
+    b = a.copy()
+    b[:, 32:] = 1.0 - b[:, 32:]  # change only the right half
+    m = np.zeros((64, 64), bool)
+    m[:, :16] = True
+    full = lp(a, b)
+    ones = lp(a, b, np.ones((64, 64), bool))
+    assert abs(ones - full) < 0.05 * full  # upsampled-map mean vs spatial mean: close, not identical
+    assert lp(a, b, m) < lp(a, b, ~m)
+
+
+def test_image_metrics_records_options(lp):
+    a, b = _pair((64, 64, 3), 6)
+    r = image_metrics(a, b, background="black", lpips_model=lp)
+    assert set(r) >= {"psnr", "ssim", "lpips", "options", "conventions"}
+    assert r["options"]["background"] == "black" and r["options"]["resolution"] == [64, 64]
+    assert r["options"]["region"] == "full_frame"
