@@ -115,7 +115,6 @@ def test_no_global_rng():
 
 
 def test_fabrics_have_structure():
-    rng = np.random.default_rng(0)
     for name, fn in samples.FABRICS.items():
         img = fn(np.random.default_rng(3), 128)
         assert img.shape == (128, 128, 3) and np.all((img >= 0) & (img <= 1)), name
@@ -126,7 +125,6 @@ def test_fabrics_have_structure():
         top = np.sort(spec.ravel())[::-1]
         assert top[:50].sum() / top.sum() > 0.2, name
         assert img.std() > 0.02, name
-    del rng
 
 
 # -- files -----------------------------------------------------------------------------------------------------------
