@@ -269,32 +269,44 @@ def main(argv=None) -> int:
         scene.render.filepath = png_path
         if fo is not None:
             fo.base_path = exr_stem
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         bpy.ops.render.render(write_still=True)
-        return time.perf_counter() - t
+        return time.perf_counter() - t, time.process_time() - c
 
     # warm-up (excluded): kernel/scene/BVH/texture setup happens here
     warm_dir = os.path.join(out_dir, "_warmup")
     os.makedirs(warm_dir, exist_ok=True)
-    warmup_s = render(views[0], os.path.join(warm_dir, "warmup.png"), os.path.join(warm_dir, "warmup_"))
+    warmup_s, _ = render(views[0], os.path.join(warm_dir, "warmup.png"), os.path.join(warm_dir, "warmup_"))
 
-    per_view = []
+    per_view, per_view_cpu = [], []
+    load_before = os.getloadavg()
     for v in views:
         png = os.path.join(out_dir, f"{v['name']}.png")
         stem = os.path.join(out_dir, f"{v['name']}_")
-        per_view.append(render(v, png, stem))
+        wall, cpu = render(v, png, stem)
+        per_view.append(wall)
+        per_view_cpu.append(cpu)
         if fo is not None:  # File Output appends the frame number; give the EXR the view's name (outside the timing)
             produced = f"{stem}{scene.frame_current:04d}.exr"
             if os.path.exists(produced):
                 os.replace(produced, os.path.join(out_dir, f"{v['name']}.exr"))
             else:
                 print(f"warning: expected {produced}", file=sys.stderr)
-        print(f"{v['name']}: {per_view[-1]:.3f} s", flush=True)
+        print(f"{v['name']}: {wall:.3f} s (cpu {cpu:.3f} s)", flush=True)
 
     timings = {
         "renderer": "blender-cycles",
         "per_view_s": per_view,
         "mean_s": sum(per_view) / len(per_view),
+        "min_s": min(per_view),
+        "median_s": sorted(per_view)[len(per_view) // 2],
+        # process CPU seconds per view (all threads): robust to other load on the machine; cpu/threads is roughly
+        # the wall time the view would take on otherwise idle cores
+        "per_view_cpu_s": per_view_cpu,
+        "mean_cpu_s": sum(per_view_cpu) / len(per_view_cpu),
+        "loadavg_before": list(load_before),
+        "loadavg_after": list(os.getloadavg()),
+        "cpu_count": os.cpu_count(),
         "load_s": load_s,
         "warmup_s": warmup_s,
         "blender_version": bpy.app.version_string,
@@ -315,7 +327,7 @@ def main(argv=None) -> int:
     os.makedirs(os.path.dirname(os.path.abspath(args.timings)), exist_ok=True)
     with open(args.timings, "w") as f:
         json.dump(timings, f, indent=2)
-    print(json.dumps({k: timings[k] for k in ("mean_s", "load_s", "warmup_s", "threads", "spp", "peak_rss_mb")}))
+    print(json.dumps({k: timings[k] for k in ("mean_s", "min_s", "mean_cpu_s", "load_s", "warmup_s", "threads", "spp", "peak_rss_mb")}))
     return 0
 
 
