@@ -56,6 +56,10 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
         inner = args[0] if args else Any
         out = [_check_type(v, inner, f"{where}[{i}]") for i, v in enumerate(value)]
         return tuple(out) if origin is tuple else out
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        return from_mapping(tp, value, where)
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: must be true or false, got {value!r}")
@@ -78,13 +82,14 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
 def from_mapping(cls: type[T], data: dict, source: str = "config") -> T:
     """Build dataclass ``cls`` from a mapping, naming ``source`` and the key in every error."""
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}: top level must be a mapping of keys to values")
+        raise ConfigError(f"{source}: must be a mapping of keys to values, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigError(f"{source}: unknown key {unknown[0]!r}; known keys: {', '.join(sorted(fields))}")
-    kwargs = {k: _check_type(v, hints[k], f"{source}: key {k!r}") for k, v in data.items()}
+    kwargs = {k: _check_type(v, hints[k], f"{source}: key {k!r}" if ": key" not in source else f"{source}.{k}")
+              for k, v in data.items()}
     try:
         obj = cls(**kwargs)
     except (TypeError, ValueError) as e:
@@ -115,7 +120,13 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: dict | 
     cfg = from_mapping(cls, data, source)
     if overrides:
         clean = {k: v for k, v in overrides.items() if v is not None}
-        merged = {**dataclasses.asdict(cfg), **clean}
+        merged = {**dataclasses.asdict(cfg)}
+        for k, v in clean.items():  # dotted keys ('progressive.outlier_removal') reach nested sections
+            head, _, rest = k.partition(".")
+            if rest and isinstance(merged.get(head), dict):
+                merged[head] = {**merged[head], rest: v}
+            else:
+                merged[k] = v
         cfg = from_mapping(cls, merged, f"{source} + command-line flags")
     return cfg
 

@@ -220,3 +220,115 @@ def read_index(out_dir: Path) -> dict:
 
 def write_index(out_dir: Path, index: dict) -> None:
     write_json(Path(out_dir) / "index.json", index)
+
+
+# -- training pairs (gcdata simulate) ------------------------------------------------------------------------------
+#
+#   PAIRS/
+#     index.jsonl                       one line per pair, all assets (paths relative to PAIRS/)
+#     ASSET/
+#       step_NN_VIEW/warped_rgb.png     RGBA: warped colour (stored sRGB), alpha = known mask
+#       step_NN_VIEW/warped_depth.exr   warped z-depth (channel Z), 0 where unknown
+#       step_NN_VIEW/known_mask.png     255 where known
+#       step_NN_VIEW/pose.json          R, T (anchor -> target camera), absolute c2w of both, K
+#       pairs.jsonl                     this asset's lines of index.jsonl
+#       pointcloud.ply                  the final merged cloud (xyz, rgb, normal, step)
+#       meta.json                       written last: per-step statistics (CVCS, ...), cloud report, settings
+
+
+class PairAssetDir:
+    def __init__(self, pairs_root: Path, asset_id: str):
+        self.pairs_root = Path(pairs_root)
+        self.root = self.pairs_root / asset_id
+
+    def step_dir(self, index: int, view_name: str) -> Path:
+        return self.root / f"step_{index:02d}_{view_name}"
+
+    def write_step(self, index: int, view_name: str, rgb: np.ndarray, depth: np.ndarray, known: np.ndarray,
+                   pose: dict) -> dict:
+        d = self.step_dir(index, view_name)
+        rgba = np.concatenate([to_uint8(np.clip(rgb, 0.0, 1.0)), np.where(known, 255, 0).astype(np.uint8)[..., None]], -1)
+        write_png(d / "warped_rgb.png", rgba)
+        write_exr(d / "warped_depth.exr", {DEPTH_CHANNEL: np.where(known, depth, BACKGROUND_DEPTH).astype(np.float32)})
+        write_png(d / "known_mask.png", np.where(known, 255, 0).astype(np.uint8))
+        write_json(d / "pose.json", pose)
+        rel = lambda p: str((d / p).relative_to(self.pairs_root))
+        return {"warped_rgb": rel("warped_rgb.png"), "warped_depth": rel("warped_depth.exr"),
+                "known_mask": rel("known_mask.png"), "pose": rel("pose.json")}
+
+    def write_cloud(self, xyz: np.ndarray, rgb: np.ndarray, normal: np.ndarray, step: np.ndarray) -> None:
+        """Binary little-endian PLY with float xyz, uchar rgb, float normals and a short step index."""
+        n = len(xyz)
+        dt = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
+                       ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"), ("step", "<i2")])
+        rec = np.empty(n, dtype=dt)
+        for i, k in enumerate("xyz"):
+            rec[k] = xyz[:, i]
+        for i, k in enumerate(("red", "green", "blue")):
+            rec[k] = to_uint8(rgb[:, i])
+        for i, k in enumerate(("nx", "ny", "nz")):
+            rec[k] = normal[:, i]
+        rec["step"] = step
+        props = "".join(f"property {t} {name}\n" for name, t in
+                        [("x", "float"), ("y", "float"), ("z", "float"), ("red", "uchar"), ("green", "uchar"),
+                         ("blue", "uchar"), ("nx", "float"), ("ny", "float"), ("nz", "float"), ("step", "short")])
+        header = f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\n{props}end_header\n".encode()
+        from .imageio import write_bytes_atomic
+
+        write_bytes_atomic(self.root / "pointcloud.ply", header + rec.tobytes())
+
+    def write_pairs(self, lines: list[dict]) -> None:
+        write_text_atomic(self.root / "pairs.jsonl", "".join(json.dumps(l, sort_keys=True) + "\n" for l in lines))
+
+    def write_meta(self, meta: dict) -> None:
+        write_json(self.root / "meta.json", meta)
+
+    def meta(self) -> dict:
+        return read_json(self.root / "meta.json")
+
+    def is_complete(self) -> bool:
+        try:
+            return self.meta().get("status") == "complete" and (self.root / "pairs.jsonl").is_file()
+        except LayoutError:
+            return False
+
+    def pairs(self) -> list[dict]:
+        p = self.root / "pairs.jsonl"
+        try:
+            return [json.loads(l) for l in p.read_text().splitlines() if l.strip()]
+        except FileNotFoundError:
+            raise LayoutError(f"{p}: file not found") from None
+
+
+class PairsDir:
+    """The root of a pairs dataset."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+
+    def asset(self, asset_id: str) -> PairAssetDir:
+        return PairAssetDir(self.root, asset_id)
+
+    def rel(self, path: Path) -> str:
+        """``path`` relative to the pairs root (how index.jsonl refers to rendered files)."""
+        import os
+
+        return os.path.relpath(Path(path).resolve(), self.root.resolve())
+
+    @property
+    def index_path(self) -> Path:
+        return self.root / "index.jsonl"
+
+    def write_index(self, asset_ids: list[str]) -> None:
+        lines = []
+        for aid in asset_ids:
+            a = self.asset(aid)
+            if a.is_complete():
+                lines += a.pairs()
+        write_text_atomic(self.index_path, "".join(json.dumps(l, sort_keys=True) + "\n" for l in lines))
+
+    def read_index(self) -> list[dict]:
+        try:
+            return [json.loads(l) for l in self.index_path.read_text().splitlines() if l.strip()]
+        except FileNotFoundError:
+            raise LayoutError(f"{self.index_path}: file not found (run `gcdata simulate` first)") from None

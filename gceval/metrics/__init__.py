@@ -5,6 +5,7 @@ import numpy as np
 
 from .chamfer import CHAMFER_CONVENTION, MeshDistance, chamfer, point_to_mesh_distance, sample_surface
 from .image import PSNR_CONVENTION, SSIM_CONVENTION, check_mask, check_pair, psnr, ssim
+from .cvcs import CVCS_CONVENTION, cross_view_consistency, cvcs
 from .lpips import LPIPS, LPIPS_CONVENTION, LPIPSWeightsError
 
 _LPIPS = None

@@ -1,0 +1,184 @@
+"""Z-buffered surfel splatting of a coloured, oriented point cloud into a camera.
+
+The one forward-warping routine of the toolkit: the simulator's warped partial views, the reference pipeline's
+conditions and the CVCS metric all call :func:`splat`.
+
+Each point is a small disc (surfel) with a world-space radius (about one source pixel), a normal and a colour.
+Two passes over the (point, pixel) pairs whose pixel centre lies inside the point's projected disc:
+
+1. **visibility** -- per pixel the nearest depth of any covering surfel (a z-buffer); surfels that face away from
+   the camera are never drawn (``cull_backfaces``) but still occlude what lies behind them;
+2. **resampling** -- the surfels within ``depth_tolerance`` of that nearest depth are blended with tent (bilinear) weights
+   of their offset from the pixel centre (a resampling filter, which anti-aliases high-frequency
+   fabric instead of picking one point per pixel); depth comes from each surfel's tangent plane intersected with
+   the pixel's ray, so it stays exact on slanted surfaces.
+
+A pixel is *known* only where front-layer surfels surround its centre on all four sides (``coverage_test``): the
+splat closes gaps between points but never grows the silhouette onto background.
+Colours are returned as given (the toolkit passes stored sRGB values in [0, 1]); depth is z-depth, 0 where unknown.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+
+
+@dataclass(frozen=True)
+class SplatSettings:
+    radius_scale: float = 1.0  # multiplies each surfel's radius; <= 0 draws each point into its own pixel only
+    min_radius_px: float = 0.75
+    max_radius_px: float = 4.0
+    depth_tolerance: float = 0.004  # normalised units: surfels this far behind the front one still blend
+    cull_backfaces: bool = True
+    backface_cos: float = 0.0  # a surfel is culled when cos(normal, direction camera->point) > this
+    coverage_test: bool = True
+    coverage_radius_px: float = 4.0  # the four surrounding surfels must lie within this offset (L-inf, pixels)
+    near: float = 1e-3
+
+
+@dataclass
+class SplatResult:
+    rgb: np.ndarray  # (H,W,3) float32
+    depth: np.ndarray  # (H,W) float32 z-depth, 0 where not known
+    mask: np.ndarray  # (H,W) bool, known pixels
+    weight: np.ndarray  # (H,W) float32, sum of resampling weights
+    source: np.ndarray  # (H,W) int32 index of the front point nearest the pixel centre, -1 where not known
+
+
+def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, radii: np.ndarray | None,
+          camera: Camera, settings: SplatSettings = SplatSettings()) -> SplatResult:
+    """Splat N points (world xyz, colours (N,C), unit normals, world radii) into ``camera``."""
+    h, w = camera.height, camera.width
+    n_pix = h * w
+    k = camera.intrinsics
+    pts = np.asarray(points, dtype=np.float32)
+    cols = np.asarray(colors, dtype=np.float32)
+    if cols.ndim == 1:
+        cols = cols[:, None]
+    w2c = camera.w2c.astype(np.float32)
+    pc = pts @ w2c[:3, :3].T + w2c[:3, 3]
+    keep = pc[:, 2] > settings.near
+    nc = None
+    if normals is not None:
+        nc = np.asarray(normals, dtype=np.float32) @ w2c[:3, :3].T  # camera-space normals
+    facing = np.ones(len(pts), dtype=bool)
+    if nc is not None and settings.cull_backfaces:
+        # camera-space direction camera->point is pc itself; facing away when the normal points along it.
+        # Back-facing surfels are never drawn, but they still occlude what lies behind them: the far side of a
+        # closed or two-sided surface hides whatever is behind it even before that side has been observed.
+        cosang = np.einsum("ij,ij->i", nc, pc) / np.maximum(np.linalg.norm(pc, axis=1), 1e-12)
+        facing = cosang <= settings.backface_cos
+    idx = np.nonzero(keep)[0]
+    pc = pc[idx]
+    z = pc[:, 2]
+    u = k.fx * pc[:, 0] / z + k.cx
+    v = k.fy * pc[:, 1] / z + k.cy
+    if settings.radius_scale > 0 and radii is not None:
+        r_px = np.clip(settings.radius_scale * np.asarray(radii, dtype=np.float32)[idx] * k.fx / z,
+                       settings.min_radius_px, settings.max_radius_px)
+    else:
+        r_px = np.full(len(idx), 0.5, dtype=np.float32)
+    inside = (u > -settings.max_radius_px) & (u < w + settings.max_radius_px) & (v > -settings.max_radius_px) & (v < h + settings.max_radius_px)
+    sel = np.nonzero(inside)[0]
+    idx, pc, z, u, v, r_px = idx[sel], pc[sel], z[sel], u[sel], v[sel], r_px[sel]
+    if nc is not None:
+        nc = nc[idx]
+
+    # -- (point, pixel) pairs, grouped by window half-width so each group is one dense array -------------------
+    pair_pt, pair_pix, pair_dx, pair_dy = [], [], [], []
+    half = np.ceil(np.maximum(r_px, 1.0)).astype(np.int32) if settings.radius_scale > 0 else np.zeros(len(idx), np.int32)
+    bu, bv = np.floor(u).astype(np.int32), np.floor(v).astype(np.int32)
+    for kk in np.unique(half):
+        g = np.nonzero(half == kk)[0]
+        offs = np.arange(-kk, kk + 1, dtype=np.int32)
+        ox, oy = np.meshgrid(offs, offs)
+        ox, oy = ox.ravel(), oy.ravel()
+        px = bu[g, None] + ox[None, :]
+        py = bv[g, None] + oy[None, :]
+        dx = px + 0.5 - u[g, None]  # pixel centre minus point, pixels
+        dy = py + 0.5 - v[g, None]
+        if settings.radius_scale > 0:
+            rr = np.maximum(r_px[g, None], 1.0)
+            ok = (np.abs(dx) < rr) & (np.abs(dy) < rr) & (px >= 0) & (px < w) & (py >= 0) & (py < h)
+        else:  # nearest pixel only: the pixel that contains the point
+            ok = (px >= 0) & (px < w) & (py >= 0) & (py < h)
+        gi = np.broadcast_to(g[:, None], ok.shape)[ok]
+        pair_pt.append(gi)
+        pair_pix.append((py * w + px)[ok])
+        pair_dx.append(dx[ok])
+        pair_dy.append(dy[ok])
+    empty = SplatResult(np.zeros((h, w, cols.shape[1]), np.float32), np.zeros((h, w), np.float32),
+                        np.zeros((h, w), bool), np.zeros((h, w), np.float32), np.full((h, w), -1, np.int32))
+    if not pair_pt or sum(len(p) for p in pair_pt) == 0:
+        return empty
+    pp = np.concatenate(pair_pt)
+    pix = np.concatenate(pair_pix)
+    dx = np.concatenate(pair_dx).astype(np.float32)
+    dy = np.concatenate(pair_dy).astype(np.float32)
+
+    # depth of each pair: the surfel's tangent plane along the pixel's ray (falls back to the point depth at grazing)
+    zp = z[pp]
+    if nc is not None and settings.radius_scale > 0:
+        pxc = (pix % w).astype(np.float32) + 0.5
+        pyc = (pix // w).astype(np.float32) + 0.5
+        rx = (pxc - k.cx) / k.fx
+        ry = (pyc - k.cy) / k.fy
+        n = nc[pp]
+        denom = n[:, 0] * rx + n[:, 1] * ry + n[:, 2]
+        numer = np.einsum("ij,ij->i", n, pc[pp])
+        ok = np.abs(denom) > 0.25 * np.sqrt(rx * rx + ry * ry + 1.0)
+        zplane = np.where(ok, numer / np.where(ok, denom, 1.0), zp)
+        zp = np.where(np.abs(zplane - zp) < 2.0 * r_px[pp] * zp / k.fx, zplane, zp).astype(np.float32)
+
+    # pass 1: z-buffer
+    zmin = np.full(n_pix, np.inf, dtype=np.float32)
+    np.minimum.at(zmin, pix, zp)
+    front = (zp <= zmin[pix] + settings.depth_tolerance) & facing[idx[pp]]
+    pp, pix, dx, dy, zp = pp[front], pix[front], dx[front], dy[front], zp[front]
+
+    # pass 2: resampling of the front layer with a tent (bilinear) kernel whose support is the point spacing:
+    # on a regular grid of points this is exactly bilinear interpolation, and a point at a pixel centre
+    # reproduces itself (no blur on an identity warp)
+    s = np.maximum(r_px[pp], 1.0) if settings.radius_scale > 0 else np.full(len(pp), 1.0, np.float32)
+    wgt = (np.maximum(0.0, 1.0 - np.abs(dx) / s) * np.maximum(0.0, 1.0 - np.abs(dy) / s)).astype(np.float64)
+    wgt = np.maximum(wgt, 1e-6)  # a pair inside the support always counts a little
+    wsum = np.bincount(pix, weights=wgt, minlength=n_pix)
+    acc_z = np.bincount(pix, weights=wgt * zp, minlength=n_pix)
+    src_cols = cols[idx[pp]]
+    acc_c = np.stack([np.bincount(pix, weights=wgt * src_cols[:, c], minlength=n_pix) for c in range(cols.shape[1])], 1)
+    known = wsum > 0
+    if settings.coverage_test and settings.radius_scale > 0:
+        # point minus pixel centre = (-dx, -dy); a point at the centre itself counts on every side
+        at_centre = (dx * dx + dy * dy) < 1e-4  # a point (almost) exactly at the centre: the identity warp
+        near = (np.abs(dx) < settings.coverage_radius_px) & (np.abs(dy) < settings.coverage_radius_px)
+        quad = np.ones(n_pix, dtype=bool)
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                side = at_centre | (near & ((-dx) * sx >= 0) & ((-dy) * sy >= 0))
+                quad &= np.bincount(pix[side], minlength=n_pix) > 0
+        known &= quad
+        # one pixel of margin towards pixels no surfel reaches at all (background): a silhouette seen from a new
+        # angle ends somewhere between two rows of surfels, so the outermost row of pixels is not trusted
+        uncovered = (wsum == 0).reshape(h, w)
+        margin = np.zeros((h, w), bool)
+        margin[1:, :] |= uncovered[:-1, :]
+        margin[:-1, :] |= uncovered[1:, :]
+        margin[:, 1:] |= uncovered[:, :-1]
+        margin[:, :-1] |= uncovered[:, 1:]
+        known &= ~margin.reshape(-1)
+    # nearest front point per pixel (provenance): the pair whose distance equals the per-pixel minimum
+    d2 = dx * dx + dy * dy
+    d2min = np.full(n_pix, np.inf, dtype=np.float32)
+    np.minimum.at(d2min, pix, d2)
+    nearest = d2 == d2min[pix]
+    source = np.full(n_pix, -1, dtype=np.int32)
+    source[pix[nearest]] = idx[pp[nearest]]
+    safe = np.where(known, wsum, 1.0)
+    rgb = np.where(known[:, None], acc_c / safe[:, None], 0.0).astype(np.float32)
+    depth = np.where(known, acc_z / safe, 0.0).astype(np.float32)
+    source = np.where(known, source, -1)
+    return SplatResult(rgb.reshape(h, w, -1), depth.reshape(h, w), known.reshape(h, w),
+                       wsum.reshape(h, w).astype(np.float32), source.reshape(h, w))
