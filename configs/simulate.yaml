@@ -24,8 +24,9 @@ progressive:
   depth_edge_threshold: 0.03
   min_hole_px: 20
   free_space_check: true       # known only where the ray crosses space earlier views saw empty
-  free_space_samples: 24
+  free_space_samples: 16
   free_space_margin: 0.02
+  free_space_reach: 0.6
   free_space_tolerance: 0.005
   clip_far_depth: true         # at the steps below, merge only depth nearer than the origin
   clip_far_azimuths_deg: [120.0, -120.0]

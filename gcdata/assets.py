@@ -86,7 +86,9 @@ class GarmentAsset:
 
 
 def apply_transform(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
-    return points @ matrix[:3, :3].T + matrix[:3, 3]
+    from .camera import transform_points
+
+    return transform_points(matrix, points)
 
 
 def asset_id_for(path: Path, root: Path | None = None) -> str:

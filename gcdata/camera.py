@@ -105,8 +105,7 @@ class Camera:
 
     # -- projection ---------------------------------------------------------------------------------------------
     def world_to_camera(self, points: np.ndarray) -> np.ndarray:
-        w2c = self.w2c
-        return points @ w2c[:3, :3].T + w2c[:3, 3]
+        return transform_points(self.w2c, points)
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World points (N,3) -> pixel coordinates (N,2) (continuous, corner convention) and z-depth (N,)."""
@@ -134,7 +133,7 @@ class Camera:
     def unproject(self, pixels: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Pixel coordinates (...,2) and z-depth (...) -> world points (...,3)."""
         pc = self.camera_directions(pixels) * np.asarray(depth)[..., None]
-        return pc @ self.c2w[:3, :3].T + self.c2w[:3, 3]
+        return transform_points(self.c2w, pc)
 
     def unproject_depth_map(self, depth: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every masked pixel of a z-depth map -> (world points (N,3), pixel indices (N,2) as (row, col))."""
@@ -147,7 +146,7 @@ class Camera:
     def rays(self) -> tuple[np.ndarray, np.ndarray]:
         """One primary ray through every pixel centre: origins (H*W,3), unit directions (H*W,3), row-major."""
         d_cam = self.camera_directions(self.pixel_centers()).reshape(-1, 3)
-        d = d_cam @ self.c2w[:3, :3].T
+        d = transform_points(self.c2w[:3, :3], d_cam)
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         o = np.broadcast_to(self.center, d.shape).copy()
         return o, d
@@ -167,6 +166,22 @@ class Camera:
         if "w2c_opencv" in d and not np.allclose(cam.w2c, np.array(d["w2c_opencv"]), atol=1e-6):
             raise ValueError("c2w_opencv and w2c_opencv are not inverse to each other")
         return cam
+
+
+def transform_points(m: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply the affine part of a 4x4 (or a 3x3 linear map) to points (...,3).
+
+    Written out per coordinate instead of ``points @ R.T``: a (N,3)x(3,3) product gains nothing from BLAS, and
+    OpenBLAS threads stall badly on such skinny products when the machine is busy."""
+    m = np.asarray(m)
+    p = np.asarray(points)
+    r = m[:3, :3]
+    out = np.empty(p.shape, dtype=np.result_type(p.dtype, np.float32))
+    for i in range(3):
+        out[..., i] = p[..., 0] * r[i, 0] + p[..., 1] * r[i, 1] + p[..., 2] * r[i, 2]
+        if m.shape[0] == 4:
+            out[..., i] += m[i, 3]
+    return out
 
 
 def invert_rigid(m: np.ndarray) -> np.ndarray:

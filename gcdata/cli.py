@@ -69,6 +69,60 @@ def cmd_samples(args) -> int:
     return 0
 
 
+@command("simulate", "replay progressive inference on rendered ground truth and write training pairs")
+def cmd_simulate(args) -> int:
+    from .simulate_job import load_simulate_config, simulate_dataset
+
+    overrides = {"task": args.task, "trajectory": args.trajectory, "step_deg": args.step_deg,
+                 "random_views": args.random_views, "seed": args.seed, "force": args.force,
+                 "report_samples": args.report_samples}
+    for name in ("outlier_removal", "open_hole_detection", "clip_far_depth", "cull_backfaces", "free_space_check"):
+        v = getattr(args, name)
+        if v is not None:
+            overrides[f"progressive.{name}"] = v
+    if args.splat_radius_scale is not None:
+        overrides["progressive.splat_radius_scale"] = args.splat_radius_scale
+    cfg = load_simulate_config(args.config, overrides)
+    summary = simulate_dataset(args.render_dir, args.out, cfg, show_progress=not args.quiet)
+    print(summary.text())
+    return 0 if summary.ok else 1
+
+
+def _add_simulate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("render_dir", type=Path, help="output folder of `gcdata render`")
+    p.add_argument("out", type=Path, help="output folder for the pairs")
+    p.add_argument("--config", type=Path, default=None, help="YAML config (default: configs/simulate.yaml)")
+    p.add_argument("--task", choices=["recon"], help="pair type (key: task)")
+    p.add_argument("--trajectory", choices=["zigzag", "circular"], help="(key: trajectory)")
+    p.add_argument("--step-deg", type=float, dest="step_deg", help="trajectory step in degrees (key: step_deg)")
+    p.add_argument("--random-views", type=int, dest="random_views", help="(key: random_views)")
+    p.add_argument("--seed", type=int, help="(key: seed)")
+    p.add_argument("--force", action="store_true", default=None, help="redo complete assets (key: force)")
+    p.add_argument("--report-samples", type=int, dest="report_samples",
+                   help="surface samples of the Chamfer/coverage report, 0 = none (key: report_samples)")
+    p.add_argument("--splat-radius-scale", type=float, dest="splat_radius_scale",
+                   help="(key: progressive.splat_radius_scale)")
+    for name in ("outlier_removal", "open_hole_detection", "clip_far_depth", "cull_backfaces", "free_space_check"):
+        flag = name.replace("_", "-")
+        p.add_argument(f"--{flag}", dest=name, action="store_true", default=None, help=f"(key: progressive.{name})")
+        p.add_argument(f"--no-{flag}", dest=name, action="store_false", help=f"(key: progressive.{name})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+@command("preview", "write a contact sheet (PNG) of every step of one simulated asset")
+def cmd_preview(args) -> int:
+    from .layout import LayoutError
+    from .preview import contact_sheet
+
+    try:
+        out = contact_sheet(args.pair_dir, args.out)
+    except LayoutError as e:
+        print(f"gcdata preview: {e}", file=sys.stderr)
+        return 1
+    print(out)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gcdata", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -77,9 +131,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("samples", help=COMMANDS["samples"][1])
     p.add_argument("out", type=Path)
     p.add_argument("--seed", type=int, default=0)
-    for name, (fn, help_text) in COMMANDS.items():
-        if name not in ("render", "samples"):
-            fn.add_arguments(sub.add_parser(name, help=help_text))
+    _add_simulate_args(sub.add_parser("simulate", help=COMMANDS["simulate"][1]))
+    p = sub.add_parser("preview", help=COMMANDS["preview"][1])
+    p.add_argument("pair_dir", type=Path, help="PAIRS/ASSET folder written by `gcdata simulate`")
+    p.add_argument("--out", type=Path, default=None, help="PNG path (default: PAIR_DIR/preview.png)")
     return parser
 
 

@@ -39,9 +39,18 @@ class PointCloud:
 def depth_normals(camera: Camera, depth: np.ndarray, mask: np.ndarray, max_jump: float = 0.02) -> np.ndarray:
     """World-space unit normals (H,W,3) from a z-depth map by central differences of the unprojected points
     (one-sided where a neighbour is missing or across a depth jump > ``max_jump``), facing the camera."""
+    full_mask = mask.astype(bool)
+    out = np.zeros(depth.shape + (3,), dtype=np.float32)
+    rows, cols = np.nonzero(full_mask)
+    if len(rows) == 0:
+        return out
+    # work on the mask's bounding box (plus one pixel): the garment covers a small part of the frame
+    r0, r1 = max(rows.min() - 1, 0), min(rows.max() + 2, depth.shape[0])
+    c0, c1 = max(cols.min() - 1, 0), min(cols.max() + 2, depth.shape[1])
+    depth = depth[r0:r1, c0:c1]
+    valid = full_mask[r0:r1, c0:c1]
     h, w = depth.shape
-    pts = camera.unproject(camera.pixel_centers(), depth.astype(np.float64))  # (H,W,3) world
-    valid = mask.astype(bool)
+    pts = camera.unproject(camera.pixel_centers()[r0:r1, c0:c1], depth.astype(np.float64))  # (h,w,3) world
 
     def diff(axis: int) -> np.ndarray:
         fwd = np.zeros_like(pts)
@@ -73,7 +82,8 @@ def depth_normals(camera: Camera, depth: np.ndarray, mask: np.ndarray, max_jump:
     flip = np.sum(n * view, axis=-1) > 0
     n[flip] *= -1.0
     n[~valid] = 0.0
-    return n.astype(np.float32)
+    out[r0:r1, c0:c1] = n
+    return out
 
 
 def from_view(camera: Camera, rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, step: int,

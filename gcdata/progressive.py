@@ -44,8 +44,9 @@ class ProgressiveConfig:
     depth_edge_threshold: float = 0.03  # depth jump (normalised units) between neighbours that makes an edge
     min_hole_px: int = 20
     free_space_check: bool = True  # known only where the ray to the pixel crosses space earlier views saw empty
-    free_space_samples: int = 24
+    free_space_samples: int = 16
     free_space_margin: float = 0.02  # normalised units in front of the surface left unchecked
+    free_space_reach: float = 0.6  # how far in front of the surface the ray is checked (normalised units)
     free_space_tolerance: float = 0.005
     clip_far_depth: bool = True
     clip_far_azimuths_deg: list[float] = field(default_factory=lambda: [120.0, -120.0])
@@ -122,7 +123,7 @@ def fit_scale_shift(src: np.ndarray, dst: np.ndarray) -> tuple[float, float]:
 
 
 def unseen_occlusion(camera: Camera, depth: np.ndarray, known: np.ndarray, history: list[tuple[Camera, np.ndarray, np.ndarray]],
-                     samples: int, margin: float, tolerance: float, reach: float = 1.2) -> np.ndarray:
+                     samples: int, margin: float, tolerance: float, reach: float = 0.6) -> np.ndarray:
     """Known pixels whose ray, on its way to the warped surface, passes through space that no earlier view saw
     to be empty: a surface nobody has observed yet may hide the warped point there (e.g. the back of a near leg
     in front of the far leg at a +-120 degree step). Returns the pixels to drop from the known mask.
@@ -139,16 +140,18 @@ def unseen_occlusion(camera: Camera, depth: np.ndarray, known: np.ndarray, histo
     zs = np.maximum(z[:, None] - reach, 1e-3) * (1 - t[None, :]) + (z[:, None] - margin) * t[None, :]  # (N,S)
     pts = camera.unproject(np.repeat(pix[:, None, :], samples, axis=1), zs).reshape(-1, 3)
     free = np.zeros(len(pts), dtype=bool)
-    for cam, d, m in history:
-        uv, zc = cam.project(pts)
+    pending = np.arange(len(pts))
+    for cam, d, m in reversed(history):  # the latest views are the likeliest to clear a sample: test them first
+        if len(pending) == 0:
+            break
+        uv, zc = cam.project(pts[pending])
         c = np.floor(uv[:, 0]).astype(np.int64)
         r = np.floor(uv[:, 1]).astype(np.int64)
         inside = (c >= 0) & (c < cam.width) & (r >= 0) & (r < cam.height) & (zc > 0)
-        seen_empty = ~inside
         ci, ri = np.clip(c, 0, cam.width - 1), np.clip(r, 0, cam.height - 1)
-        observed = m[ri, ci]
-        seen_empty |= inside & (~observed | (zc < d[ri, ci] - tolerance))
-        free |= seen_empty
+        seen_empty = ~inside | ~m[ri, ci] | (zc < d[ri, ci] - tolerance)
+        free[pending[seen_empty]] = True
+        pending = pending[~seen_empty]
     blocked = ~free.reshape(len(rows), samples).all(axis=1)
     out = np.zeros_like(known)
     out[rows[blocked], cols[blocked]] = True
@@ -212,11 +215,10 @@ class ProgressiveEngine:
         warped = splat(c.xyz, c.rgb, c.normal, c.radius, view.camera, cfg.splat_settings())
         if cfg.free_space_check:
             drop = unseen_occlusion(view.camera, warped.depth, warped.mask, self.history, cfg.free_space_samples,
-                                    cfg.free_space_margin, cfg.free_space_tolerance)
+                                    cfg.free_space_margin, cfg.free_space_tolerance, cfg.free_space_reach)
             warped.mask &= ~drop
             warped.depth[drop] = 0.0
             warped.rgb[drop] = 0.0
-            warped.source[drop] = -1
         R, T = relative_pose(self.anchor.camera, view.camera)
         target = self.completion.complete(StepInput(index, view, warped, self.anchor_rgb, R, T))
         rec = StepRecord(index, view, warped, R, T, target, np.zeros_like(target.mask))

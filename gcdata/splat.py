@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Camera
+from .camera import Camera, transform_points
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,6 @@ class SplatResult:
     depth: np.ndarray  # (H,W) float32 z-depth, 0 where not known
     mask: np.ndarray  # (H,W) bool, known pixels
     weight: np.ndarray  # (H,W) float32, sum of resampling weights
-    source: np.ndarray  # (H,W) int32 index of the front point nearest the pixel centre, -1 where not known
 
 
 def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, radii: np.ndarray | None,
@@ -59,11 +58,11 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
     if cols.ndim == 1:
         cols = cols[:, None]
     w2c = camera.w2c.astype(np.float32)
-    pc = pts @ w2c[:3, :3].T + w2c[:3, 3]
+    pc = transform_points(w2c, pts)
     keep = pc[:, 2] > settings.near
     nc = None
     if normals is not None:
-        nc = np.asarray(normals, dtype=np.float32) @ w2c[:3, :3].T  # camera-space normals
+        nc = transform_points(w2c[:3, :3], np.asarray(normals, dtype=np.float32))  # camera-space normals
     facing = np.ones(len(pts), dtype=bool)
     if nc is not None and settings.cull_backfaces:
         # camera-space direction camera->point is pc itself; facing away when the normal points along it.
@@ -87,31 +86,35 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
     if nc is not None:
         nc = nc[idx]
 
-    # -- (point, pixel) pairs, grouped by window half-width so each group is one dense array -------------------
+    # -- (point, pixel) pairs: the pixels whose centres lie within the support s of a point (|dx|, |dy| < s) start at
+    # column ceil(u - s - 0.5) and number at most ceil(2 s) per axis; grouping points by that count keeps every
+    # group one dense array with few wasted candidates (2 x 2 for s <= 1)
     pair_pt, pair_pix, pair_dx, pair_dy = [], [], [], []
-    half = np.ceil(np.maximum(r_px, 1.0)).astype(np.int32) if settings.radius_scale > 0 else np.zeros(len(idx), np.int32)
-    bu, bv = np.floor(u).astype(np.int32), np.floor(v).astype(np.int32)
-    for kk in np.unique(half):
-        g = np.nonzero(half == kk)[0]
-        offs = np.arange(-kk, kk + 1, dtype=np.int32)
+    if settings.radius_scale > 0:
+        supp = np.maximum(r_px, 1.0)
+        width = np.ceil(2.0 * supp).astype(np.int32)
+        bu = np.ceil(u - supp - 0.5).astype(np.int32)
+        bv = np.ceil(v - supp - 0.5).astype(np.int32)
+    else:  # nearest pixel only: the pixel that contains the point
+        supp = np.full(len(u), np.inf, np.float32)
+        width = np.ones(len(u), np.int32)
+        bu, bv = np.floor(u).astype(np.int32), np.floor(v).astype(np.int32)
+    for n_w in np.unique(width):
+        g = np.nonzero(width == n_w)[0]
+        offs = np.arange(n_w, dtype=np.int32)
         ox, oy = np.meshgrid(offs, offs)
-        ox, oy = ox.ravel(), oy.ravel()
-        px = bu[g, None] + ox[None, :]
-        py = bv[g, None] + oy[None, :]
-        dx = px + 0.5 - u[g, None]  # pixel centre minus point, pixels
-        dy = py + 0.5 - v[g, None]
-        if settings.radius_scale > 0:
-            rr = np.maximum(r_px[g, None], 1.0)
-            ok = (np.abs(dx) < rr) & (np.abs(dy) < rr) & (px >= 0) & (px < w) & (py >= 0) & (py < h)
-        else:  # nearest pixel only: the pixel that contains the point
-            ok = (px >= 0) & (px < w) & (py >= 0) & (py < h)
-        gi = np.broadcast_to(g[:, None], ok.shape)[ok]
-        pair_pt.append(gi)
+        px = bu[g, None] + ox.ravel()[None, :]
+        py = bv[g, None] + oy.ravel()[None, :]
+        dx = (px + 0.5 - u[g, None]).astype(np.float32)  # pixel centre minus point, pixels
+        dy = (py + 0.5 - v[g, None]).astype(np.float32)
+        sg = supp[g, None]
+        ok = (np.abs(dx) < sg) & (np.abs(dy) < sg) & (px >= 0) & (px < w) & (py >= 0) & (py < h)
+        pair_pt.append(np.broadcast_to(g[:, None], ok.shape)[ok])
         pair_pix.append((py * w + px)[ok])
         pair_dx.append(dx[ok])
         pair_dy.append(dy[ok])
     empty = SplatResult(np.zeros((h, w, cols.shape[1]), np.float32), np.zeros((h, w), np.float32),
-                        np.zeros((h, w), bool), np.zeros((h, w), np.float32), np.full((h, w), -1, np.int32))
+                        np.zeros((h, w), bool), np.zeros((h, w), np.float32))
     if not pair_pt or sum(len(p) for p in pair_pt) == 0:
         return empty
     pp = np.concatenate(pair_pt)
@@ -119,19 +122,20 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
     dx = np.concatenate(pair_dx).astype(np.float32)
     dy = np.concatenate(pair_dy).astype(np.float32)
 
-    # depth of each pair: the surfel's tangent plane along the pixel's ray (falls back to the point depth at grazing)
+    # depth of each pair: the surfel's tangent plane along the pixel's ray. With the pixel's ray (rx, ry, 1) =
+    # the point's own ray + (dx/fx, dy/fy, 0), the plane depth is z / (1 + gx dx + gy dy), with per-point
+    # gx = n_x / (fx n.ray), gy = n_y / (fy n.ray); grazing surfels and implausible extrapolations keep z
     zp = z[pp]
     if nc is not None and settings.radius_scale > 0:
-        pxc = (pix % w).astype(np.float32) + 0.5
-        pyc = (pix // w).astype(np.float32) + 0.5
-        rx = (pxc - k.cx) / k.fx
-        ry = (pyc - k.cy) / k.fy
-        n = nc[pp]
-        denom = n[:, 0] * rx + n[:, 1] * ry + n[:, 2]
-        numer = np.einsum("ij,ij->i", n, pc[pp])
-        ok = np.abs(denom) > 0.25 * np.sqrt(rx * rx + ry * ry + 1.0)
-        zplane = np.where(ok, numer / np.where(ok, denom, 1.0), zp)
-        zp = np.where(np.abs(zplane - zp) < 2.0 * r_px[pp] * zp / k.fx, zplane, zp).astype(np.float32)
+        ray = pc / z[:, None]
+        nd = np.einsum("ij,ij->i", nc, ray)
+        ok = np.abs(nd) > 0.25 * np.linalg.norm(ray, axis=1)
+        safe = np.where(ok, nd, 1.0)
+        gx = np.where(ok, nc[:, 0] / (k.fx * safe), 0.0).astype(np.float32)
+        gy = np.where(ok, nc[:, 1] / (k.fy * safe), 0.0).astype(np.float32)
+        t = gx[pp] * dx + gy[pp] * dy
+        t = np.where(np.abs(t) < 2.0 * r_px[pp] / k.fx, t, 0.0)
+        zp = (zp / (1.0 + t)).astype(np.float32)
 
     # pass 1: z-buffer
     zmin = np.full(n_pix, np.inf, dtype=np.float32)
@@ -139,27 +143,30 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
     front = (zp <= zmin[pix] + settings.depth_tolerance) & facing[idx[pp]]
     pp, pix, dx, dy, zp = pp[front], pix[front], dx[front], dy[front], zp[front]
 
-    # pass 2: resampling of the front layer with a tent (bilinear) kernel whose support is the point spacing:
-    # on a regular grid of points this is exactly bilinear interpolation, and a point at a pixel centre
-    # reproduces itself (no blur on an identity warp)
-    s = np.maximum(r_px[pp], 1.0) if settings.radius_scale > 0 else np.full(len(pp), 1.0, np.float32)
-    wgt = (np.maximum(0.0, 1.0 - np.abs(dx) / s) * np.maximum(0.0, 1.0 - np.abs(dy) / s)).astype(np.float64)
-    wgt = np.maximum(wgt, 1e-6)  # a pair inside the support always counts a little
+    # pass 2: resampling of the front layer with a one-pixel tent (bilinear) kernel: on a regular grid of points
+    # this is exactly bilinear interpolation, and a point at a pixel centre reproduces itself (no blur on an
+    # identity warp, so a view's CVCS against itself is 1)
+    tent = lambda sup: np.maximum(0.0, 1.0 - np.abs(dx) / sup) * np.maximum(0.0, 1.0 - np.abs(dy) / sup)
+    wgt = tent(1.0).astype(np.float64)
+    if settings.radius_scale > 0:
+        # pixels that no point reaches within one pixel (magnified regions) still get a colour, from the wider
+        # support of their surfels, with weights too small to matter anywhere a one-pixel neighbour exists
+        wgt += 1e-6 * tent(supp[pp]) + 1e-9
     wsum = np.bincount(pix, weights=wgt, minlength=n_pix)
     acc_z = np.bincount(pix, weights=wgt * zp, minlength=n_pix)
     src_cols = cols[idx[pp]]
     acc_c = np.stack([np.bincount(pix, weights=wgt * src_cols[:, c], minlength=n_pix) for c in range(cols.shape[1])], 1)
     known = wsum > 0
     if settings.coverage_test and settings.radius_scale > 0:
-        # point minus pixel centre = (-dx, -dy); a point at the centre itself counts on every side
-        at_centre = (dx * dx + dy * dy) < 1e-4  # a point (almost) exactly at the centre: the identity warp
+        # each front pair votes for the quadrant (of the pixel centre) its point lies in; a pixel is surrounded when
+        # all four quadrants have a vote. A point exactly at the centre (the identity warp) votes for all four.
         near = (np.abs(dx) < settings.coverage_radius_px) & (np.abs(dy) < settings.coverage_radius_px)
-        quad = np.ones(n_pix, dtype=bool)
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                side = at_centre | (near & ((-dx) * sx >= 0) & ((-dy) * sy >= 0))
-                quad &= np.bincount(pix[side], minlength=n_pix) > 0
-        known &= quad
+        quad = (dx <= 0).astype(np.int64) + 2 * (dy <= 0).astype(np.int64)  # point right of / below the centre
+        votes = pix[near].astype(np.int64) * 4 + quad[near]
+        centre = pix[(dx * dx + dy * dy) < 1e-4].astype(np.int64) * 4
+        votes = np.concatenate([votes, centre, centre + 1, centre + 2, centre + 3])
+        quadrants = np.bincount(votes, minlength=4 * n_pix).reshape(n_pix, 4) > 0
+        known &= quadrants.all(axis=1)
         # one pixel of margin towards pixels no surfel reaches at all (background): a silhouette seen from a new
         # angle ends somewhere between two rows of surfels, so the outermost row of pixels is not trusted
         uncovered = (wsum == 0).reshape(h, w)
@@ -169,16 +176,8 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
         margin[:, 1:] |= uncovered[:, :-1]
         margin[:, :-1] |= uncovered[:, 1:]
         known &= ~margin.reshape(-1)
-    # nearest front point per pixel (provenance): the pair whose distance equals the per-pixel minimum
-    d2 = dx * dx + dy * dy
-    d2min = np.full(n_pix, np.inf, dtype=np.float32)
-    np.minimum.at(d2min, pix, d2)
-    nearest = d2 == d2min[pix]
-    source = np.full(n_pix, -1, dtype=np.int32)
-    source[pix[nearest]] = idx[pp[nearest]]
     safe = np.where(known, wsum, 1.0)
     rgb = np.where(known[:, None], acc_c / safe[:, None], 0.0).astype(np.float32)
     depth = np.where(known, acc_z / safe, 0.0).astype(np.float32)
-    source = np.where(known, source, -1)
     return SplatResult(rgb.reshape(h, w, -1), depth.reshape(h, w), known.reshape(h, w),
-                       wsum.reshape(h, w).astype(np.float32), source.reshape(h, w))
+                       wsum.reshape(h, w).astype(np.float32))
