@@ -17,8 +17,8 @@ progressive:
   align_depth: true            # scale/shift fit of new depth to the warped depth on the overlap
   min_overlap_px: 200
   outlier_removal: true        # statistical outlier removal of new points
-  outlier_k: 8
-  outlier_std_ratio: 2.5
+  outlier_k: 20
+  outlier_std_ratio: 1.5
   open_hole_detection: true    # regions seen through openings are not merged
   open_hole_epsilon: 0.85
   depth_edge_threshold: 0.03

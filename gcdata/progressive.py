@@ -37,8 +37,8 @@ class ProgressiveConfig:
     align_depth: bool = True  # scale/shift fit of new depth to the warped depth on the overlap
     min_overlap_px: int = 200
     outlier_removal: bool = True
-    outlier_k: int = 8
-    outlier_std_ratio: float = 2.5
+    outlier_k: int = 20
+    outlier_std_ratio: float = 1.5
     open_hole_detection: bool = True
     open_hole_epsilon: float = 0.85  # fraction of boundary pixels nearer than the region's mean depth
     depth_edge_threshold: float = 0.03  # depth jump (normalised units) between neighbours that makes an edge
@@ -164,15 +164,18 @@ def open_holes(depth: np.ndarray, mask: np.ndarray, candidate: np.ndarray, epsil
     ``epsilon`` of the boundary pixels are nearer than the region's mean depth -- the inside of a garment seen
     through an opening (neck, sleeve, hem)."""
     d = np.where(mask, depth, 1e6)  # background: far away, so every silhouette is an edge
+    # an edge pixel is the *nearer* side of a depth jump (the occluding rim); the far side stays with its region
     edge = np.zeros_like(mask)
     for axis in (0, 1):
-        jump = np.abs(np.diff(d, axis=axis)) > edge_threshold
+        a = d[:-1] if axis == 0 else d[:, :-1]
+        b = d[1:] if axis == 0 else d[:, 1:]
+        jump = np.abs(b - a) > edge_threshold
         if axis == 0:
-            edge[1:] |= jump
-            edge[:-1] |= jump
+            edge[:-1] |= jump & (a < b)
+            edge[1:] |= jump & (b < a)
         else:
-            edge[:, 1:] |= jump
-            edge[:, :-1] |= jump
+            edge[:, :-1] |= jump & (a < b)
+            edge[:, 1:] |= jump & (b < a)
     regions, n = ndimage.label(candidate & ~edge)
     holes = np.zeros_like(mask)
     if n == 0:

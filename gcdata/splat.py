@@ -126,6 +126,7 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
     # the point's own ray + (dx/fx, dy/fy, 0), the plane depth is z / (1 + gx dx + gy dy), with per-point
     # gx = n_x / (fx n.ray), gy = n_y / (fy n.ray); grazing surfels and implausible extrapolations keep z
     zp = z[pp]
+    zbuf = zp  # what the z-buffer compares: an extrapolated surfel never claims to be nearer than its own centre
     if nc is not None and settings.radius_scale > 0:
         ray = pc / z[:, None]
         nd = np.einsum("ij,ij->i", nc, ray)
@@ -136,11 +137,12 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
         t = gx[pp] * dx + gy[pp] * dy
         t = np.where(np.abs(t) < 2.0 * r_px[pp] / k.fx, t, 0.0)
         zp = (zp / (1.0 + t)).astype(np.float32)
+        zbuf = np.maximum(zp, zbuf)
 
     # pass 1: z-buffer
     zmin = np.full(n_pix, np.inf, dtype=np.float32)
-    np.minimum.at(zmin, pix, zp)
-    front = (zp <= zmin[pix] + settings.depth_tolerance) & facing[idx[pp]]
+    np.minimum.at(zmin, pix, zbuf)
+    front = (zbuf <= zmin[pix] + settings.depth_tolerance) & facing[idx[pp]]
     pp, pix, dx, dy, zp = pp[front], pix[front], dx[front], dy[front], zp[front]
 
     # pass 2: resampling of the front layer with a one-pixel tent (bilinear) kernel: on a regular grid of points
