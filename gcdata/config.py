@@ -59,7 +59,8 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
             return value
-        return from_mapping(tp, value, where)
+        source, _, key = where.rpartition(": key ")
+        return from_mapping(tp, value, source, prefix=key.strip("'") + ".")
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: must be true or false, got {value!r}")
@@ -79,17 +80,19 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
     return value
 
 
-def from_mapping(cls: type[T], data: dict, source: str = "config") -> T:
-    """Build dataclass ``cls`` from a mapping, naming ``source`` and the key in every error."""
+def from_mapping(cls: type[T], data: dict, source: str = "config", prefix: str = "") -> T:
+    """Build dataclass ``cls`` from a mapping, naming ``source`` and the key in every error (``prefix`` names the
+    section of a nested one, e.g. ``progressive.``)."""
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}: must be a mapping of keys to values, got {data!r}")
+        raise ConfigError(f"{source}: key {prefix.rstrip('.')!r} must be a mapping of keys to values, got {data!r}"
+                          if prefix else f"{source}: must be a mapping of keys to values, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ConfigError(f"{source}: unknown key {unknown[0]!r}; known keys: {', '.join(sorted(fields))}")
-    kwargs = {k: _check_type(v, hints[k], f"{source}: key {k!r}" if ": key" not in source else f"{source}.{k}")
-              for k, v in data.items()}
+        raise ConfigError(f"{source}: unknown key {prefix + unknown[0]!r}; known keys: "
+                          f"{', '.join(prefix + k for k in sorted(fields))}")
+    kwargs = {k: _check_type(v, hints[k], f"{source}: key {prefix + k!r}") for k, v in data.items()}
     try:
         obj = cls(**kwargs)
     except (TypeError, ValueError) as e:

@@ -264,3 +264,43 @@ def test_workers_give_the_same_bytes(tmp_path):
     assert s1.ok and s2.ok and sorted(s1.rendered) == sorted(s2.rendered)
     for p in (tmp_path / "w1").rglob("*.png"):
         assert p.read_bytes() == (tmp_path / "w2" / p.relative_to(tmp_path / "w1")).read_bytes()
+
+
+def _children(pid: int) -> list[int]:
+    import os
+
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d))
+    return out
+
+
+def test_a_killed_worker_loses_only_its_asset(tmp_path):
+    """SIGKILL one worker process mid-batch: that asset is reported failed, every other asset completes."""
+    require_shared()
+    import os
+    import signal
+
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "gcdata.cli", "render", str(ASSETS / "garments"), str(out), "--resolution", "64",
+           "--spp", "2", "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    killed = None
+    deadline = time.time() + 120
+    while killed is None and time.time() < deadline and proc.poll() is None:
+        kids = [k for k in _children(proc.pid) if "spawn_main" in open(f"/proc/{k}/cmdline").read().replace("\0", " ")]
+        if kids and list(out.glob("*/rgb/*.png")):
+            killed = kids[0]
+            os.kill(killed, signal.SIGKILL)
+        time.sleep(0.05)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert killed is not None, "no worker seen"
+    assert proc.returncode == 1, stdout + stderr
+    assert "11 rendered" in stdout and "1 failed" in stdout and "worker process died" in stdout, stdout
+    assert len(list(out.glob("*/meta.json"))) == 11
