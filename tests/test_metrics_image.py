@@ -111,3 +111,16 @@ def test_image_metrics_records_options(lp):
     assert set(r) >= {"psnr", "ssim", "lpips", "options", "conventions"}
     assert r["options"]["background"] == "black" and r["options"]["resolution"] == [64, 64]
     assert r["options"]["region"] == "full_frame"
+
+
+def test_lpips_winograd_matches_direct_im2col(lp):
+    # the fast (Winograd) convolutions against plain im2col ones, on several sizes in a row (buffer reuse across
+    # sizes whose padded buffers have the same shape: 64x72 then 33x47 once left stale activations in the border)
+    for shape, seed in [((64, 72, 3), 7), ((33, 47, 3), 8), ((97, 130, 3), 9), ((64, 72, 3), 10)]:
+        a, b = _pair(shape, seed, noise=0.2)
+        fast = lp.batch(a[None], b[None])
+        direct = lp.batch(a[None], b[None], direct=True)
+        assert np.abs(fast - direct).max() < 1e-6
+        for f, g in zip(lp.features(np.stack([a, b])), lp.features(np.stack([a, b]), direct=True)):
+            assert f.shape == g.shape
+            assert np.abs(f - g).max() <= 2e-5 * np.abs(g).max()

@@ -89,10 +89,8 @@ def load_weights(path: str | Path | None = None) -> dict:
 
 
 def _conv(x: np.ndarray, w2: np.ndarray, b: np.ndarray, k: int, stride: int, pad: int, ws: dict, key) -> np.ndarray:
-    """NHWC conv via im2col + one float32 matmul; ``w2`` is the (k*k*Cin, Cout) kernel (HWIO flattened). ReLU fused.
-
-    Buffers come from the workspace ``ws`` and are reused across calls of the same shape: fresh large arrays cost page
-    faults that were a third of the run time."""
+    """Direct NHWC conv via im2col + one float32 matmul; ``w2`` is the (k*k*Cin, Cout) kernel (HWIO flattened). ReLU
+    fused. Kept as the straightforward reference for the Winograd path (see tests)."""
     n, h, w, c = x.shape
     ho = (h + 2 * pad - k) // stride + 1
     wo = (w + 2 * pad - k) // stride + 1
@@ -114,14 +112,16 @@ def _conv(x: np.ndarray, w2: np.ndarray, b: np.ndarray, k: int, stride: int, pad
     return y.reshape(n, ho, wo, -1)
 
 
-def _maxpool3s2(x: np.ndarray) -> np.ndarray:
+def _maxpool3s2(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """3x3 stride-2 max-pool of NHWC ``x``, separable (rows then columns); written into ``out`` if given."""
     n, h, w, c = x.shape
     ho, wo = (h - 3) // 2 + 1, (w - 3) // 2 + 1
-    out = None
-    for i in range(3):
-        for j in range(3):
-            v = x[:, i:i + 2 * (ho - 1) + 1:2, j:j + 2 * (wo - 1) + 1:2]
-            out = v.copy() if out is None else np.maximum(out, v, out=out)
+    r = np.maximum(x[:, 0:2 * ho - 1:2], x[:, 1:2 * ho:2])
+    np.maximum(r, x[:, 2:2 * ho + 1:2], out=r)
+    if out is None:
+        out = np.empty((n, ho, wo, c), dtype=x.dtype)
+    np.maximum(r[:, :, 0:2 * wo - 1:2], r[:, :, 1:2 * wo:2], out=out)
+    np.maximum(out, r[:, :, 2:2 * wo + 1:2], out=out)
     return out
 
 
@@ -138,8 +138,115 @@ def _upsample_matrix(n_out: int, n_in: int) -> np.ndarray:
     return m
 
 
+def winograd_matrices(m: int, r: int, points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Toom-Cook matrices (AT (m, a), G (a, r), BT (a, a)), a = m + r - 1, of the Winograd minimal filtering
+    algorithm F(m, r) with the finite interpolation ``points`` plus the point at infinity:
+    ``y = AT [(G g) * (BT d)]`` is the 1-D correlation ``y_i = sum_k g_k d_{i+k}``. BT is solved for (float64)."""
+    a = m + r - 1
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) != a - 1:
+        raise ValueError(f"F({m},{r}) needs {a - 1} finite points")
+    at = np.zeros((m, a))
+    at[:, :a - 1] = p[None, :] ** np.arange(m)[:, None]
+    at[m - 1, a - 1] = 1.0
+    g = np.zeros((a, r))
+    for j in range(a - 1):
+        g[j] = p[j] ** np.arange(r) / np.prod([p[j] - p[l] for l in range(a - 1) if l != j])
+    g[a - 1, r - 1] = 1.0
+    rows = [(i, k) for i in range(m) for k in range(r)]
+    coef = np.array([at[i] * g[:, k] for i, k in rows])  # equations on the columns of BT
+    rhs = np.zeros((len(rows), a))
+    for q, (i, k) in enumerate(rows):
+        rhs[q, i + k] = 1.0
+    bt = np.linalg.lstsq(coef, rhs, rcond=None)[0]
+    if np.abs(coef @ bt - rhs).max() > 1e-9:
+        raise ValueError(f"no Winograd F({m},{r}) for points {points}")
+    return at, g, bt
+
+
+class _WinogradConv:
+    """Stride-1 conv + bias + ReLU of NHWC float32 input by Winograd F(m x m, r x r), as four float32 matmuls:
+    tiles (a*a, P*C) -> input transform kron(BT, BT) @ tiles -> a*a batched GEMMs (P, C) @ (C, Cout) with the
+    transformed kernel (computed in float64) -> output transform kron(AT, AT) @ . -> bias, ReLU.
+
+    The caller writes the zero-padded input into ``padded(...)``: (N, th*m + r - 1, tw*m + r - 1, C); the result
+    is (N, th*m, tw*m, Cout) (crop it to the true output size). F(4, 3) and F(4, 5) with points 0, +-1, +-2
+    (+-1/2) keep the float32 result within ~1e-5 (relative to the largest activation) of an exact conv."""
+
+    def __init__(self, w_hwio: np.ndarray, bias: np.ndarray, m: int, points):
+        r = w_hwio.shape[0]
+        at, g, bt = winograd_matrices(m, r, points)
+        self.m, self.r, self.a = m, r, m + r - 1
+        a = self.a
+        self.kb = np.kron(bt, bt).astype(np.float32)
+        self.ka = np.kron(at, at).astype(np.float32)
+        u = np.einsum("xi,ijco,yj->xyco", g, w_hwio.astype(np.float64), g)
+        self.u = np.ascontiguousarray(u.reshape(a * a, w_hwio.shape[2], w_hwio.shape[3]).astype(np.float32))
+        self.bias = np.asarray(bias, dtype=np.float32)
+        self.ws: dict = {}
+
+    def _buf(self, name, shape, zero=False):
+        b = self.ws.get(name)
+        if b is None or b.shape != shape:
+            b = self.ws[name] = (np.zeros if zero else np.empty)(shape, dtype=np.float32)
+        return b
+
+    def tiles_for(self, ho: int, wo: int) -> tuple[int, int]:
+        return -(-ho // self.m), -(-wo // self.m)
+
+    def padded(self, n: int, ho: int, wo: int, c: int) -> np.ndarray:
+        """The input buffer for an output of ho x wo; callers overwrite the input area and keep the rest zero."""
+        th, tw = self.tiles_for(ho, wo)
+        key = (n, ho, wo, c)  # not just the shape: the area written (and so the zero border) depends on ho, wo
+        if self.ws.get("xp_key") != key:
+            self.ws["xp_key"] = key
+            self.ws["xp"] = np.zeros((n, th * self.m + self.r - 1, tw * self.m + self.r - 1, c), dtype=np.float32)
+        return self.ws["xp"]
+
+    def __call__(self, xp: np.ndarray) -> np.ndarray:
+        m, r, a = self.m, self.r, self.a
+        n, hp, wp, c = xp.shape
+        th, tw = (hp - r + 1) // m, (wp - r + 1) // m
+        p, co = n * th * tw, self.u.shape[2]
+        sn, sh, sw, sc = xp.strides
+        tiles = np.lib.stride_tricks.as_strided(xp, (a, a, n, th, tw, c), (sh, sw, sn, m * sh, m * sw, sc),
+                                                writeable=False)
+        d = self._buf("d", (a * a, p * c))
+        np.copyto(d.reshape(a, a, n, th, tw, c), tiles)
+        v = self._buf("v", (a * a, p * c))
+        np.matmul(self.kb, d, out=v)
+        mo = self._buf("mo", (a * a, p, co))
+        np.matmul(v.reshape(a * a, p, c), self.u, out=mo)
+        y = self._buf("y", (m * m, p * co))
+        np.matmul(self.ka, mo.reshape(a * a, p * co), out=y)
+        out = self._buf("out", (n, th, m, tw, m, co))
+        np.add(y.reshape(m, m, n, th, tw, co).transpose(2, 3, 0, 4, 1, 5), self.bias, out=out)
+        out = out.reshape(n, th * m, tw * m, co)
+        np.maximum(out, 0.0, out=out)
+        return out
+
+
+# Winograd variants per layer: (output tile m, finite interpolation points). Layer 0 (11x11 stride 4) is first turned
+# into a 3x3 stride-1 conv over a 4x4 space-to-depth input (48 channels; the 12th kernel row/column is zero).
+_WINOGRAD = [(4, (0, 1, -1, 2, -2)), (4, (0, 1, -1, 2, -2, 0.5, -0.5)), (4, (0, 1, -1, 2, -2)),
+             (4, (0, 1, -1, 2, -2)), (4, (0, 1, -1, 2, -2))]
+
+
+def _space_to_depth_kernel(k: np.ndarray) -> np.ndarray:
+    """(11, 11, C, O) stride-4 kernel -> (3, 3, 16*C, O) stride-1 kernel over 4x4 space-to-depth blocks ordered
+    (row in block, column in block, channel)."""
+    kh, kw, c, o = k.shape
+    k12 = np.zeros((12, 12, c, o), dtype=np.float64)
+    k12[:kh, :kw] = k
+    return k12.reshape(3, 4, 3, 4, c, o).transpose(0, 2, 1, 3, 4, 5).reshape(3, 3, 16 * c, o)
+
+
 class LPIPS:
-    """LPIPS v0.1 AlexNet. Load once, call many times: ``LPIPS()(a, b)`` with float (H, W, 3) images in [0, 1]."""
+    """LPIPS v0.1 AlexNet. Load once, call many times: ``LPIPS()(a, b)`` with float (H, W, 3) images in [0, 1].
+
+    The convolutions run as float32 Winograd F(4x4, 3x3) / F(4x4, 5x5) matmuls (see :class:`_WinogradConv`); the
+    first (11x11, stride 4) after a space-to-depth reshape. ``features(x, direct=True)`` gives the plain im2col
+    convolutions for comparison (LPIPS values agree to ~1e-6)."""
 
     version = LPIPS_VERSION
     net = "alex"
@@ -150,39 +257,92 @@ class LPIPS:
         self._convs = [(k.reshape(-1, k.shape[3]).copy(), b, k.shape[0], s, p, pool)
                        for (k, b), (_, s, p, pool) in zip(wts["convs"], _ALEX_LAYERS)]
         self._lins = wts["lins"]
+        # the scaling layer x -> (2x - 1 - shift) / scale as x * _MUL + _ADD
+        self._mul = (2.0 / SCALE).astype(np.float32)
+        self._add = ((-1.0 - SHIFT) / SCALE).astype(np.float32)
+        kernels = [_space_to_depth_kernel(wts["convs"][0][0])] + [k for k, _ in wts["convs"][1:]]
+        self._wino = [_WinogradConv(k, b, m, pts) for k, (_, b), (m, pts) in zip(kernels, wts["convs"], _WINOGRAD)]
         self._ws: dict = {}  # reusable buffers (so an LPIPS object is not thread-safe)
 
-    def features(self, x: np.ndarray) -> list[np.ndarray]:
+    def features(self, x: np.ndarray, direct: bool = False) -> list[np.ndarray]:
         """The five ReLU outputs (NHWC float32) of a batch (N, H, W, 3) of images in [0, 1]."""
-        return [f.copy() for f in self._features(x)]
+        f = self._features_direct(x) if direct else self._features(x)
+        return [np.ascontiguousarray(g).copy() for g in f]
 
-    def _features(self, x: np.ndarray) -> list[np.ndarray]:
-        # Returns views of the workspace buffers: valid until the next call.
+    def _features_direct(self, x: np.ndarray) -> list[np.ndarray]:
         x = np.asarray(x, dtype=np.float32)
         x = ((2.0 * x - 1.0) - SHIFT) / SCALE
         feats = []
+        ws: dict = {}
         for i, (w2, b, k, s, p, pool) in enumerate(self._convs):
             if pool:
                 x = _maxpool3s2(x)
-            x = _conv(x, w2, b, k, s, p, self._ws, i)
+            x = _conv(x, w2, b, k, s, p, ws, i)
             feats.append(x)
-        if len(self._ws) > 20:  # many different input sizes: do not hoard memory
-            self._ws.clear()
         return feats
 
-    def layer_maps(self, a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
-        """Per-layer LPIPS maps (N, h_l, w_l), float64, for batches a, b of shape (N, H, W, 3)."""
+    def _features(self, x) -> list[np.ndarray]:
+        """Features of a batch (N, H, W, 3), or of the concatenation of a tuple of batches (not copied). Returns
+        views of the workspace buffers: valid until the next call."""
+        parts = [np.asarray(p, dtype=np.float32) for p in (x if isinstance(x, tuple) else (x,))]
+        n = sum(len(p) for p in parts)
+        h, w = parts[0].shape[1:3]
+        L = self._wino
+        ho, wo = (h + 4 - 11) // 4 + 1, (w + 4 - 11) // 4 + 1
+        xp = L[0].padded(n, ho, wo, 48)
+        hr, wr = 4 * xp.shape[1], 4 * xp.shape[2]  # rows/columns of the padded input that some output sees
+        if self._ws.get("raw_key") != (n, h, w):
+            self._ws["raw_key"] = (n, h, w)
+            self._ws["raw"] = np.zeros((n, hr, wr, 3), dtype=np.float32)  # the padding stays zero
+        raw = self._ws["raw"]
+        hh, ww = min(h, hr - 2), min(w, wr - 2)
+        # scale as (rows, columns*3) arrays: broadcasting a length-3 vector over the last axis is very slow
+        mul, add = np.tile(self._mul, ww), np.tile(self._add, ww)
+        rows = raw.reshape(n, hr, wr * 3)
+        i = 0
+        for p in parts:
+            inner = rows[i:i + len(p), 2:2 + hh, 6:6 + 3 * ww]
+            src = p[:, :hh, :ww].reshape(len(p), hh, 3 * ww) if ww == w else p[:, :hh, :ww].reshape(len(p), hh, -1)
+            np.multiply(src, mul, out=inner)
+            np.add(inner, add, out=inner)
+            i += len(p)
+        np.copyto(xp.reshape(n, hr // 4, wr // 4, 4, 4, 3),
+                  raw.reshape(n, hr // 4, 4, wr // 4, 4, 3).transpose(0, 1, 3, 2, 4, 5))
+        f = [L[0](xp)[:, :ho, :wo]]
+        h1, w1 = (ho - 3) // 2 + 1, (wo - 3) // 2 + 1
+        xp = L[1].padded(n, h1, w1, 64)
+        _maxpool3s2(f[0], out=xp[:, 2:2 + h1, 2:2 + w1])
+        f.append(L[1](xp)[:, :h1, :w1])
+        h2, w2 = (h1 - 3) // 2 + 1, (w1 - 3) // 2 + 1
+        xp = L[2].padded(n, h2, w2, 192)
+        _maxpool3s2(f[1], out=xp[:, 1:1 + h2, 1:1 + w2])
+        f.append(L[2](xp)[:, :h2, :w2])
+        for li in (3, 4):
+            xp = L[li].padded(n, h2, w2, f[-1].shape[3])
+            xp[:, 1:1 + h2, 1:1 + w2] = f[-1]
+            f.append(L[li](xp)[:, :h2, :w2])
+        return f
+
+    def layer_maps(self, a: np.ndarray, b: np.ndarray, direct: bool = False) -> list[np.ndarray]:
+        """Per-layer LPIPS maps (N, h_l, w_l), float64, for batches a, b of shape (N, H, W, 3).
+
+        ``direct=True``: plain im2col convolutions instead of Winograd (slower; for cross-checks)."""
         n = a.shape[0]
-        feats = self._features(np.concatenate([a, b], axis=0))
+        if direct:
+            feats = self._features_direct(np.concatenate([a, b], axis=0))
+        else:
+            feats = self._features((a, b))
         maps = []
         for f, lin in zip(feats, self._lins):
-            f = f / (np.sqrt(np.einsum("nhwc,nhwc->nhw", f, f))[..., None] + EPS)
-            d = f[:n] - f[n:]
+            nrm = np.sqrt(np.einsum("nhwc,nhwc->nhw", f, f))
+            nrm += EPS
+            d = f[:n] / nrm[:n, ..., None]
+            d -= f[n:] / nrm[n:, ..., None]
             np.square(d, out=d)
             maps.append((d @ lin).astype(np.float64))
         return maps
 
-    def batch(self, a, b, mask=None, batch_size: int = 4) -> np.ndarray:
+    def batch(self, a, b, mask=None, batch_size: int = 4, direct: bool = False) -> np.ndarray:
         """LPIPS of N pairs: a, b of shape (N, H, W, 3) in [0, 1]; optional boolean masks (N, H, W). Returns (N,)."""
         a = np.asarray(a, dtype=np.float32)
         b = np.asarray(b, dtype=np.float32)
@@ -192,7 +352,7 @@ class LPIPS:
             raise ValueError(f"LPIPS: images of size {a.shape[1:3]} are too small for AlexNet (need >= 32 px)")
         out = []
         for i in range(0, a.shape[0], batch_size):
-            maps = self.layer_maps(a[i:i + batch_size], b[i:i + batch_size])
+            maps = self.layer_maps(a[i:i + batch_size], b[i:i + batch_size], direct=direct)
             if mask is None:
                 out.append(sum(m.mean(axis=(1, 2)) for m in maps))
             else:
