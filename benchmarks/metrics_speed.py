@@ -37,7 +37,8 @@ def best_of(f, n):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--torch-python", default="/tmp/venv-torch/bin/python")
-    ap.add_argument("--repeat", type=int, default=10)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--trimesh-subset", type=int, default=5000)
     args = ap.parse_args()
     rng = np.random.default_rng(0)
@@ -45,36 +46,64 @@ def main():
                        "load_avg_at_start": os.getloadavg()}}
     rows = []
 
-    # LPIPS
+    # LPIPS: numpy and torch (a separate interpreter, idle while we time ours) in alternating rounds, so both see the
+    # same machine load; the ratio is taken per round and its median reported.
     lp = LPIPS()
     A = rng.random((4, 512, 512, 3)).astype(np.float32)
     B = np.clip(A + 0.2 * rng.standard_normal(A.shape).astype(np.float32), 0, 1)
     lp(A[0], B[0])
-    tmin, tmed = best_of(lambda: lp(A[0], B[0]), args.repeat)
-    res["lpips_numpy_s_per_pair"] = {"min": tmin, "median": tmed}
-    rows.append(("LPIPS 512x512 pair (numpy)", tmed, ""))
     ours = [lp(a, b) for a, b in zip(A, B)]
-    torch_res = None
+    direct = lp.batch(A, B, direct=True)
+    res["lpips_max_abs_diff_winograd_vs_direct_im2col"] = float(np.max(np.abs(np.array(ours) - direct)))
+    proc = None
     if Path(args.torch_python).exists():
-        with tempfile.TemporaryDirectory() as d:
-            np.save(f"{d}/a.npy", A)
-            np.save(f"{d}/b.npy", B)
-            cfg = {"a": f"{d}/a.npy", "b": f"{d}/b.npy", "weights": str(find_weights()), "repeat": args.repeat,
-                   "threads": os.cpu_count()}
-            p = subprocess.run([args.torch_python, str(HERE / "lpips_torch_ref.py")], input=json.dumps(cfg),
-                               capture_output=True, text=True)
-            if p.returncode == 0:
-                torch_res = json.loads(p.stdout)
-            else:
-                res["torch_error"] = p.stderr.strip().splitlines()[-1:]
-    if torch_res:
+        tmpd = tempfile.TemporaryDirectory()
+        np.save(f"{tmpd.name}/a.npy", A)
+        np.save(f"{tmpd.name}/b.npy", B)
+        cfg = {"a": f"{tmpd.name}/a.npy", "b": f"{tmpd.name}/b.npy", "weights": str(find_weights()),
+               "threads": os.cpu_count(), "serve": True}
+        proc = subprocess.Popen([args.torch_python, str(HERE / "lpips_torch_ref.py")], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc.stdin.write(json.dumps(cfg) + "\n")
+        proc.stdin.flush()
+        line = proc.stdout.readline()
+        if not line:
+            res["torch_error"] = proc.stderr.read().strip().splitlines()[-1:]
+            proc = None
+        else:
+            torch_res = json.loads(line)
+    t_np, t_torch, ratios = [], [], []
+    for _ in range(args.rounds):
+        time.sleep(0.2)  # let the other process's BLAS/OpenMP threads stop spinning
+        tn = []
+        for _ in range(args.repeat):
+            t = time.perf_counter()
+            lp(A[0], B[0])
+            tn.append(time.perf_counter() - t)
+        t_np.append(float(np.median(tn)))
+        if proc is not None:
+            time.sleep(0.2)
+            proc.stdin.write(f"{args.repeat}\n")
+            proc.stdin.flush()
+            t_torch.append(float(np.median(json.loads(proc.stdout.readline()))))
+            ratios.append(t_torch[-1] / t_np[-1])
+    res["lpips_numpy_s_per_pair"] = {"median": float(np.median(t_np)), "min": float(np.min(t_np)), "rounds": t_np}
+    rows.append(("LPIPS 512x512 pair (numpy)", float(np.median(t_np)),
+                 f"{args.rounds} rounds x {args.repeat} calls, median; vs direct im2col: max |diff| "
+                 f"{res['lpips_max_abs_diff_winograd_vs_direct_im2col']:.1e}"))
+    if proc is not None:
+        proc.stdin.write("\n")
+        proc.stdin.close()
+        proc.wait()
         diff = float(np.max(np.abs(np.array(ours) - np.array(torch_res["values"]))))
-        torch_res["max_abs_diff_vs_numpy"] = diff
+        torch_res.update(max_abs_diff_vs_numpy=diff, seconds_per_pair=float(np.median(t_torch)), rounds=t_torch)
         res["lpips_torch"] = torch_res
-        ratio = torch_res["seconds_per_pair"] / tmed
-        rows.append(("LPIPS 512x512 pair (torch lpips)", torch_res["seconds_per_pair"],
-                     f"numpy is {ratio:.2f}x torch speed; max |diff| {diff:.2e}"))
+        ratio = float(np.median(ratios))
+        rows.append(("LPIPS 512x512 pair (torch lpips)", float(np.median(t_torch)),
+                     f"torch/numpy time ratio {ratio:.2f} (median of per-round ratios, range "
+                     f"{min(ratios):.2f}-{max(ratios):.2f}): numpy is {ratio:.2f}x torch speed; max |diff| {diff:.2e}"))
         res["lpips_speed_ratio_torch_over_numpy"] = ratio
+        res["lpips_speed_ratio_rounds"] = ratios
     else:
         rows.append(("LPIPS torch reference", float("nan"), "not run: " + str(res.get("torch_error", "no torch python"))))
 
