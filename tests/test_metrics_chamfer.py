@@ -109,3 +109,16 @@ def test_chamfer_points_offset_plane():
     assert r["pred_to_gt"] == pytest.approx(0.005, abs=1e-12)
     assert 0.005 <= r["gt_to_pred"] < 0.0065
     assert r["fscore"] == 1.0 and r["pred_kind"] == "points"
+
+
+def test_far_and_central_points_exact():
+    # points far outside and near the centre of an open, bumpy sphere: many triangles are nearly equidistant, so
+    # the ball-query stage does the work; compare with brute force over every triangle
+    mesh = trimesh.creation.icosphere(subdivisions=3)
+    v = mesh.vertices * (1 + 0.1 * np.sin(4 * mesh.vertices[:, :1]))
+    f = mesh.faces[: len(mesh.faces) * 3 // 4]
+    rng = np.random.default_rng(4)
+    p = np.vstack([rng.uniform(-4, 4, size=(150, 3)), rng.normal(scale=0.05, size=(50, 3))])
+    got = point_to_mesh_distance(p, v, f)
+    exact = np.array([_plane_dist_to_tris(q, v[f]) for q in p])
+    assert np.abs(got - exact).max() < 1e-12
