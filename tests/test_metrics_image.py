@@ -124,3 +124,14 @@ def test_lpips_winograd_matches_direct_im2col(lp):
         for f, g in zip(lp.features(np.stack([a, b])), lp.features(np.stack([a, b]), direct=True)):
             assert f.shape == g.shape
             assert np.abs(f - g).max() <= 2e-5 * np.abs(g).max()
+
+
+def test_ssim_matches_skimage_flat_and_large():
+    # a large frame (several 64-px filter blocks, partial last block) with flat areas, where the variances are tiny
+    r = np.random.default_rng(11)
+    a = np.ones((200, 150, 3))
+    a[40:160, 30:120] = r.random((120, 90, 3))
+    b = np.clip(a + 0.002 * r.standard_normal(a.shape), 0, 1)
+    ref = structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+                                data_range=1.0, channel_axis=-1)
+    assert abs(ssim(a, b) - ref) < 1e-9

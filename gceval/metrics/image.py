@@ -12,12 +12,14 @@ Conventions (written into every result by :func:`gceval.metrics.image_metrics`):
   (co)variances, 'reflect' borders, the SSIM map averaged per channel over the frame minus a 5-pixel border (as
   scikit-image crops it), then averaged over channels. With a mask the SSIM map is averaged over the masked pixels
   inside that same cropped frame (an all-ones mask gives the full-frame value). The filtering is done here on all
-  channels at once with scipy.ndimage and agrees with scikit-image to ~1e-12.
+  channels and moments at once as float64 banded matmuls (see ``_filtered_moments``) and agrees with scikit-image
+  to ~1e-12.
 """
 from __future__ import annotations
 
+import threading
+
 import numpy as np
-from scipy import ndimage
 
 SSIM_SIGMA = 1.5
 SSIM_TRUNCATE = 3.5
@@ -88,6 +90,65 @@ def psnr(a, b, mask=None) -> float:
     return float(10.0 * np.log10(1.0 / mse))
 
 
+def _gauss_taps() -> np.ndarray:
+    """The 11 Gaussian taps of scipy.ndimage.gaussian_filter(sigma=1.5, truncate=3.5) (what skimage uses)."""
+    x = np.arange(-SSIM_RADIUS, SSIM_RADIUS + 1, dtype=np.float64)
+    w = np.exp(-0.5 * (x / SSIM_SIGMA) ** 2)
+    return w / w.sum()
+
+
+_BLOCK = 64
+_WS = threading.local()  # per-thread reusable buffers (fresh 30 MB arrays cost page faults on every call)
+
+
+def _buf(name: str, shape) -> np.ndarray:
+    d = _WS.__dict__
+    b = d.get(name)
+    if b is None or b.shape != tuple(shape):
+        b = d[name] = np.empty(shape)
+    return b
+
+
+_TAPS = _gauss_taps()
+# Banded Toeplitz block: out[j] = sum_k taps[k] in[j + k] for 64 outputs from 74 inputs.
+_TOEPLITZ = np.zeros((_BLOCK + 2 * SSIM_RADIUS, _BLOCK))
+for _j in range(_BLOCK):
+    _TOEPLITZ[_j:_j + 2 * SSIM_RADIUS + 1, _j] = _TAPS
+
+
+def _filtered_moments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Gaussian-filtered a, b, a*a, b*b, a*b ('reflect' borders), laid out (H, 15, W): moment-major, then channel.
+
+    The separable filter is done as float64 matmuls with a banded Toeplitz block (64 outputs from 74 inputs) on the
+    symmetric-padded stack: rows first on the (H+10, 15*(W+10)) matrix, then columns on the (H*15, W+10) one, so
+    both passes are a few large GEMMs and no transposes are needed."""
+    r = SSIM_RADIUS
+    h, w, c = a.shape
+    hp, wp = h + 2 * r, w + 2 * r
+    # scipy's 'reflect' (d c b a | a b c d) is numpy's 'symmetric'; products of reflected images = reflected products
+    s = _buf("s", (hp, 5 * c, wp))
+    pa = np.pad(a, ((r, r), (r, r), (0, 0)), mode="symmetric").transpose(0, 2, 1)
+    pb = np.pad(b, ((r, r), (r, r), (0, 0)), mode="symmetric").transpose(0, 2, 1)
+    s[:, 0:c] = pa
+    s[:, c:2 * c] = pb
+    np.multiply(s[:, 0:c], s[:, 0:c], out=s[:, 2 * c:3 * c])
+    np.multiply(s[:, c:2 * c], s[:, c:2 * c], out=s[:, 3 * c:4 * c])
+    np.multiply(s[:, 0:c], s[:, c:2 * c], out=s[:, 4 * c:5 * c])
+    rows = s.reshape(hp, -1)
+    t = _buf("t", (h, 5 * c * wp))
+    for i in range(0, h, _BLOCK):
+        nb = min(_BLOCK, h - i)
+        np.matmul(_TOEPLITZ[:nb + 2 * r, :nb].T, rows[i:i + nb + 2 * r], out=t[i:i + nb])
+    cols = t.reshape(h * 5 * c, wp)
+    out = np.empty((h * 5 * c, w))  # returned: not a reused buffer
+    tmp = _buf("tmp", (h * 5 * c, _BLOCK))
+    for j in range(0, w, _BLOCK):
+        nb = min(_BLOCK, w - j)
+        np.matmul(cols[:, j:j + nb + 2 * r], _TOEPLITZ[:nb + 2 * r, :nb], out=tmp[:, :nb])
+        out[:, j:j + nb] = tmp[:, :nb]
+    return out.reshape(h, 5 * c, w)
+
+
 def ssim_map(a, b) -> np.ndarray:
     """The per-pixel, per-channel SSIM map (H, W, 3) with the paper settings (see module doc)."""
     a, b = check_pair(a, b)
@@ -95,18 +156,18 @@ def ssim_map(a, b) -> np.ndarray:
         raise ValueError(f"images of size {a.shape[:2]} are smaller than the 11x11 SSIM window")
     C1 = (SSIM_K1 * 1.0) ** 2
     C2 = (SSIM_K2 * 1.0) ** 2
-    # One filter call per moment on a (5, H, W, 3) stack: sigma 0 on the stack and channel axes.
-    stack = np.stack([a, b, a * a, b * b, a * b])
-    f = ndimage.gaussian_filter(stack, sigma=(0, SSIM_SIGMA, SSIM_SIGMA, 0), truncate=SSIM_TRUNCATE, mode="reflect")
-    ux, uy, uxx, uyy, uxy = f
-    vx = uxx - ux * ux
-    vy = uyy - uy * uy
-    vxy = uxy - ux * uy
-    A1 = 2 * ux * uy + C1
-    A2 = 2 * vxy + C2
-    B1 = ux**2 + uy**2 + C1
-    B2 = vx + vy + C2
-    return (A1 * A2) / (B1 * B2)
+    c = a.shape[2]
+    f = _filtered_moments(a, b)
+    ux, uy, uxx, uyy, uxy = (f[:, i * c:(i + 1) * c] for i in range(5))
+    uxuy = ux * uy
+    ux2 = ux * ux
+    uy2 = uy * uy
+    num = 2 * uxuy + C1            # A1
+    num *= 2 * (uxy - uxuy) + C2   # A1 * A2
+    den = ux2 + uy2 + C1           # B1
+    den *= (uxx - ux2) + (uyy - uy2) + C2  # B1 * B2
+    num /= den
+    return num.transpose(0, 2, 1)  # (H, W, 3) view of the (H, 3, W) result
 
 
 def ssim(a, b, mask=None) -> float:
