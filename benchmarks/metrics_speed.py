@@ -2,9 +2,10 @@
 
     PYTHONPATH=. python benchmarks/metrics_speed.py [--torch-python /tmp/venv-torch/bin/python]
 
-Side by side in the same run: Chamfer against trimesh.proximity.closest_point (timed on a subset, scaled linearly),
-LPIPS against the torch ``lpips`` package run in a separate interpreter (see lpips_torch_ref.py), which also cross-checks
-the values on random images. Prints a table and writes JSON to benchmarks/results/metrics_speed.json.
+Side by side in the same run: Chamfer against trimesh.proximity.closest_point (timed on a subset, scaled linearly;
+near-surface and far point sets), LPIPS against the torch ``lpips`` package run in a separate interpreter (see
+lpips_torch_ref.py) in alternating rounds, which also cross-checks the values on random images, SSIM against
+scikit-image in alternating rounds. Prints a table and writes JSON to benchmarks/results/metrics_speed.json.
 """
 import argparse
 import json
@@ -107,43 +108,80 @@ def main():
     else:
         rows.append(("LPIPS torch reference", float("nan"), "not run: " + str(res.get("torch_error", "no torch python"))))
 
-    # SSIM
+    # SSIM, alternating with skimage (paper settings)
     a64 = A[0].astype(np.float64)
     b64 = B[0].astype(np.float64)
-    tmin, tmed = best_of(lambda: ssim(a64, b64), args.repeat)
     from skimage.metrics import structural_similarity
-    smin, smed = best_of(lambda: structural_similarity(a64, b64, gaussian_weights=True, sigma=1.5,
-                                                       use_sample_covariance=False, data_range=1.0,
-                                                       channel_axis=-1), args.repeat)
-    res["ssim_s_per_pair"] = {"median": tmed, "skimage_median": smed}
-    rows.append(("SSIM 512x512 pair", tmed, f"skimage {smed:.4f} s"))
 
-    # Chamfer: 100k points near a ~50k-face closed-ish surface
+    def sk():
+        return structural_similarity(a64, b64, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+                                     data_range=1.0, channel_axis=-1)
+
+    ssim_diff = abs(ssim(a64, b64) - sk())
+    t_ours, t_sk = [], []
+    for _ in range(args.rounds):
+        t_ours.append(best_of(lambda: ssim(a64, b64), args.repeat)[1])
+        t_sk.append(best_of(sk, args.repeat)[1])
+    sr = [s / o for o, s in zip(t_ours, t_sk)]
+    res["ssim_s_per_pair"] = {"median": float(np.median(t_ours)), "skimage_median": float(np.median(t_sk)),
+                              "speedup_vs_skimage": float(np.median(sr)), "abs_diff_vs_skimage": ssim_diff}
+    rows.append(("SSIM 512x512 pair (ours)", float(np.median(t_ours)),
+                 f"skimage {np.median(t_sk):.4f} s: {np.median(sr):.2f}x faster; |diff| {ssim_diff:.1e}"))
+
+    # Chamfer: point-to-mesh distance, 100k points vs a 50k-face open, bumpy sphere (icosphere subdivision 6,
+    # radius 1 +- 0.1, first 50k of its 81920 faces). "near": area-uniform surface samples + N(0, 0.01^2) per axis
+    # (like predicted garment points, 1% of the size); "far": uniform in the cube [-2, 2]^3 (inside and outside).
     import trimesh
     sph = trimesh.creation.icosphere(subdivisions=6)
     v = sph.vertices * (1 + 0.1 * np.sin(5 * sph.vertices[:, :1]))
     f = sph.faces[:50000]
     mesh = trimesh.Trimesh(v, f, process=False)
-    pts = sample_surface(mesh, 100_000, np.random.default_rng(1)) + np.random.default_rng(2).normal(
-        scale=0.01, size=(100_000, 3))
+    n_pts = 100_000
+    cases = {
+        "near": sample_surface(mesh, n_pts, np.random.default_rng(1)) + np.random.default_rng(2).normal(
+            scale=0.01, size=(n_pts, 3)),
+        "far": np.random.default_rng(3).uniform(-2, 2, size=(n_pts, 3)),
+    }
     t = time.perf_counter()
-    d = MeshDistance(v, f)(pts)
-    t_ours = time.perf_counter() - t
-    sub = args.trimesh_subset
+    md = MeshDistance(v, f)
+    t_build = time.perf_counter() - t
+    res["chamfer_point_to_mesh"] = {"faces": len(f), "points": n_pts, "build_s": t_build,
+                                    "point_distributions": {
+                                        "near": "area-uniform samples on the mesh + N(0, 0.01^2) per axis",
+                                        "far": "uniform in [-2, 2]^3 (mesh radius ~1): inside and outside"}}
+    # trimesh builds its r-tree on first use: timed once, separately, and not scaled with the number of points
     t = time.perf_counter()
-    _, dt, _ = trimesh.proximity.closest_point(mesh, pts[:sub])
-    t_tm = (time.perf_counter() - t) * len(pts) / sub
-    res["chamfer_point_to_mesh"] = {
-        "points": len(pts), "faces": len(f), "ours_s": t_ours, "trimesh_s_scaled": t_tm, "trimesh_subset": sub,
-        "speedup": t_tm / t_ours, "max_ours_minus_trimesh": float((d[:sub] - dt).max()),
-        "max_trimesh_minus_ours": float((dt - d[:sub]).max())}
-    rows.append((f"point-to-mesh 100k pts vs {len(f)} faces", t_ours,
-                 f"trimesh {t_tm:.2f} s (timed on {sub}, scaled): {t_tm / t_ours:.1f}x"))
+    mesh.triangles_tree
+    t_tm_build = time.perf_counter() - t
+    res["chamfer_point_to_mesh"]["trimesh_rtree_build_s"] = t_tm_build
+    for name, pts in cases.items():
+        sub = args.trimesh_subset if name == "near" else max(args.trimesh_subset // 5, 200)
+        t = time.perf_counter()
+        d = md(pts)
+        t_ours = time.perf_counter() - t
+        t = time.perf_counter()
+        _, dt, _ = trimesh.proximity.closest_point(mesh, pts[:sub])
+        t_tm = (time.perf_counter() - t) * len(pts) / sub
+        dist = np.abs(d)
+        res["chamfer_point_to_mesh"][name] = {
+            "ours_query_s": t_ours, "trimesh_query_s_scaled": t_tm, "trimesh_subset": sub,
+            "speedup_query": t_tm / t_ours, "speedup_incl_builds": (t_tm + t_tm_build) / (t_ours + t_build),
+            "distance_percentiles_5_50_95": [float(x) for x in np.percentile(dist, [5, 50, 95])],
+            "max_ours_minus_trimesh": float((d[:sub] - dt).max()),
+            "max_trimesh_minus_ours": float((dt - d[:sub]).max())}
+        rows.append((f"point-to-mesh 100k {name} pts vs {len(f)} faces", t_ours,
+                     f"trimesh {t_tm:.2f} s (query timed on {sub} pts, scaled linearly): {t_tm / t_ours:.1f}x; "
+                     f"incl. builds (ours {t_build:.2f} s, trimesh r-tree {t_tm_build:.2f} s): "
+                     f"{(t_tm + t_tm_build) / (t_ours + t_build):.1f}x; dist p5/50/95 "
+                     + "/".join(f"{x:.3f}" for x in np.percentile(dist, [5, 50, 95]))
+                     + f"; ours-trimesh max {float((d[:sub] - dt).max()):.1e}"))
 
     res["load_avg_at_end"] = os.getloadavg()
-    print(f"{'benchmark':42s} {'seconds':>9s}  notes")
+    print(f"load average at start {res['machine']['load_avg_at_start']}, at end {res['load_avg_at_end']} "
+          f"({os.cpu_count()} cpus)")
+    print(f"{'benchmark':44s} {'seconds':>9s}  notes")
     for name, s, note in rows:
-        print(f"{name:42s} {s:9.4f}  {note}")
+        print(f"{name:44s} {s:9.4f}  {note}")
     out = HERE / "results"
     out.mkdir(exist_ok=True)
     (out / "metrics_speed.json").write_text(json.dumps(res, indent=2))
