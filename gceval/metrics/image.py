@@ -21,6 +21,8 @@ import threading
 
 import numpy as np
 
+from ._blas import BLAS
+
 SSIM_SIGMA = 1.5
 SSIM_TRUNCATE = 3.5
 SSIM_K1 = 0.01
@@ -136,16 +138,18 @@ def _filtered_moments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     np.multiply(s[:, 0:c], s[:, c:2 * c], out=s[:, 4 * c:5 * c])
     rows = s.reshape(hp, -1)
     t = _buf("t", (h, 5 * c * wp))
-    for i in range(0, h, _BLOCK):
-        nb = min(_BLOCK, h - i)
-        np.matmul(_TOEPLITZ[:nb + 2 * r, :nb].T, rows[i:i + nb + 2 * r], out=t[i:i + nb])
     cols = t.reshape(h * 5 * c, wp)
     out = np.empty((h * 5 * c, w))  # returned: not a reused buffer
-    tmp = _buf("tmp", (h * 5 * c, _BLOCK))
-    for j in range(0, w, _BLOCK):
-        nb = min(_BLOCK, w - j)
-        np.matmul(cols[:, j:j + nb + 2 * r], _TOEPLITZ[:nb + 2 * r, :nb], out=tmp[:, :nb])
-        out[:, j:j + nb] = tmp[:, :nb]
+
+    def hjob(i, nb):
+        return lambda: np.matmul(_TOEPLITZ[:nb + 2 * r, :nb].T, rows[i:i + nb + 2 * r], out=t[i:i + nb])
+
+    def wjob(j, nb):
+        return lambda: np.matmul(cols[:, j:j + nb + 2 * r], _TOEPLITZ[:nb + 2 * r, :nb], out=out[:, j:j + nb])
+
+    with BLAS.single_threaded():  # the blocks as single-threaded GEMMs on a thread pool (see gceval.metrics._blas)
+        BLAS.run([hjob(i, min(_BLOCK, h - i)) for i in range(0, h, _BLOCK)])
+        BLAS.run([wjob(j, min(_BLOCK, w - j)) for j in range(0, w, _BLOCK)])
     return out.reshape(h, 5 * c, w)
 
 
