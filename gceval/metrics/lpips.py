@@ -219,7 +219,8 @@ class _WinogradConv:
         tiles = np.lib.stride_tricks.as_strided(xp, (a, a, n, th, tw, c), (sh, sw, sn, m * sh, m * sw, sc),
                                                 writeable=False)
         d = self._buf("d", (a * a, p * c))
-        np.copyto(d.reshape(a, a, n, th, tw, c), tiles)
+        d6 = d.reshape(a, a, n, th, tw, c)
+        _BLAS.run([lambda i=i: np.copyto(d6[i], tiles[i]) for i in range(a)])  # memory-bound copies, in parallel
         v = self._buf("v", (a * a, p * c))
         _BLAS.matmul_cols(self.kb, d, v)
         mo = self._buf("mo", (a * a, p, co))
@@ -227,10 +228,15 @@ class _WinogradConv:
         y = self._buf("y", (m * m, p * co))
         _BLAS.matmul_cols(self.ka, mo.reshape(a * a, p * co), y)
         out = self._buf("out", (n, th, m, tw, m, co))
-        np.add(y.reshape(m, m, n, th, tw, co).transpose(2, 3, 0, 4, 1, 5), self.bias, out=out)
-        out = out.reshape(n, th * m, tw * m, co)
-        np.maximum(out, 0.0, out=out)
-        return out
+        yt = y.reshape(m, m, n, th, tw, co).transpose(2, 3, 0, 4, 1, 5)
+
+        def bias_relu(s):
+            np.add(yt[:, s], self.bias, out=out[:, s])
+            np.maximum(out[:, s], 0.0, out=out[:, s])
+
+        cuts = np.linspace(0, th, min(th, _BLAS.n) + 1).astype(int)
+        _BLAS.run([lambda i=i: bias_relu(slice(cuts[i], cuts[i + 1])) for i in range(len(cuts) - 1)])
+        return out.reshape(n, th * m, tw * m, co)
 
 
 # Winograd variants per layer: (output tile m, finite interpolation points). Layer 0 (11x11 stride 4) is first turned
