@@ -11,15 +11,11 @@ Conventions (written into every result):
 * F-score at ``threshold`` (default 0.01): precision = fraction of predicted points with distance < threshold,
   recall = fraction of GT samples with distance < threshold, F = 2PR / (P + R) (0 when both are 0).
 
-Point-to-mesh distances are exact (float64): a cKDTree over triangle centroids, triangles bucketed by their radius
-r (max centroid-vertex distance); for a point p and any triangle T, dist(p, T) >= |p - c_T| - r_T, so after an upper
-bound d (the best of the triangles of the k0 nearest centroids) only triangles with |p - c_T| <= d + r_max(bucket) can
-be closer: points whose k0-th centroid is beyond that are done, the others get a ball query of that radius and every
-triangle in it that passes |p - c_T| - r_T <= d is evaluated (see MeshDistance).
+Point-to-mesh distances are exact (float64), from libigl's AABB tree (see MeshDistance).
+:func:`point_triangle_distance2` is a plain vectorised point-triangle distance kept as the brute-force reference the
+tests check the tree against.
 """
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -100,113 +96,24 @@ def point_triangle_distance2(p, a, b, c):
 
 
 class MeshDistance:
-    """Exact unsigned distance from points to a triangle mesh surface; build once, query many times.
+    """Exact unsigned distance (float64) from points to a triangle mesh surface; build once, query many times.
 
-    Candidates: for a point p and a triangle T with centroid c and radius r (max centroid-vertex distance),
-    dist(p, T) >= |p - c| - r. Per radius bucket (see below): the ``k0`` nearest centroids give an upper bound d (true
-    distances); a point is finished when its k0-th centroid is beyond d + r_max(bucket); otherwise every triangle with
-    a centroid within d + r_max (a ball query) that passes |p - c| - r <= d is evaluated. Distances are evaluated in
-    float64 in chunks, with per-triangle quantities precomputed (see :meth:`_eval`)."""
-
-    _CHUNK = 1 << 16
+    libigl's AABB tree (``igl.AABB.squared_distance``, compiled, exact closest point on each candidate triangle):
+    a library for the per-point closest-triangle search, as the protocol asks, instead of a Python loop."""
 
     def __init__(self, vertices, faces, workers: int = -1):
-        self.workers = workers
+        import igl
+
         self.vertices, self.faces = _as_mesh((vertices, faces))
-        tri = self.vertices[self.faces]  # (F, 3, 3)
-        self._tri = tri
-        cen = tri.mean(axis=1)
-        rad = np.sqrt(((tri - cen[:, None]) ** 2).sum(-1)).max(axis=1)
-        self._cen, self._rad = cen, rad
-        # Per-triangle data, one row each: a, ab, ac, bc, |ab|^2, ab.ac, |ac|^2, |bc|^2, 1/den (0 if degenerate:
-        # then only the edges count), unit normal.
-        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-        ab, ac, bc = b - a, c - a, c - b
-        d00, d01, d11 = (ab * ab).sum(1), (ab * ac).sum(1), (ac * ac).sum(1)
-        d22 = (bc * bc).sum(1)
-        den = d00 * d11 - d01 * d01
-        ok = den > 1e-300
-        inv_den = np.where(ok, 1.0 / np.where(ok, den, 1.0), 0.0)
-        n = np.cross(ab, ac)
-        nn = np.sqrt((n * n).sum(1))
-        n = np.where((ok & (nn > 0))[:, None], n / np.where(nn > 0, nn, 1.0)[:, None], 0.0)
-        self._data = np.ascontiguousarray(np.column_stack(
-            [a, ab, ac, bc, d00, d01, d11, d22, inv_den, n]).T)  # (20, F): a gather gives contiguous rows
-        # Bucket triangles by radius so a few huge triangles do not widen every query: triangles up to twice the
-        # median radius in one bucket, larger ones in buckets spanning a factor 4 each.
-        med = max(float(np.median(rad)), 1e-300)
-        level = np.where(rad <= 2 * med, 0, np.floor(np.log(np.maximum(rad, 1e-300) / (2 * med)) / np.log(4.0)) + 1)
-        self._buckets = []
-        for lv in np.unique(level):
-            idx = np.flatnonzero(level == lv)
-            self._buckets.append((idx, cKDTree(cen[idx]), float(rad[idx].max())))
+        self._v = np.ascontiguousarray(self.vertices, dtype=np.float64)
+        self._f = np.ascontiguousarray(self.faces, dtype=np.int64)
+        self._tree = igl.AABB()
+        self._tree.init(self._v, self._f)
 
-    def _eval(self, p, rows, tris, best2):
-        """best2[rows] = min(best2[rows], dist^2(p[rows], triangle tris)), ``rows`` sorted, in chunks."""
-        for s in range(0, len(rows), self._CHUNK):
-            r, t = rows[s:s + self._CHUNK], tris[s:s + self._CHUNK]
-            q = p[r].T  # (3, m)
-            D = np.take(self._data, t, axis=1)  # (20, m)
-            a, ab, ac, bc = D[0:3], D[3:6], D[6:9], D[9:12]
-            d00, d01, d11, d22, inv_den, nrm = D[12], D[13], D[14], D[15], D[16], D[17:20]
-            ap = q - a
-            d20 = _dot(ap, ab)
-            d21 = _dot(ap, ac)
-            v = (d11 * d20 - d01 * d21) * inv_den
-            w = (d00 * d21 - d01 * d20) * inv_den
-            e = _seg2(ap, ab, d20, d00)
-            np.minimum(e, _seg2(ap, ac, d21, d11), out=e)
-            bp = ap - ab
-            np.minimum(e, _seg2(bp, bc, _dot(bp, bc), d22), out=e)
-            inside = (v >= 0) & (w >= 0) & (v + w <= 1) & (inv_den > 0)
-            pl = _dot(ap, nrm)
-            pl *= pl
-            d2 = np.where(inside, np.minimum(pl, e), e)
-            starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
-            u = r[starts]
-            best2[u] = np.minimum(best2[u], np.minimum.reduceat(d2, starts))
-
-    def __call__(self, points, k0: int = 8) -> np.ndarray:
-        p = _as_points(points)
-        best2 = np.full(len(p), np.inf)
-        allp = np.arange(len(p))
-        for idx, tree, rmax in self._buckets:
-            k = min(k0, len(idx))
-            dc, ic = tree.query(p, k=k, workers=self.workers)
-            dc, ic = dc.reshape(len(p), k), ic.reshape(len(p), k)
-            fin = np.isfinite(best2)
-            cand = dc - self._rad[idx[ic]] <= np.where(fin, np.sqrt(best2), np.inf)[:, None]
-            rows, cols = np.nonzero(cand)
-            self._eval(p, rows, idx[ic[rows, cols]], best2)
-            if k == len(idx):
-                continue
-            # every triangle beyond the k-th centroid is at least dc[:, -1] - rmax away
-            todo = np.flatnonzero(dc[:, -1] - rmax < np.sqrt(best2))
-            if len(todo) == 0:
-                continue
-            bound = np.sqrt(best2[todo])
-            lists = tree.query_ball_point(p[todo], r=bound + rmax, workers=self.workers, return_sorted=False)
-            lens = np.fromiter(map(len, lists), dtype=np.intp, count=len(lists))
-            flat = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.intp, count=int(lens.sum()))
-            rows = np.repeat(todo, lens)
-            tri = idx[flat]
-            dcen = np.sqrt(((p[rows] - self._cen[tri]) ** 2).sum(1))
-            keep = dcen - self._rad[tri] <= np.repeat(bound, lens)
-            self._eval(p, rows[keep], tri[keep], best2)
-        return np.sqrt(best2)
-
-
-def _seg2(ap, ab, dot, d00):
-    """Squared distance of points (ap = p - a, (3, m)) to segments a + t ab, t in [0, 1]; dot = ap.ab, d00 = |ab|^2."""
-    t = dot / np.where(d00 > 0, d00, 1.0)
-    np.clip(t, 0.0, 1.0, out=t)
-    d = ap - t * ab
-    return _dot(d, d)
-
-
-def _dot(x, y):
-    """Column-wise dot product of (3, m) arrays."""
-    return np.einsum("ij,ij->j", x, y)
+    def __call__(self, points) -> np.ndarray:
+        p = np.ascontiguousarray(_as_points(points), dtype=np.float64)
+        d2, _, _ = self._tree.squared_distance(self._v, self._f, p)
+        return np.sqrt(np.maximum(np.asarray(d2, dtype=np.float64).reshape(-1), 0.0))
 
 
 def point_to_mesh_distance(points, vertices, faces) -> np.ndarray:
