@@ -78,7 +78,7 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
         raise ValueError(f"cannot write an image of shape {a.shape} as PNG ({path})")
     with atomic_path(path) as tmp:
         # No timestamps or other varying chunks: the same pixels give the same bytes.
-        Image.fromarray(a, mode=mode).save(tmp, format="PNG", compress_level=6)
+        Image.fromarray(a, mode=mode).save(tmp, format="PNG", compress_level=3)  # 3: ~2x faster than 6, ~10% larger
 
 
 def read_png(path: str | os.PathLike) -> np.ndarray:

@@ -110,8 +110,16 @@ def statistical_outliers(candidates: np.ndarray, reference: np.ndarray, k: int =
     (statistical outlier removal, as in PCL/Open3D)."""
     if len(candidates) <= k:
         return np.zeros(len(candidates), bool)
-    cloud = np.concatenate([reference, candidates]) if len(reference) else candidates
-    tree = cKDTree(cloud)
+    if len(reference):
+        # only reference points near the candidates can be their neighbours: keep those in the candidates'
+        # bounding box grown by a margin (the tree then need not hold the whole cloud)
+        lo, hi = candidates.min(axis=0), candidates.max(axis=0)
+        margin = 0.05 * float(np.max(hi - lo)) + 1e-6
+        near = np.all((reference >= lo - margin) & (reference <= hi + margin), axis=1)
+        cloud = np.concatenate([reference[near], candidates])
+    else:
+        cloud = candidates
+    tree = cKDTree(cloud, balanced_tree=False, compact_nodes=False)
     d, _ = tree.query(candidates, k=k + 1, workers=-1)  # first neighbour is the point itself
     mean_d = d[:, 1:].mean(axis=1)
     return mean_d > mean_d.mean() + std_ratio * mean_d.std()

@@ -69,8 +69,10 @@ def trajectory_views(asset: AssetDir, cfg: SimulateConfig) -> tuple[View, list[V
     """Anchor, the ordered step views and the raw view records of a rendered asset (LayoutError if any is missing)."""
     views = asset.views()
     by_name = {v["name"]: v for v in views}
-    for v in views:
-        asset.check_view(v)
+    for v in views:  # decoding errors surface, named, when each view is read
+        for rel in v["files"].to_dict().values():
+            if not (asset.root / rel).is_file():
+                raise LayoutError(f"{asset.root / rel}: file not found (view {v['name']!r} of {asset.cameras_path})")
 
     def find(az: float, el: float) -> dict:
         for v in views:

@@ -102,17 +102,19 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
     for n_w in np.unique(width):
         g = np.nonzero(width == n_w)[0]
         offs = np.arange(n_w, dtype=np.int32)
-        ox, oy = np.meshgrid(offs, offs)
-        px = bu[g, None] + ox.ravel()[None, :]
-        py = bv[g, None] + oy.ravel()[None, :]
-        dx = (px + 0.5 - u[g, None]).astype(np.float32)  # pixel centre minus point, pixels
-        dy = (py + 0.5 - v[g, None]).astype(np.float32)
+        # the window is separable: test columns and rows apart, then take their outer product
+        px = bu[g, None] + offs[None, :]  # (n, n_w)
+        py = bv[g, None] + offs[None, :]
+        dxs = (px + 0.5 - u[g, None]).astype(np.float32)  # pixel centre minus point, pixels
+        dys = (py + 0.5 - v[g, None]).astype(np.float32)
         sg = supp[g, None]
-        ok = (np.abs(dx) < sg) & (np.abs(dy) < sg) & (px >= 0) & (px < w) & (py >= 0) & (py < h)
-        pair_pt.append(np.broadcast_to(g[:, None], ok.shape)[ok])
-        pair_pix.append((py * w + px)[ok])
-        pair_dx.append(dx[ok])
-        pair_dy.append(dy[ok])
+        okx = (np.abs(dxs) < sg) & (px >= 0) & (px < w)
+        oky = (np.abs(dys) < sg) & (py >= 0) & (py < h)
+        i, a, b = np.nonzero(oky[:, :, None] & okx[:, None, :])
+        pair_pt.append(g[i])
+        pair_pix.append(py[i, a] * w + px[i, b])
+        pair_dx.append(dxs[i, b])
+        pair_dy.append(dys[i, a])
     empty = SplatResult(np.zeros((h, w, cols.shape[1]), np.float32), np.zeros((h, w), np.float32),
                         np.zeros((h, w), bool), np.zeros((h, w), np.float32))
     if not pair_pt or sum(len(p) for p in pair_pt) == 0:
@@ -142,21 +144,19 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
     # pass 1: z-buffer
     zmin = np.full(n_pix, np.inf, dtype=np.float32)
     np.minimum.at(zmin, pix, zbuf)
-    front = (zbuf <= zmin[pix] + settings.depth_tolerance) & facing[idx[pp]]
+    front = (zbuf <= zmin[pix] + settings.depth_tolerance) & facing[idx][pp]
     pp, pix, dx, dy, zp = pp[front], pix[front], dx[front], dy[front], zp[front]
 
     # pass 2: resampling of the front layer with a one-pixel tent (bilinear) kernel: on a regular grid of points
     # this is exactly bilinear interpolation, and a point at a pixel centre reproduces itself (no blur on an
     # identity warp, so a view's CVCS against itself is 1)
     tent = lambda sup: np.maximum(0.0, 1.0 - np.abs(dx) / sup) * np.maximum(0.0, 1.0 - np.abs(dy) / sup)
-    wgt = tent(1.0).astype(np.float64)
-    if settings.radius_scale > 0:
-        # pixels that no point reaches within one pixel (magnified regions) still get a colour, from the wider
-        # support of their surfels, with weights too small to matter anywhere a one-pixel neighbour exists
-        wgt += 1e-6 * tent(supp[pp]) + 1e-9
+    # + a tiny floor: pixels that no point reaches within one pixel (magnified regions, reached only by the wider
+    # support of their surfels) still get the plain mean of those surfels; anywhere else the floor is negligible
+    wgt = tent(1.0).astype(np.float64) + 1e-9
     wsum = np.bincount(pix, weights=wgt, minlength=n_pix)
     acc_z = np.bincount(pix, weights=wgt * zp, minlength=n_pix)
-    src_cols = cols[idx[pp]]
+    src_cols = cols[idx][pp]
     acc_c = np.stack([np.bincount(pix, weights=wgt * src_cols[:, c], minlength=n_pix) for c in range(cols.shape[1])], 1)
     known = wsum > 0
     if settings.coverage_test and settings.radius_scale > 0:
