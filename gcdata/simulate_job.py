@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -112,7 +113,8 @@ def simulate_asset(render_asset: AssetDir, pairs: PairsDir, cfg: SimulateConfig)
     out = pairs.asset(render_asset.asset_id)
     lines, stats = [], []
     anchor_files = by_name[anchor.name]["files"]
-    for rec in engine.run(anchor, anchor_gt.rgb, anchor_gt.depth, anchor_gt.mask, steps):
+    def record(rec) -> tuple[dict, dict]:
+        """Write one step's pair files and score it (runs on the writer thread, beside the next step)."""
         w = rec.warped
         target_files = by_name[rec.view.name]["files"]
         rel = out.write_step(rec.index, rec.view.name, w.rgb, w.depth, w.mask, {
@@ -129,15 +131,24 @@ def simulate_asset(render_asset: AssetDir, pairs: PairsDir, cfg: SimulateConfig)
                       "depth_scale": rec.depth_scale, "depth_shift": rec.depth_shift, "open_hole_pixels": rec.open_hole_px,
                       "clipped_far_pixels": rec.clipped_px, "outliers_removed": rec.outliers_removed,
                       "points_after": rec.points_after}
-        stats.append(step_stats)
-        lines.append({"asset": render_asset.asset_id, "task": cfg.task, "step": rec.index, "view": rec.view.name,
-                      **rel, "known_pixels": known,
-                      "anchor_rgb": pairs.rel(render_asset.root / anchor_files.rgb),
-                      "anchor_view": anchor.name,
-                      "target_rgb": pairs.rel(render_asset.root / target_files.rgb),
-                      "target_depth": pairs.rel(render_asset.root / target_files.depth),
-                      "target_mask": pairs.rel(render_asset.root / target_files.mask),
-                      "R": rec.R.tolist(), "T": rec.T.tolist(), "cvcs": score})
+        line = {"asset": render_asset.asset_id, "task": cfg.task, "step": rec.index, "view": rec.view.name,
+                **rel, "known_pixels": known,
+                "anchor_rgb": pairs.rel(render_asset.root / anchor_files.rgb),
+                "anchor_view": anchor.name,
+                "target_rgb": pairs.rel(render_asset.root / target_files.rgb),
+                "target_depth": pairs.rel(render_asset.root / target_files.depth),
+                "target_mask": pairs.rel(render_asset.root / target_files.mask),
+                "R": rec.R.tolist(), "T": rec.T.tolist(), "cvcs": score}
+        return step_stats, line
+
+    # PNG/EXR encoding and scoring release the GIL: one writer thread overlaps them with the next step's warp
+    with ThreadPoolExecutor(max_workers=1) as writer:
+        futures = [writer.submit(record, rec)
+                   for rec in engine.run(anchor, anchor_gt.rgb, anchor_gt.depth, anchor_gt.mask, steps)]
+        for f in futures:
+            step_stats, line = f.result()
+            stats.append(step_stats)
+            lines.append(line)
     cloud = engine.cloud
     out.write_cloud(cloud.xyz, cloud.rgb, cloud.normal, cloud.step)
     report = None

@@ -102,25 +102,23 @@ def splat(points: np.ndarray, colors: np.ndarray, normals: np.ndarray | None, ra
     for n_w in np.unique(width):
         g = np.nonzero(width == n_w)[0]
         offs = np.arange(n_w, dtype=np.int32)
-        # the window is separable: test columns and rows apart, then take their outer product
-        px = bu[g, None] + offs[None, :]  # (n, n_w)
-        py = bv[g, None] + offs[None, :]
-        dxs = (px + 0.5 - u[g, None]).astype(np.float32)  # pixel centre minus point, pixels
-        dys = (py + 0.5 - v[g, None]).astype(np.float32)
+        ox, oy = np.meshgrid(offs, offs)
+        px = bu[g, None] + ox.ravel()[None, :]
+        py = bv[g, None] + oy.ravel()[None, :]
+        dx = (px + 0.5 - u[g, None]).astype(np.float32)  # pixel centre minus point, pixels
+        dy = (py + 0.5 - v[g, None]).astype(np.float32)
         sg = supp[g, None]
-        okx = (np.abs(dxs) < sg) & (px >= 0) & (px < w)
-        oky = (np.abs(dys) < sg) & (py >= 0) & (py < h)
-        i, a, b = np.nonzero(oky[:, :, None] & okx[:, None, :])
-        pair_pt.append(g[i])
-        pair_pix.append(py[i, a] * w + px[i, b])
-        pair_dx.append(dxs[i, b])
-        pair_dy.append(dys[i, a])
+        ok = (np.abs(dx) < sg) & (np.abs(dy) < sg) & (px >= 0) & (px < w) & (py >= 0) & (py < h)
+        pair_pt.append(np.broadcast_to(g[:, None], ok.shape)[ok])
+        pair_pix.append((py * w + px)[ok])
+        pair_dx.append(dx[ok])
+        pair_dy.append(dy[ok])
     empty = SplatResult(np.zeros((h, w, cols.shape[1]), np.float32), np.zeros((h, w), np.float32),
                         np.zeros((h, w), bool), np.zeros((h, w), np.float32))
     if not pair_pt or sum(len(p) for p in pair_pt) == 0:
         return empty
     pp = np.concatenate(pair_pt)
-    pix = np.concatenate(pair_pix)
+    pix = np.concatenate(pair_pix).astype(np.intp)  # once, instead of inside every bincount
     dx = np.concatenate(pair_dx).astype(np.float32)
     dy = np.concatenate(pair_dy).astype(np.float32)
 
