@@ -144,6 +144,45 @@ def load_asset(path: str | Path, asset_id: str | None = None) -> GarmentAsset:
     return asset
 
 
+POINT_SUFFIXES = (".ply", ".npy", ".xyz", ".txt")
+
+
+def load_point_cloud(path: str | Path) -> np.ndarray:
+    """Points (N,3) float64 from a PLY (its vertices), an .npy array or an .xyz/.txt table (first three columns).
+    Raises :class:`AssetError` naming the file for anything unreadable, empty or non-finite."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if not path.is_file():
+        raise AssetError(f"{path}: file not found")
+    if suffix not in POINT_SUFFIXES:
+        raise AssetError(f"{path}: unsupported point-cloud format {suffix or '(no suffix)'}; supported: {', '.join(POINT_SUFFIXES)}")
+    try:
+        if suffix == ".npy":
+            pts = np.load(path, allow_pickle=False)
+        elif suffix in (".xyz", ".txt"):
+            pts = np.loadtxt(path, ndmin=2)[:, :3] if path.stat().st_size else np.zeros((0, 3))
+        else:
+            import trimesh
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                loaded = trimesh.load(str(path), process=False)
+                if isinstance(loaded, trimesh.Scene):
+                    loaded = loaded.to_geometry()
+                pts = np.asarray(loaded.vertices)
+    except Exception as e:  # numpy/trimesh raise many types for corrupt files
+        detail = " ".join(str(e).split())[:300]
+        raise AssetError(f"{path}: not a readable point cloud ({type(e).__name__}: {detail})") from None
+    pts = np.asarray(pts, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise AssetError(f"{path}: expected points of shape (N, 3), got {pts.shape}")
+    if len(pts) == 0:
+        raise AssetError(f"{path}: contains no points")
+    if not np.all(np.isfinite(pts)):
+        raise AssetError(f"{path}: contains NaN or infinite coordinates")
+    return pts
+
+
 def _validate(asset: GarmentAsset) -> None:
     path = asset.source
     parts = [p for p in asset.parts if len(p.faces) > 0]

@@ -95,42 +95,27 @@ class ImageMetrics:
 
 # -- chamfer ---------------------------------------------------------------------------------------------------
 def _load_geometry(path: str, need_mesh: bool):
-    """A point cloud (N,3) array or a (vertices, faces) tuple from PLY/XYZ/NPY/OBJ/GLB/..."""
-    p = Path(path)
-    if not p.is_file():
-        raise CLIError(f"{p}: file not found")
-    ext = p.suffix.lower()
-    try:
-        if ext == ".npy":
-            geom = np.load(p, allow_pickle=False)
-        elif ext in (".xyz", ".txt"):
-            geom = np.loadtxt(p, ndmin=2)[:, :3] if p.stat().st_size else np.zeros((0, 3))
-        else:
-            import trimesh
+    """A (vertices, faces) tuple from any mesh the toolkit's asset loader reads (OBJ/GLB/PLY/USD...), or, for the
+    prediction, a point cloud (N,3) (PLY without faces, NPY, XYZ) -- both through :mod:`gcdata.assets`."""
+    from gcdata.assets import SUPPORTED_SUFFIXES, AssetError, load_asset, load_point_cloud
 
-            obj = trimesh.load(p, force="mesh" if ext not in (".ply",) else None, process=False)
-            if isinstance(obj, trimesh.Scene):
-                obj = obj.to_mesh() if hasattr(obj, "to_mesh") else obj.dump(concatenate=True)
-            if isinstance(obj, trimesh.Trimesh) and len(obj.faces):
-                geom = (np.asarray(obj.vertices), np.asarray(obj.faces))
-            elif hasattr(obj, "vertices"):
-                geom = np.asarray(obj.vertices)
-            else:
-                raise ValueError(f"unsupported content {type(obj).__name__}")
-    except CLIError:
-        raise
-    except Exception as e:  # trimesh/numpy raise many types for corrupt files
-        raise CLIError(f"{p}: not a readable point cloud or mesh ({e})") from None
-    if need_mesh and not isinstance(geom, tuple):
-        raise CLIError(f"{p}: the ground truth must be a mesh with faces, got a point cloud")
-    arr = geom[0] if isinstance(geom, tuple) else np.asarray(geom)
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise CLIError(f"{p}: expected points of shape (N, 3), got {arr.shape}")
-    if len(arr) == 0:
-        raise CLIError(f"{p}: contains no points")
-    if not np.all(np.isfinite(arr)):
-        raise CLIError(f"{p}: contains NaN or infinite coordinates")
-    return geom
+    p = Path(path)
+    try:
+        if p.suffix.lower() in SUPPORTED_SUFFIXES:
+            try:
+                v, f, _ = load_asset(p).merged()
+                return v, f
+            except AssetError as e:
+                if need_mesh or "point cloud without faces" not in str(e):
+                    raise
+        elif need_mesh:
+            raise AssetError(f"{p}: the ground truth must be a mesh ({', '.join(SUPPORTED_SUFFIXES)})")
+        return load_point_cloud(p)
+    except AssetError as e:
+        msg = str(e)
+        if need_mesh and "point cloud without faces" in msg:
+            msg = f"{p}: the ground truth must be a mesh with faces, got a point cloud"
+        raise CLIError(msg) from None
 
 
 @subcommand("chamfer", "point-to-mesh Chamfer distance and F-score of a prediction against a GT mesh")

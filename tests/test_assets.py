@@ -112,3 +112,21 @@ def test_point_cloud_ply_is_rejected(tmp_path):
 def test_missing_file():
     with pytest.raises(AssetError, match="file not found"):
         load_asset("/nonexistent/garment.obj")
+
+
+def test_point_cloud_loader(tmp_path):
+    import trimesh
+
+    from gcdata.assets import load_point_cloud
+
+    pts = np.random.default_rng(1).random((50, 3))
+    trimesh.PointCloud(pts).export(tmp_path / "c.ply")
+    np.save(tmp_path / "c.npy", pts)
+    np.savetxt(tmp_path / "c.xyz", pts)
+    for name in ("c.ply", "c.npy", "c.xyz"):
+        assert np.allclose(load_point_cloud(tmp_path / name), pts, atol=1e-6)
+    bad = pts.copy()
+    bad[3, 1] = np.nan
+    np.save(tmp_path / "bad.npy", bad)
+    with pytest.raises(AssetError, match="bad.npy: contains NaN"):
+        load_point_cloud(tmp_path / "bad.npy")
