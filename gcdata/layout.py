@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import Camera, opencv_to_opengl
-from .imageio import (ImageReadError, linear_to_srgb, read_exr_channel, read_png, to_uint8, write_exr, write_png,
+from .imageio import (linear_to_srgb, read_exr_channel, read_png, to_uint8, write_exr, write_png,
                       write_text_atomic)
 
 DEPTH_CHANNEL = "Z"
@@ -180,20 +180,6 @@ class AssetDir:
 
     def read_normals(self, files: ViewFiles) -> np.ndarray:
         return read_exr_channel(self.root / files.normal, NORMAL_CHANNEL)
-
-    def check_view(self, view: dict) -> None:
-        """Raise :class:`LayoutError` unless the view's files exist, read, and match its camera's resolution."""
-        cam: Camera = view["camera"]
-        files: ViewFiles = view["files"]
-        try:
-            shapes = {"rgb": self.read_rgba(files).shape[:2], "depth": self.read_depth(files).shape,
-                      "mask": self.read_mask(files).shape}
-        except ImageReadError as e:
-            raise LayoutError(str(e)) from None
-        for k, s in shapes.items():
-            if s != (cam.height, cam.width):
-                raise LayoutError(f"{self.root / getattr(files, k)}: {s[1]}x{s[0]} pixels but the camera of view "
-                                  f"{view['name']!r} is {cam.width}x{cam.height}")
 
 
 def nerfstudio_transforms(views: list[dict]) -> dict:

@@ -63,12 +63,8 @@ class SceneRenderer:
         else:
             raise ValueError(f"unknown integrator {settings.integrator!r}; use 'direct' or 'path'")
         self.scene = mi.load_dict(scene)
-        shapes = self.scene.shapes()
-        # map shape object -> part index (scene.shapes() order is not guaranteed to be insertion order)
-        self._shape_part = {}
-        for s in shapes:
-            self._shape_part[s.id()] = int(s.id().split("_")[1])
-        self._shape_ids = [s.id() for s in shapes]
+        # shape -> part index (scene.shapes() order is not guaranteed to be insertion order)
+        self._shape_part = {s.id(): int(s.id().split("_")[1]) for s in self.scene.shapes()}
 
     # -- scene ---------------------------------------------------------------------------------------------------
     def _reflectance(self, part: MeshPart) -> dict:

@@ -59,8 +59,14 @@ class GroundTruthCompletion:
 
     def load(self, name: str) -> Completion:
         v = self.views[name]
-        rgba = self.asset.read_rgba(v["files"])
-        return Completion(rgba[..., :3], self.asset.read_depth(v["files"]), self.asset.read_mask(v["files"]))
+        files, cam = v["files"], v["camera"]
+        rgba = self.asset.read_rgba(files)
+        depth, mask = self.asset.read_depth(files), self.asset.read_mask(files)
+        for rel, arr in ((files.rgb, rgba), (files.depth, depth), (files.mask, mask)):
+            if arr.shape[:2] != (cam.height, cam.width):
+                raise LayoutError(f"{self.asset.root / rel}: {arr.shape[1]}x{arr.shape[0]} pixels but the camera of "
+                                  f"view {name!r} in {self.asset.cameras_path} is {cam.width}x{cam.height}")
+        return Completion(rgba[..., :3], depth, mask)
 
     def complete(self, step: StepInput) -> Completion:
         return self.load(step.view.name)

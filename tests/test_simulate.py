@@ -246,10 +246,16 @@ def test_rerun_skips_and_bad_render_is_reported(tmp_path, one_asset):
     missing = render / "missing"
     shutil.copytree(one_asset.root, missing)
     (missing / "rgb" / "random_001.png").unlink()
+    inconsistent = render / "inconsistent"
+    shutil.copytree(one_asset.root, inconsistent)
+    cams = json.loads((inconsistent / "cameras.json").read_text())
+    cams["views"][2]["intrinsics"]["width"] = 256  # images are 512 wide
+    (inconsistent / "cameras.json").write_text(json.dumps(cams))
     cfg = load_simulate_config(None, {"report_samples": 0})
     s1 = simulate_dataset(render, tmp_path / "pairs", cfg, show_progress=False)
     assert s1.done == ["female_casualsuit01"]
     assert "zigzag_003.exr" in s1.failed["broken"] and "random_001.png" in s1.failed["missing"]
+    assert "256x512" in s1.failed["inconsistent"] and "zigzag_002" in s1.failed["inconsistent"], s1.failed
     meta = tmp_path / "pairs/female_casualsuit01/meta.json"
     t0 = meta.stat().st_mtime_ns
     before = (tmp_path / "pairs/index.jsonl").read_bytes()
