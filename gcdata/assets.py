@@ -173,14 +173,22 @@ def load_point_cloud(path: str | Path) -> np.ndarray:
     except Exception as e:  # numpy/trimesh raise many types for corrupt files
         detail = " ".join(str(e).split())[:300]
         raise AssetError(f"{path}: not a readable point cloud ({type(e).__name__}: {detail})") from None
-    pts = np.asarray(pts, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise AssetError(f"{path}: expected points of shape (N, 3), got {pts.shape}")
-    if len(pts) == 0:
-        raise AssetError(f"{path}: contains no points")
-    if not np.all(np.isfinite(pts)):
-        raise AssetError(f"{path}: contains NaN or infinite coordinates")
-    return pts
+    try:
+        return check_points(pts, "points")
+    except ValueError as e:
+        raise AssetError(f"{path}: {e}") from None
+
+
+def check_points(points, name: str = "points") -> np.ndarray:
+    """``points`` as a finite, non-empty (N,3) float64 array, else ValueError saying what is wrong."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got {p.shape}")
+    if len(p) == 0:
+        raise ValueError(f"{name}: contains no points")
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"{name}: contains NaN or infinite coordinates")
+    return p
 
 
 def _validate(asset: GarmentAsset) -> None:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .batch import BatchSummary
 from .assets import AssetError, asset_id_for, find_assets, load_asset
 from .camera import Intrinsics
 from .config import CONFIG_DIR, ConfigError, fingerprint, load_config, to_dict
@@ -163,26 +164,6 @@ class Job:
     asset_id: str
 
 
-@dataclass
-class BatchSummary:
-    out_dir: Path
-    rendered: list[str] = field(default_factory=list)
-    skipped: list[str] = field(default_factory=list)
-    failed: dict[str, str] = field(default_factory=dict)
-    seconds: float = 0.0
-
-    @property
-    def ok(self) -> bool:
-        return not self.failed
-
-    def text(self) -> str:
-        lines = [f"{len(self.rendered)} rendered, {len(self.skipped)} already complete (skipped), "
-                 f"{len(self.failed)} failed, in {self.seconds:.1f} s -> {self.out_dir}"]
-        for aid, reason in self.failed.items():
-            lines.append(f"  FAILED {aid}: {reason}")
-        return "\n".join(lines)
-
-
 def collect_jobs(inputs: list[Path]) -> list[Job]:
     """Every asset file under ``inputs`` with its id: the stem (see :func:`asset_id_for`), or the path relative to
     its input folder where two files would share a stem."""
@@ -223,7 +204,7 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    summary = BatchSummary(out_dir)
+    summary = BatchSummary(out_dir, "rendered")
     index = read_index(out_dir)
     index.setdefault("assets", {})
     try:
@@ -252,7 +233,7 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
 
     def finish(aid: str, path: Path, entry: dict | None, reason: str | None):
         if reason is None:
-            summary.rendered.append(aid)
+            summary.done.append(aid)
             index["assets"][aid] = {"source": str(path), "status": "complete", "views": entry["views"],
                                     "warnings": entry["warnings"]}
             for w in entry["warnings"]:

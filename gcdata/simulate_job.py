@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .batch import BatchSummary
 from .config import CONFIG_DIR, fingerprint, load_config, to_dict
 from .imageio import ImageReadError
 from .layout import AssetDir, LayoutError, PairsDir, read_json
@@ -204,39 +205,21 @@ def cloud_report(render_meta: dict, xyz: np.ndarray, cfg: SimulateConfig) -> dic
     return r
 
 
-@dataclass
-class SimulateSummary:
-    out_dir: Path
-    done: list[str] = field(default_factory=list)
-    skipped: list[str] = field(default_factory=list)
-    failed: dict[str, str] = field(default_factory=dict)
-    results: dict[str, dict] = field(default_factory=dict)
-    seconds: float = 0.0
-
-    @property
-    def ok(self) -> bool:
-        return not self.failed
-
-    def text(self) -> str:
-        lines = [f"{len(self.done)} simulated, {len(self.skipped)} already complete (skipped), {len(self.failed)} failed, "
-                 f"in {self.seconds:.1f} s -> {self.out_dir}"]
-        for aid, r in self.results.items():
-            rep = r.get("cloud_report") or {}
-            cov = f", chamfer {rep['chamfer']:.4f}, coverage {rep['coverage']:.3f}" if "chamfer" in rep else ""
-            if r.get("cvcs_mean") is not None:
-                lines.append(f"  {aid}: {len(r['steps'])} steps, CVCS {r['cvcs_mean']:.4f}{cov}")
-        for aid, reason in self.failed.items():
-            lines.append(f"  FAILED {aid}: {reason}")
-        return "\n".join(lines)
+def _summary_line(aid: str, r: dict) -> str | None:
+    if r.get("cvcs_mean") is None:
+        return None
+    rep = r.get("cloud_report") or {}
+    cov = f", chamfer {rep['chamfer']:.4f}, coverage {rep['coverage']:.3f}" if "chamfer" in rep else ""
+    return f"{len(r['steps'])} steps, CVCS {r['cvcs_mean']:.4f}{cov}"
 
 
-def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_progress: bool = True) -> SimulateSummary:
+def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_progress: bool = True) -> BatchSummary:
     """Simulate every complete asset of a rendered dataset; failures are reported, never raised."""
     from tqdm import tqdm
 
     t0 = time.perf_counter()
     render_dir, out_dir = Path(render_dir), Path(out_dir)
-    summary = SimulateSummary(out_dir)
+    summary = BatchSummary(out_dir, "simulated", detail=_summary_line)
     pairs = PairsDir(out_dir)
     if not (render_dir / "index.json").is_file():
         summary.failed["(input)"] = f"{render_dir}: not a rendered dataset (no index.json; run `gcdata render` first)"

@@ -128,5 +128,5 @@ def test_point_cloud_loader(tmp_path):
     bad = pts.copy()
     bad[3, 1] = np.nan
     np.save(tmp_path / "bad.npy", bad)
-    with pytest.raises(AssetError, match="bad.npy: contains NaN"):
+    with pytest.raises(AssetError, match="bad.npy: .*NaN"):
         load_point_cloud(tmp_path / "bad.npy")

@@ -124,7 +124,7 @@ def test_rgb_shows_the_asset_texture(tmp_path, asset_id):
     cfg = load_render_config(None, {"resolution": 160, "spp": 64, "trajectories": ["zigzag"]})
     summary = render_dataset([ASSETS / entry["path"]], tmp_path, cfg, show_progress=False)
     assert summary.ok, summary.text()
-    adir = AssetDir(tmp_path / summary.rendered[0])
+    adir = AssetDir(tmp_path / summary.done[0])
     v, f, asset, part = _normalised_mesh(adir)
     assert len(asset.parts) == 1
     uv_vertex, tex = asset.parts[0].uv, asset.parts[0].material.texture
@@ -261,7 +261,7 @@ def test_workers_give_the_same_bytes(tmp_path):
     s1 = render_dataset([ASSETS / "objects", ASSETS / "garments_ply"], tmp_path / "w1", load_render_config(None, base), show_progress=False)
     s2 = render_dataset([ASSETS / "objects", ASSETS / "garments_ply"], tmp_path / "w2",
                         load_render_config(None, {**base, "workers": 2}), show_progress=False)
-    assert s1.ok and s2.ok and sorted(s1.rendered) == sorted(s2.rendered)
+    assert s1.ok and s2.ok and sorted(s1.done) == sorted(s2.done)
     for p in (tmp_path / "w1").rglob("*.png"):
         assert p.read_bytes() == (tmp_path / "w2" / p.relative_to(tmp_path / "w1")).read_bytes()
 

@@ -49,14 +49,9 @@ def _as_mesh(mesh):
 
 
 def _as_points(points, name="points"):
-    p = np.asarray(points, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (N, 3), got {p.shape}")
-    if len(p) == 0:
-        raise ValueError(f"{name} is empty")
-    if not np.all(np.isfinite(p)):
-        raise ValueError(f"{name} contain NaN or infinite values")
-    return p
+    from gcdata.assets import check_points
+
+    return check_points(points, name)
 
 
 def _seg_dist2(p, a, b):
