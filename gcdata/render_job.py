@@ -149,12 +149,13 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
         "warnings": asset.warnings,
         "views": [v["name"] for v in views],
         "depth": {"kind": "z-depth (planar)", "background_value": 0.0, "units": "normalised"},
-        # timings vary run to run; kept out of meta.json so the same seed gives byte-identical files
     }
+    # timings are the one field that differs between otherwise byte-identical re-renders
+    meta["timings"] = {"load_s": round(t_load - t_start, 3), "total_s": round(time.perf_counter() - t_start, 3),
+                       "views": timings}
     adir.write_meta(meta)
-    t_end = time.perf_counter()
-    return {"status": "complete", "source": str(path), "views": len(views), "warnings": asset.warnings,
-            "timings": {"load_s": round(t_load - t_start, 3), "total_s": round(t_end - t_start, 3), "views": timings}}
+    return {"status": "complete", "source": str(path), "views": [v["name"] for v in views], "warnings": asset.warnings,
+            "timings": meta["timings"]}
 
 
 # -- batch ---------------------------------------------------------------------------------------------------------
