@@ -140,6 +140,7 @@ def test_rgb_shows_the_asset_texture(tmp_path, asset_id):
         resid = np.linalg.norm(r - s[:, None] * e, axis=1) / np.maximum(np.linalg.norm(r, axis=1), 1e-6)
         corr = np.corrcoef(r.ravel(), e.ravel())[0, 1]
         results[flip] = (float(np.median(resid)), float(corr), float(np.median(s)))
+    print(asset_id, "median residual, correlation, median shading (as is / v flipped):", results)
     med, corr, shade = results[False]
     assert 0.3 < shade <= 1.05, results
     assert med < 0.06 and corr > 0.9, results
