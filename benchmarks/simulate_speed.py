@@ -29,6 +29,8 @@ DEFAULT_ASSET = ROOT / ".." / "shared" / "assets" / "garments" / "female_casuals
 
 def splat_1m(asset_path: Path, repeat: int) -> dict:
     """1M surface points of the normalised asset, splatted into a 512^2 view (best of ``repeat``)."""
+    from gceval.metrics.chamfer import sample_surface
+
     from gcdata.assets import load_asset
     from gcdata.camera import Intrinsics, orbit_camera
     from gcdata.normalize import normalization_matrix
@@ -39,13 +41,9 @@ def splat_1m(asset_path: Path, repeat: int) -> dict:
     v, f, _ = a.transformed(m).merged()
     rng = np.random.default_rng(0)
     n = 1_000_000
-    # area-weighted surface samples with their face normals
+    pts, fi = sample_surface((v, f), n, rng, return_faces=True)  # area-weighted, with their faces' normals
     tri = v[f]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    fi = rng.choice(len(f), size=n, p=area / area.sum())
-    r1, r2 = np.sqrt(rng.random(n)), rng.random(n)
-    t = tri[fi]
-    pts = (1 - r1)[:, None] * t[:, 0] + (r1 * (1 - r2))[:, None] * t[:, 1] + (r1 * r2)[:, None] * t[:, 2]
     nrm = np.cross(tri[fi, 1] - tri[fi, 0], tri[fi, 2] - tri[fi, 0])
     nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
     cam = orbit_camera(Intrinsics.from_fov(40.0, 512), 30.0, 10.0, 2.0)

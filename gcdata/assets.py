@@ -119,14 +119,20 @@ def find_assets(root: Path) -> list[Path]:
 
 
 # -- loading -------------------------------------------------------------------------------------------------------
-def load_asset(path: str | Path, asset_id: str | None = None) -> GarmentAsset:
-    """Load one asset file. Raises :class:`AssetError` (file + reason) for anything unusable."""
-    path = Path(path)
+def _check_file(path: Path, suffixes: tuple[str, ...], kind: str) -> str:
+    """The file's lower-case suffix, after checking that it exists and is one of ``suffixes``."""
     suffix = path.suffix.lower()
     if not path.is_file():
         raise AssetError(f"{path}: file not found")
-    if suffix not in SUPPORTED_SUFFIXES:
-        raise AssetError(f"{path}: unsupported format {suffix or '(no suffix)'}; supported: {', '.join(SUPPORTED_SUFFIXES)}")
+    if suffix not in suffixes:
+        raise AssetError(f"{path}: unsupported {kind} {suffix or '(no suffix)'}; supported: {', '.join(suffixes)}")
+    return suffix
+
+
+def load_asset(path: str | Path, asset_id: str | None = None) -> GarmentAsset:
+    """Load one asset file. Raises :class:`AssetError` (file + reason) for anything unusable."""
+    path = Path(path)
+    suffix = _check_file(path, SUPPORTED_SUFFIXES, "format")
     if path.stat().st_size == 0:
         raise AssetError(f"{path}: empty file")
     asset_id = asset_id or asset_id_for(path)
@@ -151,11 +157,7 @@ def load_point_cloud(path: str | Path) -> np.ndarray:
     """Points (N,3) float64 from a PLY (its vertices), an .npy array or an .xyz/.txt table (first three columns).
     Raises :class:`AssetError` naming the file for anything unreadable, empty or non-finite."""
     path = Path(path)
-    suffix = path.suffix.lower()
-    if not path.is_file():
-        raise AssetError(f"{path}: file not found")
-    if suffix not in POINT_SUFFIXES:
-        raise AssetError(f"{path}: unsupported point-cloud format {suffix or '(no suffix)'}; supported: {', '.join(POINT_SUFFIXES)}")
+    suffix = _check_file(path, POINT_SUFFIXES, "point-cloud format")
     try:
         if suffix == ".npy":
             pts = np.load(path, allow_pickle=False)
@@ -299,7 +301,7 @@ def _load_trimesh(path: Path, asset_id: str) -> GarmentAsset:
 
 # -- USD -------------------------------------------------------------------------------------------------------------
 def _load_usd(path: Path, asset_id: str) -> GarmentAsset:
-    from pxr import Usd, UsdGeom, UsdShade, Sdf  # noqa: F401
+    from pxr import Usd, UsdGeom
 
     stage = Usd.Stage.Open(str(path))
     if stage is None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .assets import GarmentAsset, apply_transform, stable_hash
+from .assets import GarmentAsset, apply_transform, load_asset, stable_hash
 
 FRONT_AXES = {"+z": 0.0, "-z": 180.0, "+x": -90.0, "-x": 90.0}  # yaw (degrees about +Y) that turns it to +Z
 
@@ -64,3 +64,10 @@ def normalization_matrix(asset: GarmentAsset, target_extent: float = 1.0, front_
         "meters_per_unit": asset.meters_per_unit,
     }
     return matrix, record
+
+
+def load_normalised_asset(render_meta: dict) -> GarmentAsset:
+    """The rendered asset's source file, loaded and mapped into the normalised world frame its views live in
+    (``render_meta`` is its ``meta.json``). Raises AssetError if the source cannot be loaded."""
+    return load_asset(render_meta["source"], render_meta.get("asset_id")).transformed(
+        np.array(render_meta["normalization"]["matrix"]))

@@ -18,9 +18,9 @@ import numpy as np
 
 from . import __version__
 from .batch import BatchSummary
-from .assets import AssetError, asset_id_for, find_assets, load_asset
+from .assets import SUPPORTED_SUFFIXES, AssetError, asset_id_for, find_assets, load_asset
 from .camera import Intrinsics
-from .config import CONFIG_DIR, ConfigError, fingerprint, load_config, to_dict
+from .config import CONFIG_DIR, fingerprint, load_config, to_dict
 from .layout import AssetDir, ViewFiles, read_index, write_index
 from .normalize import asset_rng, normalization_matrix, random_rotation
 from .trajectory import TRAJECTORIES, build_views
@@ -214,7 +214,7 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
         summary.failed["(inputs)"] = str(e)
         return summary
     if not jobs:
-        summary.failed["(inputs)"] = f"no assets ({', '.join(s for s in ('.obj', '.glb', '.gltf', '.ply', '.usd', '.usda', '.usdc', '.usdz'))}) under {', '.join(map(str, inputs))}"
+        summary.failed["(inputs)"] = f"no assets ({', '.join(SUPPORTED_SUFFIXES)}) under {', '.join(map(str, inputs))}"
         return summary
     fp = fingerprint(cfg.output_settings())
     todo = []

@@ -6,7 +6,6 @@ one line per pair in ``PAIRS/index.jsonl`` (see :mod:`gcdata.layout` for the fil
 """
 from __future__ import annotations
 
-import json
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -188,15 +187,13 @@ def cloud_report(render_meta: dict, xyz: np.ndarray, cfg: SimulateConfig) -> dic
     """Chamfer (points vs the ground-truth mesh, normalised units) and coverage of the final cloud."""
     from gceval.metrics.chamfer import chamfer
 
-    from .assets import AssetError, apply_transform, load_asset
-    from .normalize import asset_rng
+    from .assets import AssetError
+    from .normalize import asset_rng, load_normalised_asset
 
     try:
-        asset = load_asset(render_meta["source"])
+        v, f, _ = load_normalised_asset(render_meta).merged()
     except AssetError as e:
         return {"error": f"ground-truth mesh unavailable: {e}"}
-    v, f, _ = asset.merged()
-    v = apply_transform(np.array(render_meta["normalization"]["matrix"]), v)
     rng = asset_rng(cfg.seed, render_meta["asset_id"], "cloud-report")
     r = chamfer(xyz.astype(np.float64), (v, f), samples=cfg.report_samples, rng=rng, threshold=cfg.coverage_threshold)
     r["coverage"] = r["recall"]

@@ -1,5 +1,4 @@
 """The asset loader on every shared asset (all four formats) and on bad input."""
-import zipfile
 
 import numpy as np
 import pytest

@@ -3,7 +3,7 @@ import dataclasses
 
 import pytest
 
-from gcdata.config import CONFIG_DIR, ConfigError, load_config
+from gcdata.config import ConfigError, load_config
 from gcdata.render_job import RenderConfig, load_render_config
 from gcdata.simulate_job import SimulateConfig, load_simulate_config
 

@@ -8,17 +8,18 @@ import numpy as np
 import pytest
 
 from conftest import ASSETS, ROOT, SMALL, require_shared, shared_assets
-from gcdata.assets import apply_transform, load_asset
+
 from gcdata.camera import Camera
 from gcdata.imageio import read_png, srgb_to_linear
 from gcdata.layout import AssetDir
 
 
 def _normalised_mesh(asset_dir: AssetDir):
-    meta = asset_dir.meta()
-    a = load_asset(meta["source"])
+    from gcdata.normalize import load_normalised_asset
+
+    a = load_normalised_asset(asset_dir.meta())
     v, f, part = a.merged()
-    return apply_transform(np.array(meta["normalization"]["matrix"]), v), f, a, part
+    return v, f, a, part
 
 
 @pytest.mark.parametrize("entry", shared_assets(), ids=lambda e: e["id"])

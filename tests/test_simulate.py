@@ -196,7 +196,7 @@ class FlyingPixels:
 
 def _floaters(adir: AssetDir, outlier_removal: bool) -> float:
     from gceval.metrics.chamfer import point_to_mesh_distance
-    from gcdata.assets import apply_transform, load_asset
+    from gcdata.normalize import load_normalised_asset
 
     cfg = load_simulate_config(None, {"random_views": 0, "progressive.outlier_removal": outlier_removal,
                                       "progressive.align_depth": False})
@@ -206,9 +206,7 @@ def _floaters(adir: AssetDir, outlier_removal: bool) -> float:
     engine = ProgressiveEngine(FlyingPixels(gt), cfg.progressive)
     for _ in engine.run(anchor, g0.rgb, g0.depth, g0.mask, steps):
         pass
-    meta = adir.meta()
-    v, f, _ = load_asset(meta["source"]).merged()
-    v = apply_transform(np.array(meta["normalization"]["matrix"]), v)
+    v, f, _ = load_normalised_asset(adir.meta()).merged()
     d = point_to_mesh_distance(engine.cloud.xyz.astype(np.float64), v, f)
     return float(np.mean(d > 0.02))
 
@@ -262,7 +260,7 @@ def test_rerun_skips_and_bad_render_is_reported(tmp_path, one_asset):
     s2 = simulate_dataset(render, tmp_path / "pairs", cfg, show_progress=False)
     assert s2.skipped == ["female_casualsuit01"] and meta.stat().st_mtime_ns == t0
     assert (tmp_path / "pairs/index.jsonl").read_bytes() == before
-    s3 = simulate_dataset(render, tmp_path / "pairs2", cfg, show_progress=False)
+    simulate_dataset(render, tmp_path / "pairs2", cfg, show_progress=False)
     for p in (tmp_path / "pairs/female_casualsuit01").rglob("*"):
         if p.is_file():
             assert p.read_bytes() == (tmp_path / "pairs2/female_casualsuit01" / p.relative_to(tmp_path / "pairs/female_casualsuit01")).read_bytes(), p

@@ -1,7 +1,6 @@
 """Image and geometry metrics. Every result dict carries the options and conventions it was computed with."""
 from __future__ import annotations
 
-import numpy as np
 
 from .chamfer import CHAMFER_CONVENTION, MeshDistance, chamfer, point_to_mesh_distance, sample_surface
 from .image import PSNR_CONVENTION, SSIM_CONVENTION, check_mask, check_pair, psnr, ssim
@@ -49,4 +48,5 @@ def image_metrics(a, b, mask=None, background: str = "white", metrics=("psnr", "
 __all__ = [
     "psnr", "ssim", "LPIPS", "LPIPSWeightsError", "default_lpips", "image_metrics", "chamfer",
     "point_to_mesh_distance", "sample_surface", "MeshDistance", "BACKGROUNDS", "CHAMFER_CONVENTION",
+    "cvcs", "cross_view_consistency", "CVCS_CONVENTION",
 ]

@@ -116,8 +116,9 @@ def point_to_mesh_distance(points, vertices, faces) -> np.ndarray:
     return MeshDistance(vertices, faces)(points)
 
 
-def sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` points uniformly distributed (area-weighted) on a mesh surface, drawn from the generator ``rng``."""
+def sample_surface(mesh, n: int, rng: np.random.Generator, return_faces: bool = False):
+    """``n`` points uniformly distributed (area-weighted) on a mesh surface, drawn from the generator ``rng``
+    (with ``return_faces``, also the index of the face each point lies on)."""
     if not isinstance(rng, np.random.Generator):
         raise TypeError("rng must be a numpy.random.Generator (pass np.random.default_rng(seed))")
     if n <= 0:
@@ -132,7 +133,8 @@ def sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
     r1 = np.sqrt(rng.random(n))
     r2 = rng.random(n)
     t = tri[fi]
-    return (1 - r1)[:, None] * t[:, 0] + (r1 * (1 - r2))[:, None] * t[:, 1] + (r1 * r2)[:, None] * t[:, 2]
+    pts = (1 - r1)[:, None] * t[:, 0] + (r1 * (1 - r2))[:, None] * t[:, 1] + (r1 * r2)[:, None] * t[:, 2]
+    return (pts, fi) if return_faces else pts
 
 
 def _fscore(d_pred, d_gt, threshold):
