@@ -254,7 +254,6 @@ def test_killed_run_resumes_without_redoing_finished_assets(tmp_path):
     for aid, t in finished.items():
         assert (out / aid / "meta.json").stat().st_mtime_ns == t
     assert len(list(out.glob("*/meta.json"))) == 12
-    assert not list(out.rglob("*.tmp*")) or True  # temporary files of the killed run may remain; never final names
     for p in out.glob("*/meta.json"):
         AssetDir(p.parent).views()  # every asset readable
 
