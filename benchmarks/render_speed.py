@@ -50,13 +50,14 @@ def export_normalised_obj(asset, folder: Path) -> Path:
 
 
 def run_ours(asset_path: Path, resolution: int, spp: int, out: Path, repeat: int) -> dict:
-    from gcdata.assets import load_asset
     from gcdata.camera import Intrinsics
-    from gcdata.layout import AssetDir, ViewFiles
+    from gcdata.exchange import load_asset
+    from gcdata.layout.render import AssetDir, view_files
     from gcdata.normalize import normalization_matrix
-    from gcdata.render import RenderSettings, SceneRenderer
+    from gcdata.render.scene import RenderSettings, SceneRenderer
+    from gcdata.render.variant import choose_variant
     from gcdata.trajectory import zigzag
-    from gcdata.variant import choose_variant
+    from gcdata.views import Rig
 
     variant = choose_variant()
     t0 = time.perf_counter()
@@ -65,7 +66,7 @@ def run_ours(asset_path: Path, resolution: int, spp: int, out: Path, repeat: int
     normalised = asset.transformed(m)
     renderer = SceneRenderer(normalised, RenderSettings(spp=spp))
     intr = Intrinsics.from_fov(40.0, resolution)
-    cams = [(v.name, v.camera(intr, 2.0)) for v in zigzag(60.0)]
+    cams = [(v.name, v.camera) for v in zigzag(Rig(intr, 2.0), 60.0)]
     adir = AssetDir(out)
     warm = renderer.render_view(cams[0][1], seed=0)  # JIT compile, excluded like Cycles' warm-up render
     load_s = time.perf_counter() - t0
@@ -74,7 +75,7 @@ def run_ours(asset_path: Path, resolution: int, spp: int, out: Path, repeat: int
         for name, cam in cams:
             t = time.perf_counter()
             v = renderer.render_view(cam, seed=1 + r)
-            adir.write_view(ViewFiles.for_view(name), v.rgba, v.depth, v.mask, v.normals)
+            adir.write_view(view_files(name), v.rgba, v.depth, v.mask, v.normals)
             per_view.append(time.perf_counter() - t)
             rgb_s.append(v.rgb_seconds)
             geo_s.append(v.geometry_seconds)

@@ -29,12 +29,11 @@ DEFAULT_ASSET = ROOT / ".." / "shared" / "assets" / "garments" / "female_casuals
 
 def splat_1m(asset_path: Path, repeat: int) -> dict:
     """1M surface points of the normalised asset, splatted into a 512^2 view (best of ``repeat``)."""
-    from gceval.metrics.chamfer import sample_surface
-
-    from gcdata.assets import load_asset
     from gcdata.camera import Intrinsics, orbit_camera
+    from gcdata.exchange import load_asset
+    from gcdata.geometry import sample_surface
     from gcdata.normalize import normalization_matrix
-    from gcdata.splat import SplatSettings, splat
+    from gcdata.progressive.splat import SplatSettings, splat
 
     a = load_asset(asset_path)
     m, _ = normalization_matrix(a)
@@ -70,8 +69,8 @@ def splat_1m(asset_path: Path, repeat: int) -> dict:
 
 
 def asset_render_vs_simulate(asset_path: Path) -> dict:
-    from gcdata.render_job import load_render_config, render_dataset
-    from gcdata.simulate_job import load_simulate_config, simulate_dataset
+    from gcdata.render import load_render_config, render_dataset
+    from gcdata.simulate import load_simulate_config, simulate_dataset
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -1,8 +1,9 @@
-# gcdata render: every key here is validated on load; every CLI flag maps to one of them.
+# gcdata render: every key here is validated on load; every CLI flag sets one of them (`gcdata render --help`).
 resolution: 512          # square images, pixels
 spp: 32                  # samples per pixel of the RGB pass
-seed: 0                  # global seed (rotations, random views, render noise derive from it and the asset id)
+seed: 0                  # global seed (rotations, random views, render noise derive from it and each asset's content)
 workers: 1               # parallel worker processes (1 = in this process)
+worker_max_jobs: 20      # assets a worker process renders before it is replaced (0 = never)
 force: false             # re-render assets already complete
 fov_deg: 40.0            # horizontal field of view, degrees
 camera_distance: 2.0     # camera distance from the origin, normalised units

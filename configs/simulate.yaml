@@ -1,10 +1,11 @@
-# gcdata simulate: every key is validated on load; every CLI flag maps to one of them.
+# gcdata simulate: every key is validated on load; every CLI flag sets one of them (`gcdata simulate --help`).
 task: recon              # recon: progressive reconstruction pairs
-trajectory: zigzag       # zigzag or circular (uses the rendered views at 0 degrees elevation)
-step_deg: 60.0           # trajectory step (the render's zigzag_step_deg)
+trajectory: zigzag       # which rendered trajectory the loop follows: zigzag or circular (its step is the render's)
 random_views: 4          # rendered random views processed after the trajectory
 seed: 0                  # seeds the surface samples of the final Chamfer/coverage report
 force: false             # redo assets whose pairs are complete
+workers: 1               # parallel worker processes (1 = in this process)
+worker_max_jobs: 20      # assets a worker process simulates before it is replaced (0 = never)
 report_samples: 50000    # surface samples for the final report (0 = no report)
 coverage_threshold: 0.01 # coverage: fraction of surface samples within this distance of a point
 progressive:

@@ -1,11 +1,16 @@
-"""YAML configs validated against dataclass schemas.
+"""YAML configs validated against dataclass schemas, and the command-line flags derived from them.
 
-Each command has one dataclass whose fields are its config keys (with defaults); ``configs/<command>.yaml`` holds the
-same keys. :func:`load_config` reads a YAML file, rejects unknown keys and wrong types with an error naming the file
-and the key, and applies CLI overrides (every CLI flag maps to one key).
+Each command has one config dataclass whose fields are its keys: :func:`key` declares a field with its default and
+help text. The package ships one YAML file per config (``gcdata/configs/*.yaml``, the defaults a command loads when
+no ``--config`` is given); the top-level ``configs/`` folder of the checkout holds identical copies for users to read
+and edit (a test keeps them equal). :func:`load_config` reads a YAML file, rejects unknown keys and wrong types with
+an error naming the file and the key, and applies overrides (dotted keys reach nested sections:
+``progressive.outlier_removal``). :func:`add_config_flags` derives one flag per key (name, type, help) so every
+flag is a key and no flag is mapped by hand.
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import hashlib
 import json
@@ -16,13 +21,23 @@ from typing import Any, TypeVar
 
 import yaml
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+from .errors import ConfigError
+
+PACKAGE_CONFIGS = Path(__file__).resolve().parent / "configs"
 
 T = TypeVar("T")
 
+__all__ = ["ConfigError", "key", "load_config", "from_mapping", "to_dict", "fingerprint", "add_config_flags",
+           "overrides_from_args", "PACKAGE_CONFIGS"]
 
-class ConfigError(ValueError):
-    """A config file or override that does not fit the schema; the message names the file and the key."""
+
+def key(default: Any = dataclasses.MISSING, *, help: str, factory=None, flag: str | None = None, cli: bool = True):
+    """A config field: its default (or ``factory`` for a mutable one), a help line, and optionally the flag name
+    (default ``--the-key``) or ``cli=False`` for a key that is set only in YAML."""
+    md = {"help": help, "flag": flag, "cli": cli}
+    if factory is not None:
+        return dataclasses.field(default_factory=factory, metadata=md)
+    return dataclasses.field(default=default, metadata=md)
 
 
 def _check_type(value: Any, tp: Any, where: str) -> Any:
@@ -59,8 +74,8 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
             return value
-        source, _, key = where.rpartition(": key ")
-        return from_mapping(tp, value, source, prefix=key.strip("'") + ".")
+        source, _, k = where.rpartition(": key ")
+        return from_mapping(tp, value, source, prefix=k.strip("'") + ".")
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: must be true or false, got {value!r}")
@@ -106,24 +121,33 @@ def from_mapping(cls: type[T], data: dict, source: str = "config", prefix: str =
     return obj
 
 
+def default_config_path(cls) -> Path | None:
+    """The YAML file a config class loads by default (its ``DEFAULTS`` class attribute), if it has one."""
+    return getattr(cls, "DEFAULTS", None)
+
+
 def load_config(cls: type[T], path: str | Path | None = None, overrides: dict | None = None) -> T:
-    """Defaults of ``cls``, then the YAML file (if any), then ``overrides`` (CLI flags; None values ignored)."""
+    """The YAML file (default: the one shipped with the package for ``cls``), then ``overrides`` (CLI flags; None
+    values ignored); keys missing from the file keep the dataclass defaults."""
     data: dict = {}
+    path = path if path is not None else default_config_path(cls)
     source = "defaults"
     if path is not None:
         path = Path(path)
         source = str(path)
         try:
-            loaded = yaml.safe_load(path.read_text())
+            loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise ConfigError(f"{path}: config file not found") from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise ConfigError(f"{path}: cannot read the config file ({e})") from None
         except yaml.YAMLError as e:
-            raise ConfigError(f"{path}: not valid YAML ({e})") from None
+            raise ConfigError(f"{path}: not valid YAML ({' '.join(str(e).split())})") from None
         data.update(loaded or {})
     cfg = from_mapping(cls, data, source)
     if overrides:
         clean = {k: v for k, v in overrides.items() if v is not None}
-        merged = {**dataclasses.asdict(cfg)}
+        merged = dataclasses.asdict(cfg)
         for k, v in clean.items():  # dotted keys ('progressive.outlier_removal') reach nested sections
             head, _, rest = k.partition(".")
             if rest and isinstance(merged.get(head), dict):
@@ -135,9 +159,74 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: dict | 
 
 
 def to_dict(cfg) -> dict:
+    """The config as plain JSON types."""
     return json.loads(json.dumps(dataclasses.asdict(cfg)))
 
 
 def fingerprint(d: dict) -> str:
     """Short stable hash of a JSON-able mapping (sorted keys)."""
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+# -- command-line flags from the config dataclass ------------------------------------------------------------------
+def _dest(dotted: str) -> str:
+    return "cfg__" + dotted.replace(".", "__")
+
+
+def config_flags(cls, prefix: str = "") -> list[tuple[str, str, Any, dict]]:
+    """(flag, dotted key, type, metadata) for every key of ``cls`` that has a flag, nested sections included."""
+    hints = typing.get_type_hints(cls)
+    out = []
+    for f in dataclasses.fields(cls):
+        if not f.metadata.get("cli", True):
+            continue
+        tp = hints[f.name]
+        dotted = prefix + f.name
+        if dataclasses.is_dataclass(tp):
+            out += config_flags(tp, dotted + ".")
+            continue
+        flag = f.metadata.get("flag") or "--" + f.name.replace("_", "-")
+        out.append((flag, dotted, tp, dict(f.metadata)))
+    return out
+
+
+def add_config_flags(parser: argparse.ArgumentParser, cls) -> None:
+    """One flag per config key of ``cls`` (see :func:`config_flags`), each saying which key it sets."""
+    seen: dict[str, str] = {}
+    for flag, dotted, tp, md in config_flags(cls):
+        if flag in seen:
+            raise ValueError(f"flag {flag} would set both {seen[flag]!r} and {dotted!r}; give one an explicit flag")
+        seen[flag] = dotted
+        help_ = f"{md.get('help', '')} (key: {dotted})".strip()
+        kw: dict = {"dest": _dest(dotted), "default": None, "help": help_, "metavar": dotted.rpartition(".")[2].upper()}
+        origin, args = typing.get_origin(tp), typing.get_args(tp)
+        if origin in (typing.Union, types.UnionType):  # Optional[X]: the flag takes an X
+            tp = next(a for a in args if a is not type(None))
+            origin, args = typing.get_origin(tp), typing.get_args(tp)
+        if tp is bool:
+            kw["action"] = argparse.BooleanOptionalAction
+            del kw["metavar"]
+        elif origin is typing.Literal:
+            kw["choices"] = list(args)
+        elif origin is list:
+            kw["nargs"] = "+"
+            kw["type"] = args[0] if args and args[0] in (int, float, str) else str
+        elif origin is tuple and args and args[-1] is not Ellipsis:
+            kw["nargs"] = len(args)
+            kw["type"] = args[0]
+            kw["metavar"] = tuple(["LO", "HI"] if len(args) == 2 else [f"V{i}" for i in range(len(args))])
+        elif tp in (int, float, str):
+            kw["type"] = tp
+        else:
+            kw["type"] = str
+        parser.add_argument(flag, **kw)
+
+
+def overrides_from_args(args: argparse.Namespace, cls) -> dict:
+    """The config keys the command line set (dotted names), for :func:`load_config`."""
+    out = {}
+    for _, dotted, _, _ in config_flags(cls):
+        v = getattr(args, _dest(dotted), None)
+        if v is not None:
+            out[dotted] = list(v) if isinstance(v, tuple) else v
+    return out

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from .imageio import read_exr_channel, read_png
-from .layout import DEPTH_CHANNEL, PairsDir
+from .layout.pairs import PairsDir
+from .layout.render import DEPTH_CHANNEL
 
 
 class PairDataset:

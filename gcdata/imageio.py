@@ -1,8 +1,11 @@
-"""The one place images are read and written: PNG (8-bit sRGB, optional alpha) and float32 EXR.
+"""The one place files are written atomically, and images read and written: PNG (8-bit sRGB, optional alpha) and
+float32 EXR.
 
-Writes are atomic: the file is written under a temporary name in the same folder and renamed into place, so a killed
-run never leaves a half-written image under the final name. Every reader raises :class:`ImageReadError` naming the
-file and the reason.
+Writes are atomic: the file is written under a hidden temporary name in the same folder (``.NAME.XXXX.tmp.EXT``)
+and renamed into place, so a killed run never leaves a half-written file under the final name; what a kill leaves
+behind is swept by :func:`sweep_temp_files`. Files get the permissions of the process umask (as ``open`` would give
+them), not mkstemp's owner-only 0600. A write that fails (read-only place, a path under a file, a full disk) raises
+:class:`OutputError` naming the path. Every reader raises :class:`ImageReadError` naming the file and the reason.
 """
 from __future__ import annotations
 
@@ -13,27 +16,92 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ImageReadError, OutputError
 
-class ImageReadError(ValueError):
-    """An image file that cannot be read; the message names the file and the reason."""
+
+def _file_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_FILE_MODE = _file_mode()  # read once: os.umask can only be read by setting it
+TEMP_MARK = ".tmp"
+
+
+def _output_error(path: Path, e: OSError) -> OutputError:
+    return OutputError(f"{path}: cannot write ({e.strerror or e})")
 
 
 @contextmanager
 def atomic_path(path: str | os.PathLike):
-    """Yield a temporary path beside ``path``; on success rename it onto ``path``, on error remove it."""
+    """Yield a temporary path beside ``path``; on success rename it onto ``path``, on error remove it.
+
+    Any OSError on the way (no space, read-only, a parent that is a file) becomes :class:`OutputError`."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
-    os.close(fd)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_MARK + path.suffix, dir=path.parent)
+        os.close(fd)
+    except OSError as e:
+        raise _output_error(path, e) from None
     try:
         yield Path(tmp)
+        os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         try:
             os.unlink(tmp)
-        except FileNotFoundError:
+        except OSError:
             pass
+        if isinstance(e, OSError):
+            raise _output_error(path, e) from None
         raise
+
+
+def ensure_dir(path: str | os.PathLike) -> Path:
+    """Create folder ``path`` (and its parents) or raise :class:`OutputError` naming it."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise _output_error(path, e) from None
+    return path
+
+
+def link_or_copy(src: str | os.PathLike, dst: str | os.PathLike) -> None:
+    """Put the bytes of ``src`` at ``dst`` atomically: a hard link where both are on one file system (no extra
+    space), else a copy."""
+    import shutil
+
+    with atomic_path(dst) as tmp:
+        try:
+            os.unlink(tmp)
+            os.link(src, tmp)
+        except OSError:
+            shutil.copyfile(src, tmp)
+
+
+def is_temp_file(path: Path) -> bool:
+    """Whether ``path`` is a temporary file left by :func:`atomic_path` (hidden, ``.tmp`` before the suffix)."""
+    name = path.name
+    return name.startswith(".") and TEMP_MARK + path.suffix in name and name.endswith(path.suffix)
+
+
+def sweep_temp_files(folder: str | os.PathLike) -> int:
+    """Remove the temporary files a killed writer left anywhere under ``folder``; returns how many."""
+    n = 0
+    folder = Path(folder)
+    if not folder.is_dir():
+        return 0
+    for p in folder.rglob(".*"):
+        if p.is_file() and is_temp_file(p):
+            try:
+                p.unlink()
+                n += 1
+            except OSError:
+                pass
+    return n
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:

@@ -3,7 +3,8 @@
 ``x_world = R_random @ (s * (F @ (Y @ x_file)) - c)`` as one 4x4 similarity, where ``Y`` is the asset's own
 Y-up/units conversion (:attr:`GarmentAsset.to_y_up`), ``F`` turns the garment front to +Z (a rotation about Y,
 from config ``front_axis``), ``c`` is the bounding-box centre and ``s`` scales the largest extent to
-``target_extent``; ``R_random`` is a small random rotation about the origin. The matrix is recorded in
+``target_extent``; ``R_random`` is a small random rotation about the origin, drawn from a generator the caller
+passes (:func:`gcdata.seeding.asset_rng`). The matrix is recorded in
 ``meta.json`` so results can be mapped back to the asset's own units (invert it).
 """
 from __future__ import annotations
@@ -11,16 +12,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .assets import GarmentAsset, apply_transform, load_asset, stable_hash
+from .asset import GarmentAsset
+from .camera import transform_points
 
 FRONT_AXES = {"+z": 0.0, "-z": 180.0, "+x": -90.0, "-x": 90.0}  # yaw (degrees about +Y) that turns it to +Z
-
-
-def asset_rng(seed: int, asset_id: str, purpose: str) -> np.random.Generator:
-    """Generator for one asset and one purpose, from the global seed and the asset id alone, so an asset gets the
-    same draws rendered on its own or in any batch order."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, stable_hash(asset_id) & 0xFFFFFFFFFFFF,
-                                                         stable_hash(purpose) & 0xFFFFFFFF]))
 
 
 def random_rotation(rng: np.random.Generator, max_deg: float) -> tuple[np.ndarray, list[float]]:
@@ -38,7 +33,7 @@ def normalization_matrix(asset: GarmentAsset, target_extent: float = 1.0, front_
     yaw[:3, :3] = Rotation.from_euler("y", FRONT_AXES[front_axis], degrees=True).as_matrix()
     pre = yaw @ asset.to_y_up
     v, f, _ = asset.merged()
-    used = apply_transform(pre, v[np.unique(f)])
+    used = transform_points(pre, v[np.unique(f)])
     lo, hi = used.min(axis=0), used.max(axis=0)
     centre = 0.5 * (lo + hi)
     extent = float((hi - lo).max())
@@ -64,10 +59,3 @@ def normalization_matrix(asset: GarmentAsset, target_extent: float = 1.0, front_
         "meters_per_unit": asset.meters_per_unit,
     }
     return matrix, record
-
-
-def load_normalised_asset(render_meta: dict) -> GarmentAsset:
-    """The rendered asset's source file, loaded and mapped into the normalised world frame its views live in
-    (``render_meta`` is its ``meta.json``). Raises AssetError if the source cannot be loaded."""
-    return load_asset(render_meta["source"], render_meta.get("asset_id")).transformed(
-        np.array(render_meta["normalization"]["matrix"]))

@@ -7,7 +7,8 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from .imageio import read_exr_channel, read_png, write_png
-from .layout import DEPTH_CHANNEL, PairAssetDir
+from .layout.pairs import PairAssetDir
+from .layout.render import DEPTH_CHANNEL
 
 TILE = 192
 

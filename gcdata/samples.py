@@ -15,13 +15,13 @@ Geometry is fixed; only the fabrics (pattern, colours, scale) depend on ``seed``
 """
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .imageio import write_bytes_atomic, write_png, write_text_atomic
+from .imageio import write_png, write_text_atomic
+from .seeding import named_rng
 
 GARMENT_NAMES = ("tshirt", "trousers", "skirt")
 #: Sample folders written by :func:`write_samples`; ``tshirt_glb`` is the T-shirt as binary glTF.
@@ -67,26 +67,15 @@ class Garment:
         v = self.vertices[used]
         return np.stack([v.min(axis=0), v.max(axis=0)])
 
-    def to_trimesh_scene(self):
-        """A ``trimesh.Scene`` with one textured ``Trimesh`` per part (vertices split at UV seams)."""
-        import trimesh
-        from PIL import Image
+    def mesh_parts(self) -> list:
+        """One textured :class:`gcdata.asset.MeshPart` per part (vertices split at UV seams), for glTF export."""
+        from .asset import Material, MeshPart
 
-        scene = trimesh.Scene()
+        out = []
         for p in self.parts:
             verts, faces, uv = _split_by_uv(self.vertices, p)
-            material = trimesh.visual.material.PBRMaterial(
-                name=p.name,
-                baseColorTexture=Image.fromarray(p.texture, mode="RGB") if p.texture is not None else None,
-                baseColorFactor=[255, 255, 255, 255],
-                metallicFactor=0.0,
-                roughnessFactor=1.0,
-                doubleSided=True,
-            )
-            visual = trimesh.visual.TextureVisuals(uv=uv, material=material)
-            mesh = trimesh.Trimesh(vertices=verts, faces=faces, visual=visual, process=False)
-            scene.add_geometry(mesh, geom_name=p.name, node_name=p.name)
-        return scene
+            out.append(MeshPart(p.name, verts, faces, Material(p.name, texture=p.texture), uv))
+        return out
 
 
 # -- small geometry helpers ------------------------------------------------------------------------------------------
@@ -522,12 +511,6 @@ PART_FABRICS = {
 }
 
 
-def _part_rng(seed: int, garment: str, part: str) -> np.random.Generator:
-    """One generator per (seed, garment, part): textures do not depend on which samples are written."""
-    key = zlib.crc32(f"{garment}/{part}".encode())
-    return np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, key]))
-
-
 def build_garment(name: str, seed: int = 0, texture_size: int = TEXTURE_SIZE) -> Garment:
     """Build one sample garment in memory (``name`` from :data:`GARMENT_NAMES`), textures drawn from ``seed``."""
     if name not in _BUILDERS:
@@ -535,7 +518,7 @@ def build_garment(name: str, seed: int = 0, texture_size: int = TEXTURE_SIZE) ->
     g = _BUILDERS[name]()
     for p in g.parts:
         fabric = FABRICS[PART_FABRICS[name][p.name]]
-        img = fabric(_part_rng(seed, name, p.name), texture_size)
+        img = fabric(named_rng(seed, f"{name}/{p.name}"), texture_size)  # per part: independent of which samples are written
         p.texture = (np.clip(np.rint(img * 255.0), 0, 255)).astype(np.uint8)
     g.parts.sort(key=lambda p: PART_NAMES[name].index(p.name))
     return g
@@ -585,14 +568,15 @@ def write_obj(g: Garment, folder: str | Path) -> Path:
 
 def glb_bytes(g: Garment) -> bytes:
     """The garment as binary glTF (one mesh per part, textures embedded as PNG)."""
-    data = g.to_trimesh_scene().export(file_type="glb")
-    return bytes(data)
+    from .exchange.gltf import glb_bytes as parts_to_glb
+
+    return parts_to_glb(g.mesh_parts())
 
 
 def write_glb(g: Garment, path: str | Path) -> Path:
-    path = Path(path)
-    write_bytes_atomic(path, glb_bytes(g))
-    return path
+    from .exchange.gltf import write_glb as write_parts
+
+    return write_parts(g.mesh_parts(), path)
 
 
 def write_samples(out_dir: str | Path, seed: int = 0, names: list[str] | None = None,

@@ -32,7 +32,7 @@ SMALL = {"resolution": 128, "spp": 4, "random_views": 2}
 def small_render_dir(tmp_path_factory):
     """Every shared asset rendered once at 128 px, 4 spp (zigzag + 2 random views)."""
     require_shared()
-    from gcdata.render_job import load_render_config, render_dataset
+    from gcdata.render import load_render_config, render_dataset
 
     out = tmp_path_factory.mktemp("render_small")
     cfg = load_render_config(None, SMALL)

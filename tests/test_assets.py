@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 from conftest import ASSETS, require_shared, shared_assets
-from gcdata.assets import AssetError, load_asset
-from gcdata.normalize import asset_rng, normalization_matrix, random_rotation
+from gcdata.errors import AssetError
+from gcdata.exchange import load_asset
+from gcdata.normalize import normalization_matrix, random_rotation
+from gcdata.seeding import asset_rng
 
 
 @pytest.mark.parametrize("entry", shared_assets(), ids=lambda e: e["id"])
@@ -116,7 +118,7 @@ def test_missing_file():
 def test_point_cloud_loader(tmp_path):
     import trimesh
 
-    from gcdata.assets import load_point_cloud
+    from gcdata.exchange import load_point_cloud
 
     pts = np.random.default_rng(1).random((50, 3))
     trimesh.PointCloud(pts).export(tmp_path / "c.ply")

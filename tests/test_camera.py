@@ -1,8 +1,13 @@
+import json
+
 import numpy as np
 import pytest
 
-from gcdata.camera import Camera, Intrinsics, look_at, opencv_to_opengl, orbit_camera, relative_pose
-from gcdata.trajectory import build_views, circular, eval6, eval12, random_views, zigzag_azimuths
+from gcdata.camera import (Camera, Intrinsics, look_at, opencv_to_opengl, orbit_camera, orbit_position,
+                           relative_pose)
+from gcdata.trajectory import (build_views, circular, count_views, eval6, eval12, random_views, zigzag,
+                               zigzag_azimuths)
+from gcdata.views import Rig, View
 
 
 def test_intrinsics_from_fov():
@@ -50,18 +55,36 @@ def test_opengl_conversion_and_relative_pose():
     assert Camera.from_dict(cam1.to_dict()).c2w == pytest.approx(cam1.c2w)
 
 
+RIG = Rig(Intrinsics.from_fov(40, 32), 2.0)
+
+
 def test_trajectories():
     assert zigzag_azimuths(60) == [0, 60, -60, 120, -120, 180]
     assert zigzag_azimuths(90) == [0, 90, -90, 180]
-    assert [v.azimuth_deg for v in circular(60)] == [0, 60, 120, 180, 240, 300]
-    e12 = eval12()
+    assert [v.azimuth_deg for v in circular(RIG, 60)] == [0, 60, 120, 180, 240, 300]
+    e12 = eval12(RIG)
     assert len(e12) == 12 and [v.elevation_deg for v in e12[:4]] == [0, 20, 0, 20]
-    assert [v.azimuth_deg for v in eval6()] == [0, 60, 120, 180, 240, 300] and all(v.elevation_deg == 20 for v in eval6())
-    r1 = random_views(np.random.default_rng(3), 50)
-    r2 = random_views(np.random.default_rng(3), 50)
-    assert r1 == r2
+    assert [v.azimuth_deg for v in eval6(RIG)] == [0, 60, 120, 180, 240, 300]
+    assert all(v.elevation_deg == 20 for v in eval6(RIG))
+    angles = lambda views: [(v.azimuth_deg, v.elevation_deg) for v in views]
+    r1 = random_views(RIG, np.random.default_rng(3), 50)
+    r2 = random_views(RIG, np.random.default_rng(3), 50)
+    assert angles(r1) == angles(r2)
     assert all(-30 <= v.elevation_deg <= 60 and -180 <= v.azimuth_deg < 180 for v in r1)
-    names = [v.name for v in build_views(["zigzag", "random", "eval6"], np.random.default_rng(0))]
-    assert len(names) == len(set(names)) == 6 + 4 + 6
+    names = [v.name for v in build_views(["zigzag", "random", "eval6"], RIG, np.random.default_rng(0))]
+    assert len(names) == len(set(names)) == 6 + 4 + 6 == count_views(["zigzag", "random", "eval6"])
     with pytest.raises(ValueError, match="unknown trajectory"):
-        build_views(["spiral"], np.random.default_rng(0))
+        build_views(["spiral"], RIG, np.random.default_rng(0))
+    # each view's camera sits at its angles, looking at the origin
+    for v in build_views(["zigzag", "random", "eval12"], RIG, np.random.default_rng(1)):
+        assert np.allclose(v.camera.center, orbit_position(v.azimuth_deg, v.elevation_deg, 2.0))
+
+
+def test_view_record_round_trip():
+    from gcdata.layout.render import view_files
+
+    v = zigzag(RIG)[2].rendered(1234, view_files("zigzag_002"))
+    back = View.from_dict(json.loads(json.dumps(v.to_dict())))
+    assert (back.name, back.trajectory, back.index, back.azimuth_deg, back.elevation_deg, back.seed, back.files) == \
+        (v.name, v.trajectory, v.index, v.azimuth_deg, v.elevation_deg, v.seed, v.files)
+    assert np.allclose(back.camera.c2w, v.camera.c2w) and back.camera.intrinsics == v.camera.intrinsics

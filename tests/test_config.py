@@ -4,8 +4,8 @@ import dataclasses
 import pytest
 
 from gcdata.config import ConfigError, load_config
-from gcdata.render_job import RenderConfig, load_render_config
-from gcdata.simulate_job import SimulateConfig, load_simulate_config
+from gcdata.render import RenderConfig, load_render_config
+from gcdata.simulate import SimulateConfig, load_simulate_config
 
 
 def test_config_files_hold_the_defaults():
@@ -54,7 +54,7 @@ def test_cli_reports_config_errors(tmp_path, capsys):
 
 def test_variant_probe_picks_a_working_backend():
     """Probed in a subprocess; here (CPU, libLLVM 19 installed) that is the LLVM backend."""
-    from gcdata.variant import choose_variant, llvm_candidates
+    from gcdata.render.variant import choose_variant, llvm_candidates
 
     v = choose_variant()
     assert v in ("cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")

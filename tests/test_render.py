@@ -11,13 +11,12 @@ from conftest import ASSETS, ROOT, SMALL, require_shared, shared_assets
 
 from gcdata.camera import Camera
 from gcdata.imageio import read_png, srgb_to_linear
-from gcdata.layout import AssetDir
+from gcdata.layout.render import AssetDir
 
 
 def _normalised_mesh(asset_dir: AssetDir):
-    from gcdata.normalize import load_normalised_asset
-
-    a = load_normalised_asset(asset_dir.meta())
+    """The ground-truth mesh the render folder carries (mesh.glb, normalised frame)."""
+    a = asset_dir.load_mesh()
     v, f, part = a.merged()
     return v, f, a, part
 
@@ -31,10 +30,10 @@ def test_depth_is_geometry(small_render_dir, entry):
     v, f, _, _ = _normalised_mesh(adir)
     pts = []
     for view in adir.views():
-        depth, mask = adir.read_depth(view["files"]), adir.read_mask(view["files"])
+        depth, mask = adir.read_depth(view.files), adir.read_mask(view.files)
         assert mask.sum() > 50, f"{entry['id']} {view['name']}: almost empty view"
         assert np.all(depth[~mask] == 0.0) and np.all(depth[mask] > 0)
-        p, _ = view["camera"].unproject_depth_map(depth, mask)
+        p, _ = view.camera.unproject_depth_map(depth, mask)
         pts.append(p)
     pts = np.concatenate(pts)
     d = point_to_mesh_distance(pts, v, f)
@@ -47,9 +46,9 @@ def test_reprojection_between_views_within_one_pixel(small_render_dir, entry):
     adir = AssetDir(small_render_dir / entry["id"])
     views = adir.views()
     a, b = views[0], views[1]  # zigzag 0 and +60
-    da, ma = adir.read_depth(a["files"]), adir.read_mask(a["files"])
-    db, mb = adir.read_depth(b["files"]), adir.read_mask(b["files"])
-    ca, cb = a["camera"], b["camera"]
+    da, ma = adir.read_depth(a.files), adir.read_mask(a.files)
+    db, mb = adir.read_depth(b.files), adir.read_mask(b.files)
+    ca, cb = a.camera, b.camera
     pts, pix = ca.unproject_depth_map(da, ma)
     uv, z = cb.project(pts)
     col, row = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
@@ -68,8 +67,8 @@ def test_rgb_alpha_matches_geometry_mask(small_render_dir):
     require_shared()
     adir = AssetDir(small_render_dir / "female_casualsuit01")
     for view in adir.views():
-        alpha = adir.read_rgba(view["files"])[..., 3]
-        mask = adir.read_mask(view["files"])
+        alpha = adir.read_rgba(view.files)[..., 3]
+        mask = adir.read_mask(view.files)
         disagree = ((alpha > 0.5) != mask).sum()
         boundary = (np.abs(np.diff(mask.astype(int), axis=0)).sum() + np.abs(np.diff(mask.astype(int), axis=1)).sum())
         assert disagree < 0.25 * boundary, f"{view['name']}: {disagree} disagreeing pixels, boundary {boundary}"
@@ -119,7 +118,7 @@ def _expected_colour(cam: Camera, v, f, uv_vertex, tex, flip_v=False, sub=4):
 def test_rgb_shows_the_asset_texture(tmp_path, asset_id):
     """Each pixel's colour is the texture colour at the hit point's UV times a grey shading factor."""
     require_shared()
-    from gcdata.render_job import load_render_config, render_dataset
+    from gcdata.render import load_render_config, render_dataset
 
     entry = next(e for e in shared_assets() if e["id"] == asset_id)
     cfg = load_render_config(None, {"resolution": 160, "spp": 64, "trajectories": ["zigzag"]})
@@ -130,11 +129,11 @@ def test_rgb_shows_the_asset_texture(tmp_path, asset_id):
     assert len(asset.parts) == 1
     uv_vertex, tex = asset.parts[0].uv, asset.parts[0].material.texture
     view = adir.views()[0]
-    rgba = adir.read_rgba(view["files"])
+    rgba = adir.read_rgba(view.files)
     rendered = srgb_to_linear(rgba[..., :3].astype(np.float64))
     results = {}
     for flip in (False, True):
-        expected, full = _expected_colour(view["camera"], v, f, uv_vertex, tex, flip_v=flip)
+        expected, full = _expected_colour(view.camera, v, f, uv_vertex, tex, flip_v=flip)
         sel = full & (rgba[..., 3] > 0.999)
         r, e = rendered[sel], expected[sel]
         s = np.sum(r * e, 1) / np.maximum(np.sum(e * e, 1), 1e-12)  # per-pixel grey shading factor
@@ -151,7 +150,7 @@ def test_rgb_shows_the_asset_texture(tmp_path, asset_id):
 
 def test_same_seed_same_bytes_in_any_batch_order(tmp_path):
     require_shared()
-    from gcdata.render_job import load_render_config, render_dataset
+    from gcdata.render import load_render_config, render_dataset
 
     cfg = load_render_config(None, {"resolution": 64, "spp": 4, "random_views": 1})
     spot = ASSETS / "objects/spot/spot.obj"
@@ -260,7 +259,7 @@ def test_killed_run_resumes_without_redoing_finished_assets(tmp_path):
 
 def test_workers_give_the_same_bytes(tmp_path):
     require_shared()
-    from gcdata.render_job import load_render_config, render_dataset
+    from gcdata.render import load_render_config, render_dataset
 
     base = {"resolution": 48, "spp": 2, "random_views": 1}
     s1 = render_dataset([ASSETS / "objects", ASSETS / "garments_ply"], tmp_path / "w1", load_render_config(None, base), show_progress=False)

@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gcdata.errors import GcdataError
+
 from ._blas import BLAS as _BLAS
 
 LPIPS_VERSION = "0.1"
@@ -52,7 +54,7 @@ _ALEX_LAYERS = [("Conv_0", 4, 2, False), ("Conv_1", 1, 2, True), ("Conv_2", 1, 1
                 ("Conv_3", 1, 1, False), ("Conv_4", 1, 1, False)]
 
 
-class LPIPSWeightsError(RuntimeError):
+class LPIPSWeightsError(GcdataError):
     """The LPIPS weights are missing or unreadable; the message says how to install them."""
 
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assets import GarmentAsset, MeshPart
-from .camera import Camera
-from .imageio import srgb_to_linear
+from ..asset import GarmentAsset, MeshPart
+from ..camera import Camera
+from ..imageio import srgb_to_linear
 
 # Mitsuba's camera frame is x left, y up, z forward; OpenCV's is x right, y down, z forward.
 OPENCV_TO_MITSUBA = np.diag([-1.0, -1.0, 1.0, 1.0])

@@ -15,6 +15,8 @@ import subprocess
 import sys
 import warnings
 
+from ..errors import ConfigError
+
 _PROBE = r"""
 import sys
 import mitsuba as mi
@@ -62,18 +64,24 @@ def llvm_candidates() -> list[str]:
 
 
 def choose_variant(requested: str = "auto") -> str:
-    """Probe (once per process) and set the Mitsuba variant; returns its name. ``requested`` may name one."""
+    """Probe (once per process) and set the Mitsuba variant; returns its name. ``requested`` may name one; a named
+    variant that does not work here is a :class:`ConfigError` (one line), raised before any asset is touched."""
     global _chosen
     import mitsuba as mi
 
+    requested = os.environ.get("GCDATA_VARIANT", requested)
     if _chosen is not None and requested in ("auto", _chosen):
         return _chosen
-    requested = os.environ.get("GCDATA_VARIANT", requested)
     if requested != "auto":
-        if requested.startswith("llvm") and not _probe(requested):
-            lib = _find_working_llvm(requested)
-            if lib is None:
-                raise RuntimeError(f"Mitsuba variant {requested} does not work here: {FAST_INSTALL_HINT}")
+        if requested not in mi.variants():
+            raise ConfigError(f"key 'variant': Mitsuba variant {requested!r} is not built into this mitsuba "
+                              f"(has {', '.join(mi.variants())})")
+        works = _probe(requested) or (requested.startswith("llvm") and _find_working_llvm(requested) is not None)
+        if not works:
+            hint = FAST_INSTALL_HINT if requested.startswith("llvm") else (
+                "no working CUDA GPU and driver here" if requested.startswith("cuda") else "its probe render failed")
+            raise ConfigError(f"key 'variant': Mitsuba variant {requested} does not work on this machine ({hint}); "
+                              f"use 'auto'")
         mi.set_variant(requested)
         _chosen = requested
         return requested
@@ -86,6 +94,23 @@ def choose_variant(requested: str = "auto") -> str:
         warnings.warn(f"Mitsuba falls back to scalar_rgb, which is much slower: {FAST_INSTALL_HINT}", RuntimeWarning, stacklevel=2)
         _chosen = "scalar_rgb"
     mi.set_variant(_chosen)
+    return _chosen
+
+
+def probed_state() -> dict:
+    """What a worker process needs to use the variant this process probed, without probing again."""
+    return {"variant": _chosen, "DRJIT_LIBLLVM_PATH": os.environ.get("DRJIT_LIBLLVM_PATH")}
+
+
+def adopt(state: dict) -> str:
+    """Use the variant another process of this run probed (:func:`probed_state`)."""
+    global _chosen
+    import mitsuba as mi
+
+    if state.get("DRJIT_LIBLLVM_PATH"):
+        os.environ["DRJIT_LIBLLVM_PATH"] = state["DRJIT_LIBLLVM_PATH"]
+    mi.set_variant(state["variant"])
+    _chosen = state["variant"]
     return _chosen
 
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Camera, transform_points
+from ..camera import Camera, transform_points
 
 
 @dataclass(frozen=True)

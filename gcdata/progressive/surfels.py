@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .camera import Camera
+from ..camera import Camera
 
 
 @dataclass

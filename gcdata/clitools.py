@@ -1,0 +1,87 @@
+"""The one way both command lines (``gcdata``, ``gceval``) declare their commands.
+
+A command is a function ``run(args, cfg) -> exit status`` registered with :meth:`CommandLine.command`, optionally
+with a config dataclass (its keys become flags, see :func:`gcdata.config.add_config_flags`, plus ``--config FILE``)
+and a function adding positional arguments. :meth:`CommandLine.main` parses, loads the config (the packaged YAML,
+then ``--config``, then the flags), runs the command and turns every user-facing error
+(:class:`gcdata.errors.GcdataError`) into one line on stderr with exit status 2. Batch commands return 1 when an
+asset failed.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from .config import add_config_flags, default_config_path, load_config, overrides_from_args
+from .errors import ConfigError, GcdataError
+
+
+@dataclass
+class Command:
+    name: str
+    help: str
+    run: Callable  # run(args, cfg) -> int
+    config: type | None = None
+    arguments: Callable[[argparse.ArgumentParser], None] | None = None
+    progress: bool = False  # adds --quiet (no progress bars)
+
+
+class CommandLine:
+    def __init__(self, prog: str, description: str):
+        self.prog = prog
+        self.description = description
+        self.commands: dict[str, Command] = {}
+
+    def command(self, name: str, help: str, config: type | None = None,
+                arguments: Callable[[argparse.ArgumentParser], None] | None = None, progress: bool = False):
+        """Decorator registering ``run(args, cfg)`` as ``PROG NAME``."""
+        def deco(fn):
+            self.commands[name] = Command(name, help, fn, config, arguments, progress)
+            return fn
+        return deco
+
+    def parser(self) -> argparse.ArgumentParser:
+        parser = argparse.ArgumentParser(prog=self.prog, description=self.description)
+        sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+        for c in self.commands.values():
+            p = sub.add_parser(c.name, help=c.help, description=c.help)
+            if c.arguments is not None:
+                c.arguments(p)
+            if c.config is not None:
+                default = default_config_path(c.config)
+                p.add_argument("--config", type=Path, default=None,
+                               help=f"YAML config; default: the package's {default.name if default else 'defaults'} "
+                                    f"(`{self.prog} config {default.stem if default else ''}` prints it)")
+                add_config_flags(p, c.config)
+            if c.progress:
+                p.add_argument("--quiet", action="store_true", help="no progress bars")
+        return parser
+
+    def main(self, argv: list[str] | None = None) -> int:
+        args = self.parser().parse_args(argv)
+        c = self.commands[args.command]
+        try:
+            cfg = None
+            if c.config is not None:
+                cfg = load_config(c.config, args.config, overrides_from_args(args, c.config))
+            return int(c.run(args, cfg) or 0)
+        except ConfigError as e:
+            print(f"{self.prog} {c.name}: config error: {e}", file=sys.stderr)
+            return 2
+        except GcdataError as e:
+            print(f"{self.prog} {c.name}: error: {e}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f"{self.prog} {c.name}: interrupted; finished work is kept, re-run to resume", file=sys.stderr)
+            return 130
+
+
+def print_config(config_classes: dict[str, type], name: str) -> int:
+    """Print the packaged YAML of config ``name`` (for ``PROG config NAME``)."""
+    if name not in config_classes:
+        raise ConfigError(f"no config named {name!r}; known: {', '.join(sorted(config_classes))}")
+    sys.stdout.write(default_config_path(config_classes[name]).read_text(encoding="utf-8"))
+    return 0

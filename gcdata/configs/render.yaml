@@ -1,0 +1,22 @@
+# gcdata render: every key here is validated on load; every CLI flag sets one of them (`gcdata render --help`).
+resolution: 512          # square images, pixels
+spp: 32                  # samples per pixel of the RGB pass
+seed: 0                  # global seed (rotations, random views, render noise derive from it and each asset's content)
+workers: 1               # parallel worker processes (1 = in this process)
+worker_max_jobs: 20      # assets a worker process renders before it is replaced (0 = never)
+force: false             # re-render assets already complete
+fov_deg: 40.0            # horizontal field of view, degrees
+camera_distance: 2.0     # camera distance from the origin, normalised units
+trajectories: [zigzag, random]   # any of zigzag, circular, random, eval12, eval6
+zigzag_step_deg: 60.0    # 0, +60, -60, +120, -120, 180 (also the circular step)
+random_views: 4
+random_elevation_deg: [-30.0, 60.0]
+max_rotation_deg: 5.0    # random object rotation bound, each axis
+target_extent: 1.0       # largest bounding-box extent after normalisation
+front_axis: "+z"         # the file's garment-front direction, turned to +Z
+integrator: direct       # direct (one bounce) or path
+max_depth: 3             # path only
+env_radiance: 1.0        # uniform white environment (hidden from the camera)
+write_linear_exr: false
+variant: auto            # cuda_ad_rgb > llvm_ad_rgb > scalar_rgb, probed safely
+samples: false           # write the embedded sample garments into the input folder first

@@ -1,0 +1,155 @@
+"""The one engine for per-asset batch work: render, simulate and evaluate all run through :func:`run_batch`.
+
+A command turns its inputs into :class:`Job` s (one per asset) and gives them to :func:`run_batch` with a
+:class:`Task` that knows how to do one job and how to tell, from the on-disk layout's marker, that a job is already
+done. The engine
+
+* skips finished jobs (:meth:`Task.completed`), so a re-run, also after a kill, resumes;
+* runs the rest in this process (``workers: 1``) or in worker processes (:mod:`.local`) that live across jobs and
+  are recycled after ``worker_max_jobs`` (Mitsuba leaks memory over many scene loads) and die with the driver;
+* isolates every failure to its job -- any exception, or a worker process that dies -- and names it in one
+  :class:`BatchSummary` with the warnings of the jobs that finished;
+* shows progress over jobs and over each job's units (views, steps).
+
+A Ray backend (issue: scale out) plugs in beside :mod:`.local` with the same Task.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from ..config import key
+from ..errors import GcdataError
+from .summary import BatchSummary
+
+__all__ = ["Job", "Task", "EngineOptions", "BatchSummary", "run_batch", "describe_failure"]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One asset's work. ``key`` names it in progress and the summary (the asset id); ``label`` is what a failure
+    names when the error does not name a file itself (the source file or folder); ``args`` go to the task."""
+
+    key: str
+    label: str
+    args: tuple = ()
+
+
+@dataclass
+class EngineOptions:
+    """Engine keys shared by every batch command's config."""
+
+    workers: int = key(1, help="parallel worker processes (1: in this process)")
+    worker_max_jobs: int = key(20, help="jobs a worker process does before it is replaced (0: never)")
+
+    def validate_engine(self) -> None:
+        if self.workers < 1:
+            raise ValueError(f"key 'workers': must be >= 1, got {self.workers}")
+        if self.worker_max_jobs < 0:
+            raise ValueError(f"key 'worker_max_jobs': must be >= 0, got {self.worker_max_jobs}")
+
+
+class Task:
+    """How to do one kind of job. Subclasses must be picklable (they are sent to worker processes)."""
+
+    verb = "done"  # 'rendered', 'simulated', 'evaluated'
+
+    def units(self, job: Job) -> int:
+        """Progress units of one job (views, steps); 0 for none."""
+        return 0
+
+    def completed(self, job: Job) -> dict | None:
+        """The result of finished work for ``job``, judged by the layout's marker (the job is skipped), or None.
+        May raise :class:`GcdataError` (e.g. a collision): the job then fails with that reason, untouched."""
+        return None
+
+    def run(self, job: Job, progress: Callable[[int], None]) -> dict:
+        """Do the job; return its result (JSON-able; a ``warnings`` list is collected into the summary)."""
+        raise NotImplementedError
+
+    def setup_worker(self, threads: int) -> None:
+        """Called once in each worker process (e.g. to size thread pools)."""
+
+    def finished(self, job: Job, result: dict | None, failure: str | None) -> None:
+        """Called in the driver after each job that ran (dataset indexes)."""
+
+    def detail(self, key: str, result: dict) -> str | None:
+        """One summary line for a result, or None."""
+        return None
+
+
+def describe_failure(e: BaseException, job: Job) -> str:
+    """One line: a user-facing error as it is (it names its file), anything else with the job's label and type."""
+    if isinstance(e, GcdataError):
+        return str(e)
+    return f"{job.label}: {type(e).__name__}: {' '.join(str(e).split())}"
+
+
+def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path, show_progress: bool = True,
+              summary: BatchSummary | None = None) -> BatchSummary:
+    """Run ``jobs`` with ``task`` under ``options``; never raises for a job's failure (KeyboardInterrupt stops the
+    batch, finished work is kept)."""
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    summary = summary or BatchSummary(Path(out_dir), task.verb, detail=task.detail)
+    todo = []
+    for job in jobs:
+        try:
+            result = task.completed(job)
+        except GcdataError as e:
+            summary.failed[job.key] = str(e)
+            continue
+        if result is not None:
+            summary.skipped.append(job.key)
+            summary.results[job.key] = result
+        else:
+            todo.append(job)
+    units = sum(task.units(j) for j in todo)
+    bar_jobs = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="assets", unit="asset",
+                    disable=not show_progress, position=0, file=sys.stderr, dynamic_ncols=True)
+    bar_units = tqdm(total=units, desc="units ", unit="unit", disable=not show_progress or units == 0, position=1,
+                     file=sys.stderr, dynamic_ncols=True)
+
+    def finish(job: Job, result: dict | None, failure: str | None, trace: str | None = None) -> None:
+        if failure is None:
+            summary.done.append(job.key)
+            summary.results[job.key] = result
+            warns = list(result.get("warnings") or [])
+            if warns:
+                summary.warnings[job.key] = warns
+                for w in warns:
+                    tqdm.write(f"warning: {w}", file=sys.stderr)
+        else:
+            summary.failed[job.key] = failure
+            if trace:
+                tqdm.write(trace.rstrip(), file=sys.stderr)
+            tqdm.write(f"FAILED {job.key}: {failure}", file=sys.stderr)
+        task.finished(job, result, failure)
+        bar_jobs.update(1)
+
+    try:
+        if options.workers <= 1 or len(todo) <= 1:
+            for job in todo:
+                try:
+                    result = task.run(job, bar_units.update)
+                except Exception as e:  # any failure stays with its job
+                    trace = None if isinstance(e, GcdataError) else traceback.format_exc()
+                    finish(job, None, describe_failure(e, job), trace)
+                else:
+                    finish(job, result, None)
+        else:
+            from .local import run_in_workers
+
+            threads = max(1, (os.cpu_count() or 1) // options.workers)
+            run_in_workers(todo, task, options.workers, options.worker_max_jobs, threads, bar_units.update, finish)
+    finally:
+        bar_units.close()
+        bar_jobs.close()
+        summary.seconds = time.perf_counter() - t0
+    return summary

@@ -1,0 +1,120 @@
+"""The one asset loader: garment files -> :class:`gcdata.asset.GarmentAsset`, and point-cloud files -> arrays.
+
+Formats: OBJ+MTL, GLB/glTF and PLY (:mod:`.trimesh_formats`, through trimesh), USD/USDA/USDC/USDZ
+(:mod:`.usd`, through usd-core); :mod:`.gltf` writes the toolkit's own GLB files. Every failure raises
+:class:`gcdata.errors.AssetError` whose message names the file and the reason in one line; what is read is
+validated once, here.
+"""
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..asset import GarmentAsset
+from ..errors import AssetError, PointCloudWithoutFaces
+from ..geometry import check_points
+from ..identity import readable_id
+
+SUPPORTED_SUFFIXES = (".obj", ".glb", ".gltf", ".ply", ".usd", ".usda", ".usdc", ".usdz")
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+POINT_SUFFIXES = (".ply", ".npy", ".xyz", ".txt")
+
+__all__ = ["SUPPORTED_SUFFIXES", "POINT_SUFFIXES", "find_assets", "load_asset", "load_point_cloud"]
+
+
+def find_assets(root: Path) -> list[Path]:
+    """Asset files under ``root`` (recursive, sorted, hidden files and folders skipped); a file may be given."""
+    root = Path(root)
+    if root.is_file():
+        return [root]
+    if not root.is_dir():
+        raise AssetError(f"{root}: no such file or folder")
+    return sorted(p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in SUPPORTED_SUFFIXES
+                  and not any(part.startswith(".") for part in p.relative_to(root).parts))
+
+
+def _check_file(path: Path, suffixes: tuple[str, ...], kind: str) -> str:
+    """The file's lower-case suffix, after checking that it exists and is one of ``suffixes``."""
+    suffix = path.suffix.lower()
+    if not path.is_file():
+        raise AssetError(f"{path}: file not found")
+    if suffix not in suffixes:
+        raise AssetError(f"{path}: unsupported {kind} {suffix or '(no suffix)'}; supported: {', '.join(suffixes)}")
+    return suffix
+
+
+def load_asset(path: str | Path, asset_id: str | None = None) -> GarmentAsset:
+    """Load one asset file. Raises :class:`AssetError` (file + reason) for anything unusable."""
+    path = Path(path)
+    suffix = _check_file(path, SUPPORTED_SUFFIXES, "format")
+    if path.stat().st_size == 0:
+        raise AssetError(f"{path}: empty file")
+    asset_id = asset_id or readable_id(path)
+    try:
+        if suffix in USD_SUFFIXES:
+            from .usd import load_usd
+
+            asset = load_usd(path, asset_id)
+        else:
+            from .trimesh_formats import load_trimesh_format
+
+            asset = load_trimesh_format(path, asset_id)
+    except AssetError:
+        raise
+    except Exception as e:  # parsers raise anything from KeyError to struct.error on corrupt/truncated input
+        detail = " ".join(str(e).split())[:300]  # one line, whatever the parser printed
+        raise AssetError(f"{path}: cannot parse {suffix[1:].upper()} ({type(e).__name__}: {detail})") from None
+    _validate(asset)
+    return asset
+
+
+def _validate(asset: GarmentAsset) -> None:
+    path = asset.source
+    parts = [p for p in asset.parts if len(p.faces) > 0]
+    if not parts:
+        if any(len(p.vertices) for p in asset.parts):
+            raise PointCloudWithoutFaces(f"{path}: point cloud without faces; a mesh with triangles is needed")
+        raise AssetError(f"{path}: empty mesh (no vertices or faces)")
+    for p in parts:
+        if not np.all(np.isfinite(p.vertices)):
+            bad = int((~np.isfinite(p.vertices)).any(axis=1).sum())
+            raise AssetError(f"{path}: {bad} vertices with NaN or infinite coordinates (part {p.name!r})")
+        if p.faces.min() < 0 or p.faces.max() >= len(p.vertices):
+            raise AssetError(f"{path}: face indices out of range (part {p.name!r})")
+        if p.uv is not None and (p.uv.shape != (len(p.vertices), 2) or not np.all(np.isfinite(p.uv))):
+            raise AssetError(f"{path}: bad texture coordinates (part {p.name!r})")
+    asset.parts = parts
+    v, f, _ = asset.merged()
+    extent = np.ptp(v[np.unique(f)], axis=0)
+    if extent.max() <= 0:
+        raise AssetError(f"{path}: degenerate mesh (all vertices at one point)")
+
+
+def load_point_cloud(path: str | Path) -> np.ndarray:
+    """Points (N,3) float64 from a PLY (its vertices), an .npy array or an .xyz/.txt table (first three columns).
+    Raises :class:`AssetError` naming the file for anything unreadable, empty or non-finite."""
+    path = Path(path)
+    suffix = _check_file(path, POINT_SUFFIXES, "point-cloud format")
+    try:
+        if suffix == ".npy":
+            pts = np.load(path, allow_pickle=False)
+        elif suffix in (".xyz", ".txt"):
+            pts = np.loadtxt(path, ndmin=2)[:, :3] if path.stat().st_size else np.zeros((0, 3))
+        else:
+            import trimesh
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                loaded = trimesh.load(str(path), process=False)
+                if isinstance(loaded, trimesh.Scene):
+                    loaded = loaded.to_geometry()
+                pts = np.asarray(loaded.vertices)
+    except Exception as e:  # numpy/trimesh raise many types for corrupt files
+        detail = " ".join(str(e).split())[:300]
+        raise AssetError(f"{path}: not a readable point cloud ({type(e).__name__}: {detail})") from None
+    try:
+        return check_points(pts, "points")
+    except ValueError as e:
+        raise AssetError(f"{path}: {e}") from None

@@ -1,0 +1,178 @@
+"""USD / USDA / USDC / USDZ through usd-core -> :class:`gcdata.asset.GarmentAsset`.
+
+Every visible ``UsdGeom.Mesh`` becomes one part (polygons fan-triangulated, world transform applied, face-varying
+``st`` kept exact by splitting vertices at seams); UsdPreviewSurface ``diffuseColor`` (or its UsdUVTexture, read
+from inside the .usdz) gives the material; ``upAxis`` and ``metersPerUnit`` give :attr:`GarmentAsset.to_y_up`.
+"""
+from __future__ import annotations
+
+import io
+import re
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..asset import GarmentAsset, Material, MeshPart
+from ..camera import transform_points
+from ..errors import AssetError
+from .trimesh_formats import _texture_array
+
+
+def load_usd(path: Path, asset_id: str) -> GarmentAsset:
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    if stage is None:
+        raise AssetError(f"{path}: USD stage cannot be opened")
+    notes: list[str] = []
+    up = UsdGeom.GetStageUpAxis(stage)
+    mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
+    to_y_up = np.eye(4)
+    if up == UsdGeom.Tokens.z:  # Z-up -> Y-up: rotate -90 degrees about X ((x, y, z) -> (x, z, -y))
+        to_y_up[:3, :3] = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
+    to_y_up[:3, :3] *= mpu
+    xcache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    parts: list[MeshPart] = []
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.Mesh):
+            continue
+        imageable = UsdGeom.Imageable(prim)
+        if imageable.ComputeVisibility() == UsdGeom.Tokens.invisible:
+            continue
+        mesh = UsdGeom.Mesh(prim)
+        points = mesh.GetPointsAttr().Get()
+        counts = mesh.GetFaceVertexCountsAttr().Get()
+        indices = mesh.GetFaceVertexIndicesAttr().Get()
+        if points is None or counts is None or indices is None:
+            continue
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        counts = np.asarray(counts, dtype=np.int64)
+        indices = np.asarray(indices, dtype=np.int64)
+        if counts.sum() != len(indices):
+            raise AssetError(f"{path}: mesh {prim.GetPath()} has {len(indices)} face-vertex indices but counts sum to {counts.sum()}")
+        # world transform (USD row-vector convention: p' = p @ M)
+        m = np.asarray(xcache.GetLocalToWorldTransform(prim), dtype=np.float64).T
+        points = transform_points(m, points)
+        # triangulate polygons as fans; remember which face-vertex (corner) each triangle corner came from
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        tri_corners = []
+        for k in range(1, int(counts.max(initial=0)) - 1):
+            first = starts[counts >= k + 2]
+            tri_corners.append(np.stack([first, first + k, first + k + 1], axis=1))
+        corners = np.concatenate(tri_corners) if tri_corners else np.zeros((0, 3), np.int64)
+        if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+            corners = corners[:, ::-1]
+        uv_corner = _usd_st_per_corner(prim, len(points), indices, counts)
+        # one vertex per used corner keeps face-varying UVs exact (seams split)
+        if uv_corner is not None:
+            flat = corners.reshape(-1)
+            key_uv = np.round(uv_corner[flat], 7)
+            keys = np.concatenate([indices[flat][:, None].astype(np.float64), key_uv], axis=1)
+            uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+            vertices = points[uniq[:, 0].astype(np.int64)]
+            uv = uniq[:, 1:3]
+            faces = inverse.reshape(-1, 3).astype(np.int64)
+        else:
+            vertices, uv, faces = points, None, indices[corners]
+        material = _usd_material(prim, path, notes)
+        parts.append(MeshPart(material.name, vertices, faces, material, uv, None))
+    return GarmentAsset(asset_id, path, path.suffix.lower().lstrip("."), parts, to_y_up,
+                        "m" if abs(mpu - 1.0) < 1e-12 else f"{mpu} m", mpu, notes)
+
+
+def _usd_st_per_corner(prim, n_points: int, indices: np.ndarray, counts: np.ndarray) -> np.ndarray | None:
+    from pxr import UsdGeom
+
+    api = UsdGeom.PrimvarsAPI(prim)
+    pv = api.GetPrimvar("st") if api.HasPrimvar("st") else None
+    if pv is None:
+        for cand in api.GetPrimvars():
+            if cand.GetTypeName().role == "TextureCoordinate":
+                pv = cand
+                break
+    if pv is None:
+        return None
+    values = pv.ComputeFlattened()
+    if values is None:
+        return None
+    values = np.asarray(values, dtype=np.float64).reshape(-1, 2)
+    interp = pv.GetInterpolation()
+    if interp == UsdGeom.Tokens.faceVarying and len(values) == len(indices):
+        return values
+    if interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(values) == n_points:
+        return values[indices]
+    if interp == UsdGeom.Tokens.uniform and len(values) == len(counts):
+        return np.repeat(values, counts, axis=0)
+    return None
+
+
+def _usd_material(prim, path: Path, notes: list[str]) -> Material:
+    from pxr import UsdShade
+
+    name = prim.GetName()
+    mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    material = Material(name, base_color=np.array([0.18, 0.18, 0.18]))
+    if not mat:
+        return material
+    material.name = mat.GetPrim().GetName()
+    shader = None
+    out = mat.GetSurfaceOutput()
+    if out and out.HasConnectedSource():
+        src = out.GetConnectedSource()
+        shader = UsdShade.Shader(src[0].GetPrim())
+    if shader is None:
+        return material
+    diffuse = shader.GetInput("diffuseColor")
+    if not diffuse:
+        return material
+    if diffuse.HasConnectedSource():
+        src_shader = UsdShade.Shader(diffuse.GetConnectedSource()[0].GetPrim())
+        file_input = src_shader.GetInput("file")
+        asset_path = file_input.Get() if file_input else None
+        if asset_path is not None:
+            material.texture, material.texture_source = _read_usd_texture(asset_path, path, notes)
+            material.base_color = np.ones(3)
+            scale = src_shader.GetInput("scale")
+            if scale and scale.Get() is not None:
+                material.base_color = np.asarray(scale.Get(), dtype=np.float64)[:3]
+        if material.texture is None:
+            fallback = src_shader.GetInput("fallback")
+            if fallback and fallback.Get() is not None:
+                material.base_color = np.asarray(fallback.Get(), dtype=np.float64)[:3]
+    elif diffuse.Get() is not None:
+        material.base_color = np.asarray(diffuse.Get(), dtype=np.float64)[:3]
+    return material
+
+
+def _read_usd_texture(asset_path, path: Path, notes: list[str]):
+    from PIL import Image
+
+    resolved = asset_path.resolvedPath or ""
+    raw = asset_path.path
+    data = None
+    try:
+        m = re.match(r"^(.*\.usdz)\[(.+)\]$", resolved)
+        if m:
+            with zipfile.ZipFile(m.group(1)) as z:
+                data = z.read(m.group(2))
+        elif resolved and Path(resolved).is_file():
+            data = Path(resolved).read_bytes()
+        elif path.suffix.lower() == ".usdz":
+            with zipfile.ZipFile(path) as z:
+                member = raw.lstrip("./")
+                if member in z.namelist():
+                    data = z.read(member)
+        elif (path.parent / raw).is_file():
+            data = (path.parent / raw).read_bytes()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        data = None
+    if data is None:
+        notes.append(f"{path}: texture {raw} not found; using the material's diffuse colour")
+        return None, None
+    try:
+        img = Image.open(io.BytesIO(data))
+        return _texture_array(img), f"{path}[{raw}]"
+    except Exception as e:
+        notes.append(f"{path}: texture {raw} is not a readable image ({e}); using the material's diffuse colour")
+        return None, None

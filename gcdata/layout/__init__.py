@@ -1,0 +1,64 @@
+"""On-disk layouts: one module per dataset kind, and the JSON conventions they share.
+
+* :mod:`gcdata.layout.render` -- what ``gcdata render`` writes (views, cameras, the ground-truth mesh);
+* :mod:`gcdata.layout.pairs` -- what ``gcdata simulate`` writes (training pairs, self-contained).
+
+Every JSON file is written by :func:`write_json` (sorted keys, so equal content gives equal bytes) through the
+atomic writer of :mod:`gcdata.imageio`; every asset folder is finished when its ``meta.json`` says
+``"status": "complete"``, and ``meta.json`` is written last. Dataset indexes are derived from those markers and
+rebuilt by every run, so a killed run can never lose an asset from them.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..errors import LayoutError
+from ..imageio import write_text_atomic
+
+LAYOUT_VERSION = 2
+
+__all__ = ["LAYOUT_VERSION", "LayoutError", "dumps", "write_json", "read_json", "write_jsonl", "read_jsonl"]
+
+
+def dumps(obj) -> str:
+    """JSON exactly as every file of the layouts is written (stable key order, so equal content = equal bytes)."""
+    return json.dumps(obj, indent=1, sort_keys=True) + "\n"
+
+
+def write_json(path: Path, obj) -> None:
+    write_text_atomic(path, dumps(obj))
+
+
+def read_json(path: Path):
+    """A JSON file, or LayoutError naming it (missing, unreadable, not JSON)."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise LayoutError(f"{path}: file not found") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise LayoutError(f"{path}: not valid JSON ({e})") from None
+    except OSError as e:
+        raise LayoutError(f"{path}: cannot read ({e.strerror or e})") from None
+
+
+def write_jsonl(path: Path, rows: list[dict]) -> None:
+    write_text_atomic(path, "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise LayoutError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise LayoutError(f"{path}: cannot read ({e})") from None
+    rows = []
+    for i, line in enumerate(text.splitlines(), start=1):
+        if line.strip():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError as e:
+                raise LayoutError(f"{path}: line {i} is not valid JSON ({e})") from None
+    return rows

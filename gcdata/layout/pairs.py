@@ -1,0 +1,148 @@
+"""The on-disk layout of a training-pairs dataset (``gcdata simulate``). A pairs folder is self-contained: it holds
+every image a pair names (the anchor and target views are the render's bytes, hard-linked where possible), so it
+can be copied alone to a training machine.
+
+::
+
+    PAIRS/
+      index.jsonl                       derived: the pairs.jsonl lines of every complete asset (paths relative
+                                        to PAIRS/), rebuilt by every run
+      ASSET/
+        anchor/rgb.png, depth.exr, mask.png   the anchor view I_0 (render bytes)
+        step_NN_VIEW/warped_rgb.png     RGBA: warped colour (stored sRGB), alpha = known mask
+        step_NN_VIEW/warped_depth.exr   warped z-depth (channel Z), 0 where unknown
+        step_NN_VIEW/known_mask.png     255 where known
+        step_NN_VIEW/pose.json          R, T (anchor -> target camera), absolute c2w of both, K
+        step_NN_VIEW/target_rgb.png, target_depth.exr, target_mask.png   the ground truth I_i, D_i (render bytes)
+        pairs.jsonl                     this asset's lines of index.jsonl
+        pointcloud.ply                  the final merged cloud (xyz, rgb, normal, step)
+        meta.json                       written last: per-step statistics (CVCS, ...), cloud report, settings
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LayoutError
+from ..imageio import link_or_copy, to_uint8, write_bytes_atomic, write_exr, write_png
+from ..views import ViewFiles
+from . import read_json, read_jsonl, write_json, write_jsonl
+from .render import BACKGROUND_DEPTH, DEPTH_CHANNEL, AssetDir
+
+CLOUD_PROPERTIES = [("x", "float", "<f4"), ("y", "float", "<f4"), ("z", "float", "<f4"), ("red", "uchar", "u1"),
+                    ("green", "uchar", "u1"), ("blue", "uchar", "u1"), ("nx", "float", "<f4"),
+                    ("ny", "float", "<f4"), ("nz", "float", "<f4"), ("step", "short", "<i2")]
+
+
+class PairAssetDir:
+    def __init__(self, pairs_root: Path, asset_id: str):
+        self.pairs_root = Path(pairs_root)
+        self.root = self.pairs_root / asset_id
+
+    @property
+    def meta_path(self) -> Path:
+        return self.root / "meta.json"
+
+    @property
+    def pairs_path(self) -> Path:
+        return self.root / "pairs.jsonl"
+
+    def step_dir(self, index: int, view_name: str) -> Path:
+        return self.root / f"step_{index:02d}_{view_name}"
+
+    def _rel(self, p: Path) -> str:
+        return p.relative_to(self.pairs_root).as_posix()
+
+    def _copy_view(self, render: AssetDir, files: ViewFiles, folder: Path, prefix: str) -> dict:
+        """The render's rgb/depth/mask of one view as ``folder/PREFIXrgb.png`` etc.; their paths for the index."""
+        out = {}
+        for kind, rel, ext in (("rgb", files.rgb, ".png"), ("depth", files.depth, ".exr"), ("mask", files.mask, ".png")):
+            dst = folder / f"{prefix}{kind}{ext}"
+            link_or_copy(render.root / rel, dst)
+            out[kind] = self._rel(dst)
+        return out
+
+    def write_anchor(self, render: AssetDir, files: ViewFiles) -> dict:
+        """The anchor view's files; returns {'anchor_rgb', 'anchor_depth', 'anchor_mask'} relative paths."""
+        return {f"anchor_{k}": v for k, v in self._copy_view(render, files, self.root / "anchor", "").items()}
+
+    def write_step(self, index: int, view_name: str, rgb: np.ndarray, depth: np.ndarray, known: np.ndarray,
+                   pose: dict, render: AssetDir, target: ViewFiles) -> dict:
+        """One step's pair files; returns their paths relative to the pairs root, keyed as in index.jsonl."""
+        d = self.step_dir(index, view_name)
+        rgba = np.concatenate([to_uint8(np.clip(rgb, 0.0, 1.0)), np.where(known, 255, 0).astype(np.uint8)[..., None]], -1)
+        write_png(d / "warped_rgb.png", rgba)
+        write_exr(d / "warped_depth.exr", {DEPTH_CHANNEL: np.where(known, depth, BACKGROUND_DEPTH).astype(np.float32)})
+        write_png(d / "known_mask.png", np.where(known, 255, 0).astype(np.uint8))
+        write_json(d / "pose.json", pose)
+        out = {"warped_rgb": self._rel(d / "warped_rgb.png"), "warped_depth": self._rel(d / "warped_depth.exr"),
+               "known_mask": self._rel(d / "known_mask.png"), "pose": self._rel(d / "pose.json")}
+        out.update({f"target_{k}": v for k, v in self._copy_view(render, target, d, "target_").items()})
+        return out
+
+    def write_cloud(self, xyz: np.ndarray, rgb: np.ndarray, normal: np.ndarray, step: np.ndarray) -> None:
+        """Binary little-endian PLY with float xyz, uchar rgb, float normals and a short step index. Written here
+        (not by trimesh) for the per-point ``step`` property, which trimesh's PLY writer does not carry."""
+        n = len(xyz)
+        rec = np.empty(n, dtype=np.dtype([(name, dt) for name, _, dt in CLOUD_PROPERTIES]))
+        for i, k in enumerate("xyz"):
+            rec[k] = xyz[:, i]
+        for i, k in enumerate(("red", "green", "blue")):
+            rec[k] = to_uint8(rgb[:, i])
+        for i, k in enumerate(("nx", "ny", "nz")):
+            rec[k] = normal[:, i]
+        rec["step"] = step
+        props = "".join(f"property {t} {name}\n" for name, t, _ in CLOUD_PROPERTIES)
+        header = f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\n{props}end_header\n".encode()
+        write_bytes_atomic(self.root / "pointcloud.ply", header + rec.tobytes())
+
+    def write_pairs(self, lines: list[dict]) -> None:
+        write_jsonl(self.pairs_path, lines)
+
+    def write_meta(self, meta: dict) -> None:
+        write_json(self.meta_path, meta)
+
+    def meta(self) -> dict:
+        return read_json(self.meta_path)
+
+    def is_complete(self) -> bool:
+        try:
+            return self.meta().get("status") == "complete" and self.pairs_path.is_file()
+        except LayoutError:
+            return False
+
+    def pairs(self) -> list[dict]:
+        return read_jsonl(self.pairs_path)
+
+
+class PairsDir:
+    """The root of a pairs dataset."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+
+    def asset(self, asset_id: str) -> PairAssetDir:
+        return PairAssetDir(self.root, asset_id)
+
+    @property
+    def index_path(self) -> Path:
+        return self.root / "index.jsonl"
+
+    def complete_assets(self) -> list[PairAssetDir]:
+        if not self.root.is_dir():
+            return []
+        found = (self.asset(p.parent.name) for p in sorted(self.root.glob("*/meta.json")))
+        return [a for a in found if a.is_complete()]
+
+    def write_index(self) -> None:
+        """Rebuild ``index.jsonl`` from every complete asset's ``pairs.jsonl`` (sorted by asset id)."""
+        lines = []
+        for a in self.complete_assets():
+            lines += a.pairs()
+        write_jsonl(self.index_path, lines)
+
+    def read_index(self) -> list[dict]:
+        if not self.index_path.is_file():
+            raise LayoutError(f"{self.index_path}: file not found (run `gcdata simulate` first)")
+        return read_jsonl(self.index_path)

@@ -1,0 +1,313 @@
+"""`gcdata render`: garment assets -> ground-truth views (the library entry points the CLI and the tests call).
+
+:func:`render_asset` renders one asset into ``OUT/ASSET_ID`` (:mod:`gcdata.layout.render`); :func:`render_dataset`
+runs a batch through the engine (:mod:`gcdata.engine`): resume from the layout's markers, progress, isolated
+failures, worker processes. An asset's randomness comes from its content key (:mod:`gcdata.identity`), so its bytes
+do not depend on its id, its batch or where the command runs.
+"""
+from __future__ import annotations
+
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from .. import __version__
+from ..camera import Intrinsics
+from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
+from ..engine import BatchSummary, EngineOptions, Job, Task, run_batch
+from ..errors import AssetError, CollisionError, LayoutError
+from ..exchange import SUPPORTED_SUFFIXES, find_assets, load_asset
+from ..identity import AssetSource, assign_ids
+from ..imageio import sweep_temp_files
+from ..layout import LAYOUT_VERSION
+from ..layout.render import AssetDir, RenderDir, view_files
+from ..normalize import normalization_matrix, random_rotation
+from ..seeding import asset_rng, asset_seed
+from ..trajectory import TRAJECTORIES, build_views, count_views
+from ..views import Rig
+
+
+@dataclass
+class RenderConfig(EngineOptions):
+    """Keys of ``configs/render.yaml`` (every `gcdata render` flag sets one of them)."""
+
+    DEFAULTS: ClassVar[Path] = PACKAGE_CONFIGS / "render.yaml"
+
+    resolution: int = key(512, help="image width and height, pixels")
+    spp: int = key(32, help="samples per pixel of the RGB pass")
+    seed: int = key(0, help="global seed: rotations, random views and render noise derive from it and each asset's "
+                            "content")
+    force: bool = key(False, help="re-render assets that are already complete")
+    fov_deg: float = key(40.0, help="horizontal field of view, degrees")
+    camera_distance: float = key(2.0, help="camera distance from the origin, normalised units")
+    trajectories: list[str] = key(help=f"any of {', '.join(TRAJECTORIES)}", factory=lambda: ["zigzag", "random"])
+    zigzag_step_deg: float = key(60.0, help="zigzag step (0, +s, -s, +2s, ...; also the circular step), degrees")
+    random_views: int = key(4, help="number of random views")
+    random_elevation_deg: tuple[float, float] = key((-30.0, 60.0), help="elevation range of random views, degrees")
+    max_rotation_deg: float = key(5.0, help="bound of the random object rotation on each axis, degrees")
+    target_extent: float = key(1.0, help="largest bounding-box extent after normalisation")
+    front_axis: str = key("+z", help="the asset file's garment-front direction (turned to +Z): +z, -z, +x, -x")
+    integrator: str = key("direct", help="'direct' (one bounce, fast) or 'path'")
+    max_depth: int = key(3, help="path integrator only: longest path")
+    env_radiance: float = key(1.0, help="radiance of the uniform white environment light")
+    write_linear_exr: bool = key(False, help="also write linear RGBA EXR per view", flag="--linear-exr")
+    variant: str = key("auto", help="Mitsuba variant; 'auto' probes cuda_ad_rgb > llvm_ad_rgb > scalar_rgb")
+    samples: bool = key(False, help="first write the embedded sample garments into the (single) input folder")
+
+    def validate(self) -> None:
+        self.validate_engine()
+        if not (16 <= self.resolution <= 8192):
+            raise ValueError(f"key 'resolution': must be in [16, 8192], got {self.resolution}")
+        if self.spp < 1:
+            raise ValueError(f"key 'spp': must be >= 1, got {self.spp}")
+        for t in self.trajectories:
+            if t not in TRAJECTORIES:
+                raise ValueError(f"key 'trajectories': unknown trajectory {t!r}; known: {', '.join(TRAJECTORIES)}")
+        if self.integrator not in ("direct", "path"):
+            raise ValueError(f"key 'integrator': must be 'direct' or 'path', got {self.integrator!r}")
+        if self.front_axis not in ("+z", "-z", "+x", "-x"):
+            raise ValueError(f"key 'front_axis': must be one of +z, -z, +x, -x, got {self.front_axis!r}")
+        if not (0.0 <= self.max_rotation_deg <= 45.0):
+            raise ValueError(f"key 'max_rotation_deg': must be in [0, 45], got {self.max_rotation_deg}")
+
+    def output_settings(self) -> dict:
+        """The keys that change the rendered bytes (workers/force/samples/variant do not)."""
+        d = to_dict(self)
+        for k in ("workers", "worker_max_jobs", "force", "samples", "variant"):
+            d.pop(k)
+        return d
+
+    def rig(self) -> Rig:
+        return Rig(Intrinsics.from_fov(self.fov_deg, self.resolution), self.camera_distance)
+
+
+def load_render_config(path: str | Path | None = None, overrides: dict | None = None) -> RenderConfig:
+    return load_config(RenderConfig, path, overrides)
+
+
+def versions() -> dict:
+    import drjit
+    import mitsuba
+    import trimesh
+
+    return {"gcdata": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
+            "trimesh": trimesh.__version__, "numpy": np.__version__, "python": platform.python_version()}
+
+
+def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | None = None, progress=None) -> dict:
+    """Render one asset into ``out_dir/asset_id``; returns its index entry. Raises AssetError for bad input.
+
+    ``progress``: optional callable(n) called after each view."""
+    from .scene import RenderSettings, SceneRenderer
+    from .variant import choose_variant
+
+    t_start = time.perf_counter()
+    variant = choose_variant(cfg.variant)
+    path = Path(path)
+    asset = load_asset(path, asset_id)
+    try:
+        source = AssetSource.of(path)
+    except OSError as e:
+        raise AssetError(f"{path}: cannot read ({e.strerror or e})") from None
+    asset_id = asset.asset_id
+    adir = AssetDir(Path(out_dir) / asset_id)
+    sweep_temp_files(adir.root)  # what a killed run of this asset left
+    seed_key = source.sha256
+    rot, rot_angles = random_rotation(asset_rng(cfg.seed, seed_key, "rotation"), cfg.max_rotation_deg)
+    matrix, norm_record = normalization_matrix(asset, cfg.target_extent, cfg.front_axis, rot)
+    normalised = asset.transformed(matrix)
+    t_load = time.perf_counter()
+    renderer = SceneRenderer(normalised, RenderSettings(cfg.spp, cfg.integrator, cfg.max_depth, cfg.env_radiance))
+    planned = build_views(cfg.trajectories, cfg.rig(), asset_rng(cfg.seed, seed_key, "random-views"),
+                          cfg.zigzag_step_deg, cfg.random_views, tuple(cfg.random_elevation_deg))
+    views, timings, warnings = [], [], list(asset.warnings)
+    for view in planned:
+        seed = asset_seed(cfg.seed, seed_key, f"view-noise:{view.name}")
+        r = renderer.render_view(view.camera, seed)
+        files = view_files(view.name, cfg.write_linear_exr)
+        adir.write_view(files, r.rgba, r.depth, r.mask, r.normals)
+        views.append(view.rendered(seed, files))
+        timings.append({"view": view.name, "rgb_s": round(r.rgb_seconds, 4), "geometry_s": round(r.geometry_seconds, 4),
+                        "foreground_pixels": int(r.mask.sum())})
+        if r.mask.sum() == 0:
+            warnings.append(f"{path}: view {view.name} shows no garment pixels")
+        if r.mask[0, :].any() or r.mask[-1, :].any() or r.mask[:, 0].any() or r.mask[:, -1].any():
+            warnings.append(f"{path}: view {view.name}: the garment touches the image border "
+                            f"(increase camera_distance or fov_deg)")
+        if progress:
+            progress(1)
+    adir.write_cameras(views)
+    adir.write_mesh(normalised)
+    meta = {
+        "status": "complete",
+        "layout_version": LAYOUT_VERSION,
+        "asset_id": asset_id,
+        "source": source.to_dict(),
+        "format": asset.format,
+        "mesh": {"file": adir.mesh_path.name, "frame": "normalised (x_world = normalization.matrix @ x_file)",
+                 "format": "binary glTF, one mesh and material per part, float32 positions as rendered"},
+        "parts": [{"name": p.name, "faces": int(len(p.faces)), "vertices": int(len(p.vertices)),
+                   "textured": p.textured, "vertex_colors": p.vertex_colors is not None,
+                   "base_color_linear": [float(c) for c in p.material.base_color]} for p in normalised.parts],
+        "normalization": norm_record,
+        "random_rotation_euler_xyz_deg": rot_angles,
+        "seed": cfg.seed,
+        "seeding": {"seed": cfg.seed, "asset_key": seed_key, "asset_key_kind": "sha256 of the source file",
+                    "purposes": ["rotation", "random-views", "view-noise:VIEW"]},
+        "settings": cfg.output_settings(),
+        "settings_fingerprint": fingerprint(cfg.output_settings()),
+        "variant": variant,
+        "versions": versions(),
+        "warnings": warnings,
+        "views": [v.name for v in views],
+        "depth": {"kind": "z-depth (planar)", "background_value": 0.0, "units": "normalised"},
+    }
+    # timings are the one field that differs between otherwise byte-identical re-renders
+    meta["timings"] = {"load_s": round(t_load - t_start, 3), "total_s": round(time.perf_counter() - t_start, 3),
+                       "views": timings}
+    adir.write_meta(meta)
+    return {"status": "complete", "source": meta["source"], "views": meta["views"], "warnings": warnings,
+            "settings_fingerprint": meta["settings_fingerprint"], "timings": meta["timings"]}
+
+
+# -- batch ---------------------------------------------------------------------------------------------------------
+def collect_jobs(inputs: list[Path]) -> tuple[list[Job], dict[str, str]]:
+    """Every asset file under ``inputs`` as a job with a readable, distinct id (:func:`gcdata.identity.assign_ids`),
+    and the inputs or assets that cannot be jobs ({name: reason}): a missing input, ids that stay equal."""
+    failed: dict[str, str] = {}
+    found: list[Path] = []
+    seen: set[Path] = set()
+    for root in inputs:
+        try:
+            paths = find_assets(Path(root))
+        except AssetError as e:
+            failed[str(root)] = str(e)
+            continue
+        for p in paths:
+            r = p.resolve()
+            if r not in seen:  # the same file given twice is one asset
+                seen.add(r)
+                found.append(p)
+    ids = assign_ids(found)
+    by_id: dict[str, list[Path]] = {}
+    for p in found:
+        by_id.setdefault(ids[p], []).append(p)
+    jobs = []
+    for aid, paths in by_id.items():
+        if len(paths) > 1:
+            for p in paths:
+                others = ", ".join(str(o) for o in paths if o is not p)
+                failed[str(p)] = f"{p}: asset id {aid!r} is also the id of {others}; rename one of them"
+            continue
+        jobs.append(Job(aid, str(paths[0]), (str(paths[0]),)))
+    return jobs, failed
+
+
+class _Index:
+    """The dataset index, kept in the driver: derived from the markers at the start, updated after each asset,
+    written at most every few seconds and at the end (it is derived state: a kill loses nothing)."""
+
+    def __init__(self, render_dir: RenderDir):
+        self.dir = render_dir
+        self.index = render_dir.build_index()
+        self.written = 0.0
+
+    def update(self, aid: str, source: str, result: dict | None, failure: str | None, force: bool = False) -> None:
+        if failure is None:
+            self.index["assets"][aid] = {"source": result["source"], "status": "complete", "views": result["views"],
+                                         "warnings": result["warnings"],
+                                         "settings_fingerprint": result["settings_fingerprint"]}
+        elif not AssetDir(self.dir.root / aid).is_complete():
+            self.index["assets"][aid] = {"source": source, "status": "failed", "reason": failure}
+        self.flush(force)
+
+    def flush(self, force: bool = True) -> None:
+        if force or time.monotonic() - self.written > 5.0:
+            self.index["assets"] = dict(sorted(self.index["assets"].items()))
+            self.dir.write_index(self.index)
+            self.written = time.monotonic()
+
+
+class RenderTask(Task):
+    verb = "rendered"
+
+    def __init__(self, out_dir: Path, cfg: RenderConfig, variant_state: dict | None = None):
+        self.out_dir = Path(out_dir)
+        self.cfg = cfg
+        self.variant_state = variant_state
+        self.fingerprint = fingerprint(cfg.output_settings())
+        self.index: _Index | None = None  # driver only
+
+    def __getstate__(self):
+        return {**self.__dict__, "index": None}
+
+    def units(self, job: Job) -> int:
+        return count_views(self.cfg.trajectories, self.cfg.zigzag_step_deg, self.cfg.random_views)
+
+    def completed(self, job: Job) -> dict | None:
+        adir = AssetDir(self.out_dir / job.key)
+        if self.cfg.force or not adir.meta_path.is_file():
+            return None
+        try:
+            meta = adir.meta()
+        except LayoutError:
+            return None  # unreadable marker: render again
+        recorded = meta.get("source")
+        if meta.get("status") != "complete" or not isinstance(recorded, dict):
+            return None
+        source = AssetSource.of(job.args[0])
+        if recorded.get("sha256") != source.sha256:
+            if recorded.get("absolute") == source.absolute:
+                return None  # the file changed since it was rendered: render it again
+            raise CollisionError(f"{adir.root}: already holds a different asset ({recorded.get('given')}, "
+                                 f"{recorded.get('absolute')}), not {job.args[0]}; render into another folder or "
+                                 f"pass --force to replace it")
+        if meta.get("settings_fingerprint") != self.fingerprint:
+            return None
+        return {"status": "complete", "source": recorded, "views": meta.get("views", []),
+                "warnings": meta.get("warnings", []), "settings_fingerprint": meta.get("settings_fingerprint")}
+
+    def setup_worker(self, threads: int) -> None:
+        import drjit as dr
+
+        from .variant import adopt
+
+        if self.variant_state and self.variant_state.get("variant"):
+            adopt(self.variant_state)
+        dr.set_thread_count(threads)
+
+    def run(self, job: Job, progress) -> dict:
+        return render_asset(Path(job.args[0]), self.out_dir, self.cfg, job.key, progress=progress)
+
+    def finished(self, job: Job, result: dict | None, failure: str | None) -> None:
+        if self.index is not None:
+            self.index.update(job.key, job.label, result, failure)
+
+
+def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_progress: bool = True) -> BatchSummary:
+    """Render every asset under ``inputs`` into ``out_dir``; failures are collected, never raised (a variant that
+    does not work here, or an output folder that cannot be made, is a GcdataError before any asset is touched)."""
+    from ..imageio import ensure_dir
+    from .variant import choose_variant, probed_state
+
+    out_dir = Path(out_dir)
+    summary = BatchSummary(out_dir, "rendered")
+    jobs, failed = collect_jobs(list(inputs))
+    summary.failed.update(failed)
+    if not jobs:
+        if not failed:
+            summary.failed["(inputs)"] = (f"no assets ({', '.join(SUPPORTED_SUFFIXES)}) under "
+                                          f"{', '.join(map(str, inputs))}")
+        return summary
+    ensure_dir(out_dir)
+    choose_variant(cfg.variant)
+    render_dir = RenderDir(out_dir)
+    task = RenderTask(out_dir, cfg, probed_state())
+    task.index = _Index(render_dir)
+    summary = run_batch(jobs, task, cfg, out_dir, show_progress, summary)
+    task.index.flush()
+    return summary

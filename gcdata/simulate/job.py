@@ -1,0 +1,113 @@
+"""`gcdata simulate`: a rendered dataset -> training pairs, one engine job per rendered asset."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
+from ..engine import BatchSummary, EngineOptions, Job, Task, run_batch
+from ..errors import LayoutError
+from ..imageio import ensure_dir
+from ..layout import read_json
+from ..layout.pairs import PairsDir
+from ..layout.render import AssetDir, RenderDir
+from ..progressive import ProgressiveConfig
+from .recon import render_identity, simulate_asset
+
+TASKS = ("recon",)
+
+
+@dataclass
+class SimulateConfig(EngineOptions):
+    """Keys of ``configs/simulate.yaml`` (every `gcdata simulate` flag sets one of them)."""
+
+    DEFAULTS: ClassVar[Path] = PACKAGE_CONFIGS / "simulate.yaml"
+
+    task: str = key("recon", help="pair type: recon (progressive reconstruction pairs)")
+    trajectory: str = key("zigzag", help="which rendered trajectory the loop follows: zigzag or circular")
+    random_views: int = key(4, help="rendered random views processed after the trajectory")
+    seed: int = key(0, help="seeds the surface samples of the final Chamfer / coverage report")
+    force: bool = key(False, help="redo assets whose pairs are complete")
+    report_samples: int = key(50_000, help="surface samples for the final Chamfer / coverage report (0: no report)")
+    coverage_threshold: float = key(0.01, help="coverage: fraction of surface samples within this distance of a "
+                                               "point (normalised units)")
+    progressive: ProgressiveConfig = key(help="the progressive engine's measures", factory=ProgressiveConfig)
+
+    def validate(self) -> None:
+        self.validate_engine()
+        if self.task not in TASKS:
+            raise ValueError(f"key 'task': must be one of {', '.join(TASKS)}, got {self.task!r}")
+        if self.trajectory not in ("zigzag", "circular"):
+            raise ValueError(f"key 'trajectory': must be 'zigzag' or 'circular', got {self.trajectory!r}")
+        if self.random_views < 0:
+            raise ValueError(f"key 'random_views': must be >= 0, got {self.random_views}")
+
+    def output_settings(self) -> dict:
+        """The keys that change the pairs' bytes (workers/force do not)."""
+        d = to_dict(self)
+        for k in ("workers", "worker_max_jobs", "force"):
+            d.pop(k)
+        return d
+
+
+def load_simulate_config(path=None, overrides: dict | None = None) -> SimulateConfig:
+    return load_config(SimulateConfig, path, overrides)
+
+
+class SimulateTask(Task):
+    verb = "simulated"
+
+    def __init__(self, out_dir: Path, cfg: SimulateConfig):
+        self.pairs = PairsDir(out_dir)
+        self.cfg = cfg
+        self.fingerprint = fingerprint(cfg.output_settings())
+
+    def units(self, job: Job) -> int:
+        return 0
+
+    def completed(self, job: Job) -> dict | None:
+        done = self.pairs.asset(job.key)
+        if self.cfg.force or not done.is_complete():
+            return None
+        meta = done.meta()
+        try:
+            render_meta = AssetDir(job.args[0]).meta()
+        except LayoutError:
+            return None
+        if meta.get("settings_fingerprint") != self.fingerprint or meta.get("render") != render_identity(render_meta):
+            return None
+        return meta
+
+    def run(self, job: Job, progress) -> dict:
+        return simulate_asset(AssetDir(job.args[0]), self.pairs, self.cfg)
+
+    def detail(self, key: str, r: dict) -> str | None:
+        if r.get("cvcs_mean") is None:
+            return None
+        rep = r.get("cloud_report") or {}
+        cov = f", chamfer {rep['chamfer']:.4f}, coverage {rep['coverage']:.3f}" if "chamfer" in rep else ""
+        return f"{len(r['steps'])} steps, CVCS {r['cvcs_mean']:.4f}{cov}"
+
+
+def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_progress: bool = True) -> BatchSummary:
+    """Simulate every complete asset of a rendered dataset; failures are reported, never raised (a folder that is
+    not a rendered dataset is a LayoutError)."""
+    render = RenderDir(render_dir)
+    render.check()
+    ensure_dir(out_dir)
+    task = SimulateTask(Path(out_dir), cfg)
+    summary = BatchSummary(Path(out_dir), task.verb, detail=task.detail)
+    complete = render.complete_assets()
+    done_ids = {a.asset_id for a in complete}
+    if render.index_path.is_file():  # assets whose render failed, as the render run recorded them
+        try:
+            for aid, entry in read_json(render.index_path).get("assets", {}).items():
+                if entry.get("status") == "failed" and aid not in done_ids:
+                    summary.failed[aid] = f"render failed: {entry.get('reason', 'unknown')}"
+        except LayoutError:
+            pass
+    jobs = [Job(a.asset_id, str(a.root), (str(a.root),)) for a in complete]
+    summary = run_batch(jobs, task, cfg, Path(out_dir), show_progress, summary)
+    task.pairs.write_index()
+    return summary
