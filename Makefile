@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps demo test bench clean
+.PHONY: setup system-deps demo test wheel-check bench clean
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -32,6 +32,18 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# The package as a user installs it: the wheel with its declared dependencies in a fresh venv, run from elsewhere.
+wheel-check: setup
+	rm -rf build/wheel-check && mkdir -p build/wheel-check
+	$(BIN)/pip wheel -q --no-deps --no-build-isolation -w build/wheel-check/dist .
+	$(PY) -m venv build/wheel-check/venv
+	build/wheel-check/venv/bin/pip install -q build/wheel-check/dist/*.whl
+	build/wheel-check/venv/bin/pip install -q --no-deps -r requirements-nodeps.txt
+	cd build/wheel-check && venv/bin/gcdata render --samples assets render --resolution 64 --spp 4 --quiet \
+	  && venv/bin/gcdata simulate render pairs --quiet \
+	  && venv/bin/gceval image-metrics render/tshirt/rgb/zigzag_000.png render/tshirt_glb/rgb/zigzag_000.png
+	@echo "wheel-check: OK"
 
 bench: setup
 	$(BIN)/python benchmarks/render_speed.py

@@ -25,6 +25,22 @@ def require_shared() -> None:
         pytest.skip(f"shared test assets not found at {ASSETS} (expected ../shared/assets beside the project)")
 
 
+def children(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (Linux, from /proc)."""
+    import os
+
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d))
+    return out
+
+
 SMALL = {"resolution": 128, "spp": 4, "random_views": 2}
 
 

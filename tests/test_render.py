@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ASSETS, ROOT, SMALL, require_shared, shared_assets
+from conftest import ASSETS, ROOT, SMALL, children, require_shared, shared_assets
 
 from gcdata.camera import Camera
 from gcdata.imageio import read_png, srgb_to_linear
@@ -270,21 +270,6 @@ def test_workers_give_the_same_bytes(tmp_path):
         assert p.read_bytes() == (tmp_path / "w2" / p.relative_to(tmp_path / "w1")).read_bytes()
 
 
-def _children(pid: int) -> list[int]:
-    import os
-
-    out = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                out.append(int(d))
-    return out
-
-
 def test_a_killed_worker_loses_only_its_asset(tmp_path):
     """SIGKILL one worker process mid-batch: that asset is reported failed, every other asset completes."""
     require_shared()
@@ -298,7 +283,7 @@ def test_a_killed_worker_loses_only_its_asset(tmp_path):
     killed = None
     deadline = time.time() + 120
     while killed is None and time.time() < deadline and proc.poll() is None:
-        kids = [k for k in _children(proc.pid) if "spawn_main" in open(f"/proc/{k}/cmdline").read().replace("\0", " ")]
+        kids = [k for k in children(proc.pid) if "spawn_main" in open(f"/proc/{k}/cmdline").read().replace("\0", " ")]
         if kids and list(out.glob("*/rgb/*.png")):
             killed = kids[0]
             os.kill(killed, signal.SIGKILL)

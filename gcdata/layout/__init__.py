@@ -18,7 +18,8 @@ from ..imageio import write_text_atomic
 
 LAYOUT_VERSION = 2
 
-__all__ = ["LAYOUT_VERSION", "LayoutError", "dumps", "write_json", "read_json", "write_jsonl", "read_jsonl"]
+__all__ = ["LAYOUT_VERSION", "LayoutError", "AssetFolder", "dumps", "write_json", "read_json", "write_jsonl",
+           "read_jsonl"]
 
 
 def dumps(obj) -> str:
@@ -62,3 +63,37 @@ def read_jsonl(path: Path) -> list[dict]:
             except json.JSONDecodeError as e:
                 raise LayoutError(f"{path}: line {i} is not valid JSON ({e})") from None
     return rows
+
+
+class AssetFolder:
+    """One asset's folder of a dataset, finished when its ``meta.json`` (always written last) says complete."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+
+    @property
+    def asset_id(self) -> str:
+        return self.root.name
+
+    @property
+    def meta_path(self) -> Path:
+        return self.root / "meta.json"
+
+    def write_meta(self, meta: dict) -> None:
+        write_json(self.meta_path, meta)
+
+    def meta(self) -> dict:
+        return read_json(self.meta_path)
+
+    def is_complete(self) -> bool:
+        try:
+            return self.meta().get("status") == "complete"
+        except LayoutError:
+            return False
+
+    def complete_meta(self) -> dict:
+        """``meta.json`` of a finished asset, else LayoutError naming the folder."""
+        meta = self.meta()
+        if meta.get("status") != "complete":
+            raise LayoutError(f"{self.meta_path}: the asset is not complete")
+        return meta

@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import LayoutError
 from ..imageio import link_or_copy, to_uint8, write_bytes_atomic, write_exr, write_png
 from ..views import ViewFiles
-from . import read_json, read_jsonl, write_json, write_jsonl
+from . import AssetFolder, read_jsonl, write_json, write_jsonl
 from .render import BACKGROUND_DEPTH, DEPTH_CHANNEL, AssetDir
 
 CLOUD_PROPERTIES = [("x", "float", "<f4"), ("y", "float", "<f4"), ("z", "float", "<f4"), ("red", "uchar", "u1"),
@@ -35,14 +35,12 @@ CLOUD_PROPERTIES = [("x", "float", "<f4"), ("y", "float", "<f4"), ("z", "float",
                     ("ny", "float", "<f4"), ("nz", "float", "<f4"), ("step", "short", "<i2")]
 
 
-class PairAssetDir:
+class PairAssetDir(AssetFolder):
+    """One asset's folder of a pairs dataset (complete when meta.json says so and pairs.jsonl exists)."""
+
     def __init__(self, pairs_root: Path, asset_id: str):
         self.pairs_root = Path(pairs_root)
-        self.root = self.pairs_root / asset_id
-
-    @property
-    def meta_path(self) -> Path:
-        return self.root / "meta.json"
+        super().__init__(self.pairs_root / asset_id)
 
     @property
     def pairs_path(self) -> Path:
@@ -100,17 +98,8 @@ class PairAssetDir:
     def write_pairs(self, lines: list[dict]) -> None:
         write_jsonl(self.pairs_path, lines)
 
-    def write_meta(self, meta: dict) -> None:
-        write_json(self.meta_path, meta)
-
-    def meta(self) -> dict:
-        return read_json(self.meta_path)
-
     def is_complete(self) -> bool:
-        try:
-            return self.meta().get("status") == "complete" and self.pairs_path.is_file()
-        except LayoutError:
-            return False
+        return super().is_complete() and self.pairs_path.is_file()
 
     def pairs(self) -> list[dict]:
         return read_jsonl(self.pairs_path)

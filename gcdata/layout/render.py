@@ -32,7 +32,7 @@ from ..camera import opencv_to_opengl
 from ..errors import AssetError, LayoutError
 from ..imageio import linear_to_srgb, read_exr_channel, read_png, to_uint8, write_exr, write_png
 from ..views import View, ViewFiles
-from . import LAYOUT_VERSION, read_json, write_json
+from . import LAYOUT_VERSION, AssetFolder, read_json, write_json
 
 DEPTH_CHANNEL = "Z"
 NORMAL_CHANNEL = "normal"
@@ -55,19 +55,8 @@ def encode_rgba(rgba_linear_premult: np.ndarray) -> np.ndarray:
     return np.concatenate([to_uint8(linear_to_srgb(straight)), to_uint8(alpha)[..., None]], axis=-1)
 
 
-class AssetDir:
+class AssetDir(AssetFolder):
     """Reads and writes one asset's folder of a rendered dataset."""
-
-    def __init__(self, root: str | Path):
-        self.root = Path(root)
-
-    @property
-    def asset_id(self) -> str:
-        return self.root.name
-
-    @property
-    def meta_path(self) -> Path:
-        return self.root / "meta.json"
 
     @property
     def cameras_path(self) -> Path:
@@ -102,26 +91,7 @@ class AssetDir:
 
         write_glb(asset.parts, self.mesh_path)
 
-    def write_meta(self, meta: dict) -> None:
-        write_json(self.meta_path, meta)
-
     # -- reading -------------------------------------------------------------------------------------------------
-    def meta(self) -> dict:
-        return read_json(self.meta_path)
-
-    def is_complete(self) -> bool:
-        try:
-            return self.meta().get("status") == "complete"
-        except LayoutError:
-            return False
-
-    def complete_meta(self) -> dict:
-        """``meta.json`` of a finished asset, else LayoutError naming the folder."""
-        meta = self.meta()
-        if meta.get("status") != "complete":
-            raise LayoutError(f"{self.meta_path}: the asset's render is not complete")
-        return meta
-
     def views(self) -> list[View]:
         """The view records of ``cameras.json``, as written."""
         data = read_json(self.cameras_path)

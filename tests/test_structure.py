@@ -1,0 +1,118 @@
+"""The shape of the package: layers, packaged configs, flags derived from the configs, and a wheel that works."""
+from __future__ import annotations
+
+import ast
+import dataclasses
+import os
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.add(node.module)
+    return out
+
+
+def test_gcdata_never_imports_gceval():
+    """gceval depends on gcdata, never the reverse (checked on every module, imports inside functions included)."""
+    offenders = {str(p.relative_to(ROOT)): sorted(m for m in _imports(p) if m.split(".")[0] == "gceval")
+                 for p in (ROOT / "gcdata").rglob("*.py")}
+    offenders = {k: v for k, v in offenders.items() if v}
+    assert not offenders, offenders
+    # and the check sees imports at all: gceval does import gcdata
+    assert any(m.split(".")[0] == "gcdata" for p in (ROOT / "gceval").rglob("*.py") for m in _imports(p))
+
+
+def test_packaged_configs_equal_the_checkout_copies():
+    """configs/ (what users read and edit) holds exactly the files the package ships and loads by default."""
+    shipped = {p.name: p.read_bytes() for pkg in ("gcdata", "gceval") for p in (ROOT / pkg / "configs").glob("*.yaml")}
+    checkout = {p.name: p.read_bytes() for p in (ROOT / "configs").glob("*.yaml")}
+    assert shipped and shipped.keys() == checkout.keys()
+    for name in shipped:
+        assert shipped[name] == checkout[name], f"configs/{name} differs from the packaged copy"
+
+
+def _config_classes():
+    from gcdata.cli import CONFIGS
+
+    return list(CONFIGS.values())
+
+
+@pytest.mark.parametrize("cls", _config_classes(), ids=lambda c: c.__name__)
+def test_every_key_has_a_flag_that_sets_it(cls):
+    """Flags come from the config dataclass: each key has one, and parsing it reaches that key."""
+    import argparse
+
+    from gcdata.config import add_config_flags, config_flags, load_config, overrides_from_args
+
+    flags = config_flags(cls)
+
+    dotted = {d for _, d, _, _ in flags}
+    for f in dataclasses.fields(cls):
+        sub = getattr(cls(), f.name)
+        if dataclasses.is_dataclass(sub):
+            assert {f"{f.name}.{g.name}" for g in dataclasses.fields(sub)} <= dotted
+        else:
+            assert f.name in dotted, f"key {f.name} has no flag"
+    p = argparse.ArgumentParser()
+    add_config_flags(p, cls)
+    bools = [(flag, d) for flag, d, tp, _ in flags if tp is bool]
+    flag, d = bools[0]
+    args = p.parse_args([flag.replace("--", "--no-", 1)])
+    cfg = load_config(cls, None, overrides_from_args(args, cls))
+    obj = cfg
+    for part in d.split("."):
+        obj = getattr(obj, part)
+    assert obj is False
+
+
+def test_wheel_installs_and_runs_from_an_unrelated_directory(tmp_path):
+    """Build the wheel, install it (no editable install) into a fresh venv, and run `gcdata render --samples`,
+    `gcdata simulate` and `gceval image-metrics` from a directory that is not the checkout.
+
+    The fresh venv reaches the already-installed dependencies through a .pth file (no network); the package itself
+    comes only from the wheel (checked). `.ci/run` additionally installs the wheel with its declared dependencies."""
+    dist = tmp_path / "dist"
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dist),
+                        str(ROOT)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    wheel = next(dist.glob("*.whl"))
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    (Path(site) / "deps_from_project_venv.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    r = subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--no-index", str(wheel)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    run = lambda *cmd: subprocess.run([str(venv / "bin" / cmd[0]), *cmd[1:]], cwd=work, env=env, capture_output=True,
+                                      text=True)
+    where = subprocess.run([str(py), "-c", "import gcdata, gceval; print(gcdata.__file__); print(gceval.__file__)"],
+                           cwd=work, env=env, capture_output=True, text=True, check=True).stdout.split()
+    assert all(w.startswith(str(venv)) for w in where), where
+    r = run("gcdata", "render", "--samples", "assets", "render", "--resolution", "48", "--spp", "2",
+            "--trajectories", "zigzag", "random", "--random-views", "1", "--quiet")
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = run("gcdata", "simulate", "render", "pairs", "--random-views", "1", "--report-samples", "2000", "--quiet")
+    assert r.returncode == 0 and "4 simulated" in r.stdout, r.stdout + r.stderr
+    assert "chamfer" in r.stdout
+    r = run("gceval", "image-metrics", "render/tshirt/rgb/zigzag_000.png", "render/tshirt_glb/rgb/zigzag_000.png")
+    assert r.returncode == 0 and "PSNR" in r.stdout, r.stdout + r.stderr
+    r = run("gcdata", "config", "render")
+    assert r.returncode == 0 and "resolution: 512" in r.stdout
