@@ -41,6 +41,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--trimesh-subset", type=int, default=5000)
+    ap.add_argument("--open3d-python", default=str(HERE / ".venv-o3d" / "bin" / "python"),
+                    help="interpreter with open3d (benchmarks/peers/setup_open3d.sh)")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     res = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
@@ -175,6 +177,45 @@ def main():
                      f"{(t_tm + t_tm_build) / (t_ours + t_build):.1f}x; dist p5/50/95 "
                      + "/".join(f"{x:.3f}" for x in np.percentile(dist, [5, 50, 95]))
                      + f"; ours-trimesh max {float((d[:sub] - dt).max()):.1e}"))
+
+    # Open3D's RaycastingScene.compute_distance (Embree point queries, float32, both cores) on the same inputs, in a
+    # separate interpreter, in alternating rounds with ours; values compared against ours (exact, float64)
+    if Path(args.open3d_python).exists():
+        with tempfile.TemporaryDirectory() as tmp:
+            tmp = Path(tmp)
+            np.save(tmp / "v.npy", v)
+            np.save(tmp / "f.npy", f)
+            for name, pts in cases.items():
+                np.save(tmp / f"{name}.npy", pts)
+            peer = subprocess.Popen([args.open3d_python, str(HERE / "peers" / "open3d_distance.py")],
+                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+            peer.stdin.write(json.dumps({"vertices": str(tmp / "v.npy"), "faces": str(tmp / "f.npy"), "out": str(tmp),
+                                         "points": {n: str(tmp / f"{n}.npy") for n in cases}}) + "\n")
+            peer.stdin.flush()
+            assert peer.stdout.readline().strip() == "ready"
+            for name, pts in cases.items():
+                d_ours = md(pts)
+                t_o3d, t_us = [], []
+                for _ in range(args.rounds):
+                    peer.stdin.write(name + "\n")
+                    peer.stdin.flush()
+                    t_o3d.append(float(peer.stdout.readline()))
+                    t = time.perf_counter()
+                    md(pts)
+                    t_us.append(time.perf_counter() - t)
+                ratio = float(np.median([a / b for a, b in zip(t_o3d, t_us)]))
+                err = float(np.abs(np.load(tmp / f"{name}.npy") - d_ours).max())
+                res["chamfer_point_to_mesh"][name].update({
+                    "open3d_query_s_median": float(np.median(t_o3d)), "ours_query_s_median": float(np.median(t_us)),
+                    "speedup_vs_open3d": ratio, "open3d_max_abs_error": err})
+                rows.append((f"point-to-mesh 100k {name} pts: ours vs Open3D", float(np.median(t_us)),
+                             f"Open3D RaycastingScene.compute_distance {np.median(t_o3d):.4f} s: {ratio:.2f}x "
+                             f"(median of {args.rounds} alternating rounds); Open3D float32 error up to {err:.1e}"))
+            peer.stdin.close()
+            peer.wait()
+    else:
+        print(f"Open3D peer not set up ({args.open3d_python} missing): run benchmarks/peers/setup_open3d.sh",
+              file=sys.stderr)
 
     res["load_avg_at_end"] = os.getloadavg()
     print(f"load average at start {res['machine']['load_avg_at_start']}, at end {res['load_avg_at_end']} "

@@ -89,11 +89,29 @@ def point_triangle_distance2(p, a, b, c):
     return np.where(inside, np.minimum(plane, edge), edge)
 
 
+def morton_order(points: np.ndarray) -> np.ndarray:
+    """A permutation that sorts points along a Z-order (Morton) curve of a 1024^3 grid over their bounding box.
+
+    Written here (a dozen vectorised lines, no library offers it for numpy arrays): queries in this order walk the
+    AABB tree coherently, which makes libigl's exact queries ~1.6x faster than in arbitrary order."""
+
+    def spread(x):  # the 10 low bits of x moved to every third bit
+        x = x & np.uint32(0x3FF)
+        x = (x | (x << np.uint32(16))) & np.uint32(0x030000FF)
+        x = (x | (x << np.uint32(8))) & np.uint32(0x0300F00F)
+        x = (x | (x << np.uint32(4))) & np.uint32(0x030C30C3)
+        return (x | (x << np.uint32(2))) & np.uint32(0x09249249)
+
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    q = ((points - lo) * (1023.0 / np.maximum(hi - lo, 1e-300))).astype(np.uint32)
+    return np.argsort(spread(q[:, 0]) | (spread(q[:, 1]) << np.uint32(1)) | (spread(q[:, 2]) << np.uint32(2)))
+
+
 class MeshDistance:
     """Exact unsigned distance (float64) from points to a triangle mesh surface; build once, query many times.
 
-    libigl's AABB tree (``igl.AABB.squared_distance``, compiled, exact closest point on each candidate triangle):
-    a library for the per-point closest-triangle search instead of a Python loop."""
+    libigl's AABB tree (``igl.AABB.squared_distance``, compiled and multi-threaded, exact closest point on each
+    candidate triangle), queried in Morton order (:func:`morton_order`)."""
 
     def __init__(self, vertices, faces):
         import igl
@@ -105,9 +123,12 @@ class MeshDistance:
         self._tree.init(self._v, self._f)
 
     def __call__(self, points) -> np.ndarray:
-        p = np.ascontiguousarray(check_points(points), dtype=np.float64)
-        d2, _, _ = self._tree.squared_distance(self._v, self._f, p)
-        return np.sqrt(np.maximum(np.asarray(d2, dtype=np.float64).reshape(-1), 0.0))
+        p = check_points(points)
+        order = morton_order(p)
+        d2, _, _ = self._tree.squared_distance(self._v, self._f, np.ascontiguousarray(p[order], dtype=np.float64))
+        out = np.empty(len(p))
+        out[order] = np.sqrt(np.maximum(np.asarray(d2, dtype=np.float64).reshape(-1), 0.0))
+        return out
 
 
 def point_to_mesh_distance(points, vertices, faces) -> np.ndarray:

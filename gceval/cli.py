@@ -140,6 +140,48 @@ def cmd_chamfer(args, cfg) -> int:
     return 0
 
 
+# -- run / methods / config --------------------------------------------------------------------------------------
+from gceval.config import EvalConfig  # noqa: E402  (light: dataclasses only)
+
+CONFIGS = {"eval": EvalConfig}
+
+
+@cli.command("run", "evaluate a method under the protocol: RESULTS/NAME/summary.json and per-asset results",
+             config=EvalConfig, progress=True)
+def cmd_run(args, cfg: EvalConfig) -> int:
+    from gceval.run import run_eval
+
+    summary, doc = run_eval(cfg, show_progress=not args.quiet)
+    print(summary.text())
+    f = lambda x, p=3: "-" if x is None else f"{x:.{p}f}"
+    r, n = doc["reconstruction"], doc["nvs"]
+    print(f"{doc['method']['name']} over {doc['counts']['complete']} assets: reconstruction LPIPS {f(r['lpips'])} "
+          f"PSNR {f(r['psnr'], 2)} SSIM {f(r['ssim'])} Chamfer {f(r['chamfer'], 4)} F-score {f(r['fscore'])}; "
+          f"NVS LPIPS {f(n['lpips'])} PSNR {f(n['psnr'], 2)} SSIM {f(n['ssim'])} CVCS {f(n['cvcs'], 4)}"
+          + ("  [saw the ground truth: an upper bound]" if doc["method"]["uses_ground_truth"] else ""))
+    print(f"-> {summary.out_dir / 'summary.json'}")
+    return 0 if summary.ok else 1
+
+
+@cli.command("methods", "list the methods and completers that can be named, a line each")
+def cmd_methods(args, cfg) -> int:
+    from gceval.completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS
+    from gceval.methods import METHODS
+
+    for reg in (METHODS, IMAGE_COMPLETERS, DEPTH_COMPLETERS, DEPTH_ESTIMATORS):
+        for name, e in reg.entries().items():
+            print(f"{reg.kind + ':':17s} {name:14s} {reg.describe(name)}  [{e.origin}: {e.spec}]")
+    return 0
+
+
+@cli.command("config", "print the packaged default config (eval) to copy and edit",
+             arguments=lambda p: p.add_argument("name", choices=sorted(CONFIGS)))
+def cmd_config(args, cfg) -> int:
+    from gcdata.clitools import print_config
+
+    return print_config(CONFIGS, args.name)
+
+
 def main(argv=None) -> int:
     return cli.main(argv)
 

@@ -25,15 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LayoutError
-from ..imageio import link_or_copy, to_uint8, write_bytes_atomic, write_exr, write_png
+from ..exchange.ply import write_point_cloud
+from ..imageio import link_or_copy, to_uint8, write_exr, write_png
 from ..views import ViewFiles
 from . import AssetFolder, read_jsonl, write_json, write_jsonl
 from .render import BACKGROUND_DEPTH, DEPTH_CHANNEL, AssetDir
-
-CLOUD_PROPERTIES = [("x", "float", "<f4"), ("y", "float", "<f4"), ("z", "float", "<f4"), ("red", "uchar", "u1"),
-                    ("green", "uchar", "u1"), ("blue", "uchar", "u1"), ("nx", "float", "<f4"),
-                    ("ny", "float", "<f4"), ("nz", "float", "<f4"), ("step", "short", "<i2")]
-
 
 class PairAssetDir(AssetFolder):
     """One asset's folder of a pairs dataset (complete when meta.json says so and pairs.jsonl exists)."""
@@ -80,20 +76,8 @@ class PairAssetDir(AssetFolder):
         return out
 
     def write_cloud(self, xyz: np.ndarray, rgb: np.ndarray, normal: np.ndarray, step: np.ndarray) -> None:
-        """Binary little-endian PLY with float xyz, uchar rgb, float normals and a short step index. Written here
-        (not by trimesh) for the per-point ``step`` property, which trimesh's PLY writer does not carry."""
-        n = len(xyz)
-        rec = np.empty(n, dtype=np.dtype([(name, dt) for name, _, dt in CLOUD_PROPERTIES]))
-        for i, k in enumerate("xyz"):
-            rec[k] = xyz[:, i]
-        for i, k in enumerate(("red", "green", "blue")):
-            rec[k] = to_uint8(rgb[:, i])
-        for i, k in enumerate(("nx", "ny", "nz")):
-            rec[k] = normal[:, i]
-        rec["step"] = step
-        props = "".join(f"property {t} {name}\n" for name, t, _ in CLOUD_PROPERTIES)
-        header = f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\n{props}end_header\n".encode()
-        write_bytes_atomic(self.root / "pointcloud.ply", header + rec.tobytes())
+        """``pointcloud.ply``: float xyz, uchar rgb, float normals and a short step index per point."""
+        write_point_cloud(self.root / "pointcloud.ply", xyz, rgb, normal, step)
 
     def write_pairs(self, lines: list[dict]) -> None:
         write_jsonl(self.pairs_path, lines)

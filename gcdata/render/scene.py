@@ -6,6 +6,9 @@
 * Geometry: one primary ray through each pixel centre (:meth:`gcdata.camera.Camera.rays`), intersected with the same
   Mitsuba scene -- never the filtered multi-sample average, which mixes depths at silhouettes. Depth is **z-depth**
   (planar), 0 on background; normals are world-space geometric normals flipped to face the camera.
+* Albedo ("unlit"): the surface colour itself -- texture, vertex colour or material colour, no lighting -- averaged
+  over a fixed ``n x n`` grid of rays per pixel (a box filter like the RGB pass, with alpha = coverage). This is how
+  reconstructed meshes are shown: their vertex colours already carry the ground truth's shading.
 """
 from __future__ import annotations
 
@@ -165,6 +168,44 @@ class SceneRenderer:
         normals = np.array(dr.ravel(n), dtype=np.float32).reshape(h, w, 3)
         part_np = np.array(part, dtype=np.int16).reshape(h, w)
         return depth, part_np >= 0, normals, part_np
+
+    def render_albedo(self, camera: Camera, samples_per_axis: int = 4) -> np.ndarray:
+        """Linear premultiplied RGBA (H,W,4) float32 of the unlit surface colour (the diffuse reflectance at the hit:
+        texture, vertex colour or material colour), ``samples_per_axis``^2 rays per pixel on a regular sub-pixel grid,
+        alpha = the fraction of them that hit. Deterministic: no random samples.
+
+        The rays are built and summed on the Dr.Jit side, one fused kernel for all sub-pixel positions."""
+        mi = self.mi
+        import drjit as dr
+
+        h, w = camera.height, camera.width
+        n = int(samples_per_axis)
+        k = camera.intrinsics
+        idx = dr.arange(mi.UInt32, h * w)
+        col = mi.Float(idx % w)
+        row = mi.Float(idx // w)
+        # camera values as opaque variables, not literals: one compiled kernel serves every view
+        r = camera.c2w[:3, :3]
+        rot = mi.Matrix3f(*[dr.opaque(mi.Float, float(r[i, j])) for i in range(3) for j in range(3)])
+        o = mi.Point3f(*[dr.opaque(mi.Float, float(x)) for x in camera.center])
+        cx, cy = dr.opaque(mi.Float, k.cx), dr.opaque(mi.Float, k.cy)
+        fx, fy = dr.opaque(mi.Float, k.fx), dr.opaque(mi.Float, k.fy)
+        colour = mi.Color3f(0.0)
+        hits = mi.Float(0.0)
+        for sy in range(n):
+            for sx in range(n):
+                x = (col + (sx + 0.5) / n - cx) / fx
+                y = (row + (sy + 0.5) / n - cy) / fy
+                ray = mi.Ray3f(o, rot @ dr.normalize(mi.Vector3f(x, y, 1.0)))
+                si = self.scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)
+                valid = si.is_valid()
+                c = si.bsdf(ray).eval_diffuse_reflectance(si, valid)
+                colour += dr.select(valid, c, mi.Color3f(0.0))
+                hits += dr.select(valid, 1.0, 0.0)
+        dr.eval(colour, hits)
+        rgb = np.array(dr.ravel(colour), dtype=np.float32).reshape(h, w, 3)
+        alpha = np.array(hits, dtype=np.float32).reshape(h, w, 1)
+        return np.concatenate([rgb, alpha], axis=-1) / float(n * n)
 
     def render_view(self, camera: Camera, seed: int, spp: int | None = None) -> ViewRender:
         t0 = time.perf_counter()

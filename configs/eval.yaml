@@ -1,0 +1,60 @@
+# gceval run: every key is validated on load; every CLI flag sets one of them (`gceval run --help`).
+workers: 1                    # parallel worker processes (1: in this process)
+worker_max_jobs: 20           # jobs a worker process does before it is replaced (0: never)
+method: ours                  # method name (`gceval methods` lists them) or module:Class
+name: null                    # results folder name under OUT (default: from the method and its options)
+assets: null                  # folder of garment files; default: the embedded sample garments
+data: null                    # a protocol render made earlier (instead of --assets)
+out: results                  # results folder
+force: false                  # re-evaluate assets whose results are complete
+seed: 0                       # seeds the methods' random choices and the metric samples
+method_timeout_s: 1800.0      # a method call running longer fails its asset, seconds
+options:                     # options of the methods
+  completer: classical        # completer family of `ours`: classical or oracle (sets the three below)
+  image_completer: null       # image completer f_img: a name or module:Class (default: the family's)
+  depth_completer: null       # depth completer f_depth: a name or module:Class
+  depth_estimator: null       # initial depth estimator I0 -> D0: a name or module:Class
+  trajectory: zigzag          # `ours`: zigzag or circular
+  step_deg: 60.0              # `ours`: trajectory step, degrees (30, 60, 90, 120)
+  random_views: 4             # `ours`: random views completed after the trajectory
+  random_elevation_deg: [-30.0, 60.0] # `ours`: elevation range of random views
+  proxy_thickness: 0.5        # classical shape prior: depth of the inflated silhouette relative to a round cross-section
+  proxy_stride: 2             # classical shape prior: pixels between proxy vertices
+  poisson_depth: 9            # Screened Poisson octree depth
+  poisson_iters: 8            # Screened Poisson solver iterations per level
+  trim_distance: 3.0          # Poisson vertices farther than this many median point spacings from every point are removed (0: off)
+  density_trim: 0.0           # fraction of Poisson vertices with the lowest Poisson density also removed
+  min_component_fraction: 0.02 # connected components with fewer faces than this fraction of the largest are removed
+  pred: null                  # `precomputed`: folder of another system's outputs (PRED/ASSET/...)
+  progressive:               # `ours`: the progressive engine's measures
+    splat_radius_scale: 1.0   # surfel radius multiplier; 0 = nearest-pixel splat (no gap closing)
+    grazing_cos_min: 0.5      # surfel radius grows as 1/cos(view angle) down to this cosine
+    depth_tolerance: 0.004    # surfels this close behind the front one blend
+    cull_backfaces: true      # points facing away from the camera are not drawn (they still occlude)
+    coverage_test: true       # known only where surfels surround the pixel centre (no silhouette growth)
+    merge_border_px: 3        # known region eroded by this many pixels before merging (overlap)
+    align_depth: true         # scale/shift fit of new depth to the warped depth on the overlap
+    min_overlap_px: 200       # fewest overlap pixels for the depth fit
+    outlier_removal: true     # statistical outlier removal of new points
+    outlier_k: 20             # neighbours of the outlier statistic
+    outlier_std_ratio: 1.5    # outlier threshold: mean + this many standard deviations
+    open_hole_detection: true # regions seen through openings are not merged
+    open_hole_epsilon: 0.85   # fraction of boundary pixels nearer than the region's mean depth
+    depth_edge_threshold: 0.03 # depth jump between neighbours that makes an edge
+    min_hole_px: 20           # smallest open hole, pixels
+    free_space_check: true    # known only where the pixel's ray crosses space earlier views saw empty
+    free_space_samples: 16    # samples along each ray of the free-space check
+    free_space_margin: 0.02   # distance in front of the surface left unchecked
+    free_space_reach: 0.6     # how far in front of the surface the ray is checked
+    free_space_tolerance: 0.005 # a sample is seen empty this far in front of an observed depth
+    clip_far_depth: true      # at the steps below, merge only depth nearer than the origin
+    clip_far_azimuths_deg: [120.0, -120.0] # azimuths (degrees) of the far-depth clipping
+protocol:                    # the protocol's conditions
+  resolution: 512             # ground-truth and scored image size, pixels
+  spp: 64                     # samples per pixel of the ground truth (two seeds agree to >= 40 dB PSNR at 64 spp)
+  fov_deg: 40.0               # horizontal field of view of every view, degrees
+  camera_distance: 2.0        # camera distance from the origin, normalised units
+  background: white           # colour every image is composited over before the image metrics: white or black
+  albedo_samples: 4           # rays per pixel axis when rendering a reconstruction (unlit, box filter)
+  chamfer_samples: 100000     # surface samples of the Chamfer distance
+  fscore_threshold: 0.01      # F-score distance threshold, normalised units

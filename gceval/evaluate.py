@@ -1,0 +1,306 @@
+"""Scoring one asset under the protocol: run the method on the input view, write what it made, and score it from
+those files (so a run's saved outputs, read back by ``precomputed``, give the same numbers).
+
+* Input: the protocol render's ``eval12_000`` view (azimuth 0, elevation 0: the frontal view I_0), RGBA and camera.
+* Reconstruction (GarmentCrafter Table 1): the method's mesh -- or, for a point-only method, its points meshed by
+  Screened Poisson -- rendered *unlit* (its colours are the surface colours it saw, shading included; see
+  :meth:`gcdata.render.scene.SceneRenderer.render_albedo`) at the 12 ``eval12`` views; LPIPS, PSNR, SSIM per view
+  against the ground truth, every image composited over the protocol background. Geometry: Chamfer and F-score of
+  its points (or mesh) against the ground-truth mesh, in the normalised frame.
+* Novel views (the NVS table): the 6 ``eval6`` views the method synthesized, or renders of its mesh if it does not
+  synthesize; LPIPS, PSNR, SSIM, and CVCS: the input view warped into each view with its ground-truth depth
+  (:func:`gceval.metrics.cvcs.cross_view_consistency`).
+"""
+from __future__ import annotations
+
+import signal
+import threading
+import time
+import traceback
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from gcdata.errors import GcdataError, LayoutError
+from gcdata.exchange import load_asset, load_point_cloud
+from gcdata.exchange.ply import write_colored_mesh, write_point_cloud
+from gcdata.imageio import sweep_temp_files, to_uint8, write_png
+from gcdata.layout import write_json
+from gcdata.layout.render import AssetDir, encode_rgba
+from gcdata.seeding import asset_rng, asset_seed
+
+from .config import EvalConfig
+from .methods import Method, MethodInput, Reconstruction
+from .metrics import BACKGROUNDS, chamfer, default_lpips, image_metrics
+from .metrics.cvcs import cvcs
+from .results import ResultAssetDir
+
+IMAGE_METRICS = ("lpips", "psnr", "ssim")
+
+
+class MethodError(GcdataError):
+    """A method that raised, ran out of time, or returned outputs that cannot be scored (the message says which)."""
+
+
+@contextmanager
+def time_limit(seconds: float, what: str):
+    """Raise MethodError in this (main) thread once ``seconds`` have passed. SIGALRM interrupts Python code, not a
+    call stuck inside a C extension; a worker process that dies is caught by the engine."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
+        yield
+        return
+
+    def expired(signum, frame):
+        raise MethodError(f"{what} ran longer than {seconds:g} s (key: method_timeout_s)")
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, float(seconds))
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def protocol_views(gt: AssetDir) -> tuple:
+    """(input view, eval12 views, eval6 views) of a protocol render, as its cameras.json holds them."""
+    views = gt.views()
+    e12 = sorted((v for v in views if v.trajectory == "eval12"), key=lambda v: v.index)
+    e6 = sorted((v for v in views if v.trajectory == "eval6"), key=lambda v: v.index)
+    if len(e12) != 12 or len(e6) != 6:
+        raise LayoutError(f"{gt.cameras_path}: a protocol render needs the eval12 and eval6 views "
+                          f"(has {len(e12)} and {len(e6)})")
+    if abs(e12[0].azimuth_deg) > 1e-9 or abs(e12[0].elevation_deg) > 1e-9:
+        raise LayoutError(f"{gt.cameras_path}: eval12_000 is not the frontal view")
+    gt.check_files(e12 + e6)
+    return e12[0], e12, e6
+
+
+def _check_array(a, name: str, shape_tail: tuple, lo=None, hi=None) -> np.ndarray:
+    a = np.asarray(a)
+    if a.ndim != 1 + len(shape_tail) or tuple(a.shape[1:]) != shape_tail:
+        raise MethodError(f"{name} has shape {a.shape}, expected (N, {', '.join(map(str, shape_tail))})")
+    if not np.issubdtype(a.dtype, np.number):
+        raise MethodError(f"{name} is not numeric ({a.dtype})")
+    a = a.astype(np.float64)
+    if not np.all(np.isfinite(a)):
+        raise MethodError(f"{name} contains NaN or infinite values")
+    if lo is not None and (a.min(initial=lo) < lo - 1e-6 or a.max(initial=hi) > hi + 1e-6):
+        raise MethodError(f"{name} must lie in [{lo}, {hi}], got [{a.min():.4g}, {a.max():.4g}]")
+    return a
+
+
+def check_reconstruction(rec) -> Reconstruction:
+    """The reconstruction, validated: MethodError naming what is wrong (empty, NaN, shapes, out-of-range colours)."""
+    if not isinstance(rec, Reconstruction):
+        raise MethodError(f"reconstruct() returned {type(rec).__name__}, not a gceval.methods.Reconstruction")
+    if rec.points is None and rec.mesh is None and rec.mesh_file is None:
+        raise MethodError("the reconstruction has neither points nor a mesh")
+    if rec.points is not None:
+        rec.points = _check_array(rec.points, "points", (3,))
+        if len(rec.points) == 0:
+            raise MethodError("the point cloud is empty")
+        if rec.colors is not None:
+            rec.colors = _check_array(rec.colors, "point colours", (3,), 0.0, 1.0)
+            if len(rec.colors) != len(rec.points):
+                raise MethodError(f"{len(rec.colors)} point colours for {len(rec.points)} points")
+        if rec.normals is not None:
+            rec.normals = _check_array(rec.normals, "point normals", (3,))
+    if rec.mesh is not None:
+        m = rec.mesh
+        m.vertices = _check_array(m.vertices, "mesh vertices", (3,))
+        f = np.asarray(m.faces)
+        if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0 or not np.issubdtype(f.dtype, np.integer):
+            raise MethodError(f"mesh faces must be a non-empty (F, 3) integer array, got {f.shape} {f.dtype}")
+        if f.min() < 0 or f.max() >= len(m.vertices):
+            raise MethodError("mesh faces index vertices out of range")
+        if m.colors is not None:
+            m.colors = _check_array(m.colors, "mesh vertex colours", (3,), 0.0, 1.0)
+            if len(m.colors) != len(m.vertices):
+                raise MethodError(f"{len(m.colors)} vertex colours for {len(m.vertices)} vertices")
+    if rec.mesh_file is not None and not Path(rec.mesh_file).is_file():
+        raise MethodError(f"{rec.mesh_file}: mesh file not found")
+    return rec
+
+
+def check_images(images, cameras) -> list[np.ndarray]:
+    if not isinstance(images, (list, tuple)) or len(images) != len(cameras):
+        raise MethodError(f"synthesize() returned {len(images) if hasattr(images, '__len__') else images!r} images "
+                          f"for {len(cameras)} cameras")
+    out = []
+    for i, (img, cam) in enumerate(zip(images, cameras)):
+        a = np.asarray(img)
+        if a.ndim != 3 or a.shape[:2] != (cam.height, cam.width) or a.shape[2] not in (3, 4):
+            raise MethodError(f"novel view {i} has shape {a.shape}, expected ({cam.height}, {cam.width}, 4)")
+        a = _check_array(a.reshape(-1, a.shape[2]), f"novel view {i}", (a.shape[2],), 0.0, 1.0).reshape(a.shape)
+        if a.shape[2] == 3:
+            a = np.concatenate([a, np.ones(a.shape[:2] + (1,))], axis=-1)
+        out.append(np.clip(a, 0.0, 1.0))
+    return out
+
+
+def composite(rgba: np.ndarray, background: str) -> np.ndarray:
+    """Stored sRGB with straight alpha, over the background colour: (H,W,3) float64 in [0, 1]."""
+    a = np.asarray(rgba, np.float64)
+    bg = np.asarray(BACKGROUNDS[background], np.float64)
+    return a[..., :3] * a[..., 3:4] + bg * (1.0 - a[..., 3:4])
+
+
+def _finite(x):
+    return x if np.isfinite(x) else None  # PSNR of identical images is inf: JSON has none
+
+
+def _means(per_view: dict, keys) -> dict:
+    out = {}
+    for k in keys:
+        vals = [v[k] for v in per_view.values() if v.get(k) is not None]
+        out[k] = float(np.mean(vals)) if vals else None
+    return out
+
+
+def cvcs_or_none(image, camera, observed_rgb, observed_depth, observed_mask, observed_camera) -> dict:
+    """CVCS of ``image`` against the observed view warped into ``camera``; None where no pixel of the observed view
+    lands (the back view: its surface faces away), and such views leave the mean."""
+    from gcdata.progressive.warp import warp_view
+
+    warped = warp_view(observed_camera, observed_rgb, observed_depth, observed_mask, camera)
+    if not warped.mask.any():
+        return {"cvcs": None, "known_pixels": 0}
+    return {"cvcs": cvcs(image[..., :3], warped.rgb, warped.mask), "known_pixels": int(warped.mask.sum())}
+
+
+def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfig, out: ResultAssetDir,
+                   settings_fingerprint: str) -> dict:
+    """Run ``method`` on one protocol asset and score it; writes ``out`` (metrics.json last) and returns the metrics."""
+    t0 = time.perf_counter()
+    proto = cfg.protocol
+    meta = gt.complete_meta()
+    key = meta["seeding"]["asset_key"]
+    inp_view, e12, e6 = protocol_views(gt)
+    out.workdir.mkdir(parents=True, exist_ok=True)
+    sweep_temp_files(out.root)
+    truth = None
+    if getattr(method, "uses_ground_truth", False):
+        from .completers.oracle import GroundTruthRenderer
+
+        truth = GroundTruthRenderer(gt, proto.spp, asset_seed(cfg.seed, key, "oracle"))
+    inp = MethodInput(gt.asset_id, gt.read_rgba(inp_view.files), inp_view.camera, asset_seed(cfg.seed, key, "method"),
+                      out.workdir, truth)
+
+    def call(what: str, fn, *args):
+        try:
+            with time_limit(cfg.method_timeout_s, f"method {method_name!r} {what}"):
+                return fn(*args)
+        except MethodError:
+            raise
+        except Exception as e:  # whatever the method raised is this asset's failure
+            (out.root / "method_error.txt").write_text(traceback.format_exc())
+            raise MethodError(f"{gt.asset_id}: method {method_name!r} {what} raised {type(e).__name__}: "
+                              f"{' '.join(str(e).split())[:300]} (traceback in {out.root / 'method_error.txt'})") from None
+
+    t_m = time.perf_counter()
+    rec = check_reconstruction(call("reconstruct", method.reconstruct, inp))
+    synthesized = bool(method.can_synthesize(inp))
+    images = check_images(call("synthesize", method.synthesize, inp, [v.camera for v in e6]), [v.camera for v in e6]) \
+        if synthesized else None
+    method_s = time.perf_counter() - t_m
+
+    # -- what the method made, as files ------------------------------------------------------------------------
+    t_s = time.perf_counter()
+    if rec.points is not None:
+        write_point_cloud(out.points_path, rec.points, rec.colors, rec.normals)
+    meshed_by = "method"
+    if rec.mesh is not None:
+        write_colored_mesh(out.mesh_path, rec.mesh.vertices, rec.mesh.faces, rec.mesh.colors)
+        mesh_file = out.mesh_path
+    elif rec.mesh_file is not None:
+        mesh_file = Path(rec.mesh_file)
+    else:  # a point-only method: meshed here, the same way as the reference pipeline
+        from .meshing import poisson_mesh
+
+        o = cfg.options
+        m = poisson_mesh(rec.points, rec.normals, rec.colors, o.poisson_depth, o.poisson_iters, o.trim_distance,
+                         o.density_trim, o.min_component_fraction)
+        write_colored_mesh(out.mesh_path, m.vertices, m.faces, m.colors)
+        mesh_file, meshed_by = out.mesh_path, "evaluator (Screened Poisson)"
+    nvs8 = {}
+    if images is not None:
+        for v, img in zip(e6, images):
+            nvs8[v.name] = to_uint8(img)
+            write_png(out.nvs_path(v.name), nvs8[v.name])
+    write_json(out.method_path, {"method": method_name, "info": rec.info, "describe": method.describe(),
+                                 "uses_ground_truth": bool(getattr(method, "uses_ground_truth", False)),
+                                 "synthesizes": synthesized, "mesh": str(mesh_file), "meshed_by": meshed_by})
+
+    # -- scoring, from the files ---------------------------------------------------------------------------------
+    from gcdata.render.scene import SceneRenderer
+
+    try:
+        mesh_asset = load_asset(mesh_file, gt.asset_id)
+    except GcdataError as e:
+        raise MethodError(f"the method's mesh cannot be scored: {e}") from None
+    renderer = SceneRenderer(mesh_asset)
+    lpips = default_lpips()
+    bg = proto.background
+
+    def score(pred_rgba8: np.ndarray, view) -> tuple[dict, np.ndarray]:
+        pred = composite(pred_rgba8.astype(np.float64) / 255.0, bg)
+        r = image_metrics(pred, composite(gt.read_rgba(view.files), bg), background=bg, lpips_model=lpips)
+        return {k: _finite(float(r[k])) for k in IMAGE_METRICS}, pred
+
+    # the renders are scored as the 8-bit images written (PNG is lossless: the same values as reading them back);
+    # a writer thread encodes the files beside the scoring
+    recon_views, nvs_views = {}, {}
+    inp_depth, inp_mask = gt.read_depth(inp_view.files), gt.read_mask(inp_view.files)
+    inp_rgb = gt.read_rgba(inp_view.files)[..., :3]
+    with ThreadPoolExecutor(max_workers=1) as writer:
+        rendered = {}
+        for v in e12 + e6:
+            rendered[v.name] = encode_rgba(renderer.render_albedo(v.camera, proto.albedo_samples))
+            writer.submit(write_png, out.render_path(v.name), rendered[v.name])
+        for v in e12:
+            recon_views[v.name] = score(rendered[v.name], v)[0]
+        for v in e6:
+            s, pred = score(nvs8[v.name] if synthesized else rendered[v.name], v)
+            c = cvcs_or_none(pred, v.camera, inp_rgb, inp_depth, inp_mask, inp_view.camera)
+            nvs_views[v.name] = {**s, "cvcs": c["cvcs"], "cvcs_known_pixels": c["known_pixels"]}
+    pts = load_point_cloud(out.points_path) if rec.points is not None else None
+    gv, gf, _ = gt.load_mesh().merged()
+    if pts is not None:
+        pred = pts
+    else:
+        pv, pf, _ = mesh_asset.merged()
+        pred = (pv, pf)
+    ch = chamfer(pred, (gv, gf), proto.chamfer_samples, asset_rng(cfg.seed, key, "chamfer"), proto.fscore_threshold)
+    ch["seed"] = cfg.seed
+    metrics = {
+        "status": "complete", "asset_id": gt.asset_id,
+        "reconstruction": {**_means(recon_views, IMAGE_METRICS), "chamfer": ch["chamfer"], "fscore": ch["fscore"],
+                           "per_view": recon_views, "chamfer_detail": ch, "rendered_from": str(mesh_file.name),
+                           "meshed_by": meshed_by},
+        "nvs": {**_means(nvs_views, IMAGE_METRICS + ("cvcs",)), "per_view": nvs_views,
+                "source": "synthesized" if synthesized else "rendered reconstruction"},
+        "inputs": input_hashes(gt, meta),
+        "settings_fingerprint": settings_fingerprint,
+        "method_seed": inp.seed,
+        "timings": {"method_s": round(method_s, 3), "scoring_s": round(time.perf_counter() - t_s, 3),
+                    "total_s": round(time.perf_counter() - t0, 3)},
+    }
+    try:
+        out.workdir.rmdir()  # scratch space the method did not use
+    except OSError:
+        pass
+    out.write_meta(metrics)
+    return metrics
+
+
+def input_hashes(gt: AssetDir, meta: dict) -> dict:
+    """What identifies a ground-truth asset: its source, its rendered mesh and its render settings."""
+    from gcdata.identity import content_key
+
+    return {"source_sha256": meta["source"]["sha256"], "mesh_sha256": content_key(gt.mesh_path),
+            "render_settings_fingerprint": meta.get("settings_fingerprint")}
+
+

@@ -1,0 +1,73 @@
+"""Point cloud -> coloured mesh: Screened Poisson surface reconstruction (pymeshlab), then the cleaning the
+reference pipeline does -- trimming the surface Poisson invents away from the points, and removing floating
+components. Point colours are carried to the vertices by the reconstruction itself.
+
+Trimming: a vertex is invented when no input point lies within ``trim_distance`` median point spacings of it
+(default 3). Poisson's own density estimate (``density_trim``: drop that fraction of the lowest-density vertices,
+default 0) is kept as an option: on the toolkit's clouds, whose density varies with the viewing angle of each
+view, an 8% density trim also cut holes into real, sparsely sampled surface (female_casualsuit02, oracle:
+reconstruction PSNR 25.2 dB with it, 29.9 dB with the distance trim; Chamfer equal).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .methods import ColoredMesh
+
+
+def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndarray | None, depth: int = 9,
+                 iters: int = 8, trim_distance: float = 3.0, density_trim: float = 0.0,
+                 min_component_fraction: float = 0.02) -> ColoredMesh:
+    """Screened Poisson (octree ``depth``, ``iters`` solver iterations per level) of oriented, coloured points;
+    vertices farther than ``trim_distance`` median point spacings from every point removed (0: off), and the lowest
+    ``density_trim`` fraction of Poisson's density; components with fewer faces than ``min_component_fraction`` of
+    the largest removed. Normals are estimated (10 neighbours) where not given."""
+    import pymeshlab
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, np.float64)
+    ms = pymeshlab.MeshSet()
+    kw = {"vertex_matrix": points}
+    if normals is not None:
+        kw["v_normals_matrix"] = np.asarray(normals, np.float64)
+    if colors is not None:
+        kw["v_color_matrix"] = np.concatenate([np.clip(np.asarray(colors, np.float64), 0, 1),
+                                               np.ones((len(points), 1))], axis=1)
+    ms.add_mesh(pymeshlab.Mesh(**kw))
+    if normals is None:
+        ms.compute_normal_for_point_clouds(k=10)
+    # one thread: MeshLab's OpenMP threads spin-wait, and on a busy machine (a render or another asset beside it)
+    # two threads ran 2-7x slower than one; the engine's worker processes use the cores instead
+    ms.generate_surface_reconstruction_screened_poisson(depth=int(depth), iters=int(iters), preclean=True, threads=1)
+    m = ms.current_mesh()
+    v = np.asarray(m.vertex_matrix(), np.float64)
+    f = np.asarray(m.face_matrix(), np.int64)
+    c = np.clip(np.asarray(m.vertex_color_matrix(), np.float64)[:, :3], 0, 1) if colors is not None else None
+    keep = np.ones(len(v), bool)
+    if trim_distance > 0 and len(v):
+        tree = cKDTree(points)
+        spacing = float(np.median(tree.query(points, k=2, workers=-1)[0][:, 1]))
+        keep &= tree.query(v, distance_upper_bound=trim_distance * spacing, workers=-1)[0] <= trim_distance * spacing
+    if density_trim > 0 and len(v):
+        q = np.asarray(m.vertex_scalar_array(), np.float64)  # Poisson's sampling density per vertex
+        keep &= q >= np.quantile(q, density_trim)
+    f = f[keep[f].all(axis=1)]
+    if min_component_fraction > 0 and len(f):
+        label, sizes = _components(f, len(v))
+        f = f[sizes[label[f[:, 0]]] >= min_component_fraction * sizes.max()]
+    used = np.unique(f)
+    remap = np.full(len(v), -1, np.int64)
+    remap[used] = np.arange(len(used))
+    return ColoredMesh(v[used], remap[f], None if c is None else c[used])
+
+
+def _components(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Component label of every vertex (connected through shared faces) and faces per component."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rows = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
+    cols = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
+    g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_vertices, n_vertices))
+    _, label = connected_components(g, directed=False)
+    return label, np.bincount(label[faces[:, 0]], minlength=label.max() + 1)

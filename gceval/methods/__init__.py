@@ -1,0 +1,92 @@
+"""The method interface of the benchmark, and the registry of methods.
+
+A method is given the frontal input view and its camera (:class:`MethodInput`) and returns a coloured
+reconstruction (:class:`Reconstruction`: a point cloud and/or a mesh, in the normalised world frame of
+``docs/conventions.md``). It may also synthesize images at given cameras (``synthesizes = True``); a method that
+does not is scored on renders of its reconstruction, and the results say which. That is the whole contract::
+
+    class MyMethod(gceval.methods.Method):
+        '''One line that `gceval methods` shows.'''
+        def reconstruct(self, inp: MethodInput) -> Reconstruction: ...
+        # optional:
+        synthesizes = True
+        def synthesize(self, inp: MethodInput, cameras: list[Camera]) -> list[np.ndarray]: ...
+
+Built-ins are listed in :data:`BUILTINS`; a package adds its own through the entry-point group ``gceval.methods``,
+and ``gceval run --method mypkg.module:MyMethod`` runs any class directly. A method is constructed with the run's
+:class:`gceval.run.MethodOptions` and may ignore what it does not use.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gcdata.camera import Camera
+
+from ..registry import Registry
+
+BUILTINS = {
+    "ours": "gceval.methods.ours:Ours",
+    "oracle": "gceval.methods.ours:Oracle",
+    "mirror": "gceval.methods.mirror:Mirror",
+    "precomputed": "gceval.methods.precomputed:Precomputed",
+}
+METHODS = Registry("method", "gceval.methods", BUILTINS)
+
+
+@dataclass
+class MethodInput:
+    """What a method sees of one test asset: the frontal view and its camera, nothing else."""
+
+    asset_id: str
+    image: np.ndarray  # (H,W,4) float32 in [0, 1]: stored sRGB colour, straight alpha (the input view I_0)
+    camera: Camera  # its camera: OpenCV axes, normalised world (Y up, front +Z, garment around the origin)
+    seed: int  # for the method's own random choices (recorded in the results)
+    workdir: Path  # scratch space for this asset (kept with the results)
+    ground_truth: object | None = None  # only for methods with ``uses_ground_truth`` (the oracle)
+
+
+@dataclass
+class ColoredMesh:
+    vertices: np.ndarray  # (V,3) world
+    faces: np.ndarray  # (F,3) int
+    colors: np.ndarray | None = None  # (V,3) stored sRGB in [0, 1]
+
+
+@dataclass
+class Reconstruction:
+    """A method's 3D output: points and/or a mesh, coloured, in the normalised world frame."""
+
+    points: np.ndarray | None = None  # (N,3)
+    colors: np.ndarray | None = None  # (N,3) stored sRGB in [0, 1]
+    normals: np.ndarray | None = None  # (N,3) unit, optional (used to mesh the points)
+    mesh: ColoredMesh | None = None
+    mesh_file: Path | None = None  # or a mesh file any gcdata loader reads (OBJ+MTL, GLB, PLY, USD), rendered as is
+    info: dict = field(default_factory=dict)  # anything the method wants recorded (completers used, timings)
+
+
+class Method:
+    """Base class of benchmark methods (see the module docstring)."""
+
+    uses_ground_truth = False  # True only for upper bounds that look at the ground truth (the oracle)
+    synthesizes = False  # True: synthesize() gives the novel views that are scored
+
+    def __init__(self, options=None):
+        self.options = options
+
+    def reconstruct(self, inp: MethodInput) -> Reconstruction:
+        raise NotImplementedError(f"{type(self).__name__}.reconstruct")
+
+    def can_synthesize(self, inp: MethodInput) -> bool:
+        """Whether :meth:`synthesize` gives this asset's novel views (default: the class's ``synthesizes``)."""
+        return self.synthesizes
+
+    def synthesize(self, inp: MethodInput, cameras: list[Camera]) -> list[np.ndarray]:
+        """One (H,W,4) float image per camera (stored sRGB, straight alpha), after :meth:`reconstruct`."""
+        raise NotImplementedError(f"{type(self).__name__}.synthesize")
+
+    def describe(self) -> dict:
+        """What the results record about this method's configuration."""
+        return {}

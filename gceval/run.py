@@ -1,0 +1,224 @@
+"""``gceval run``: the evaluation protocol over a test split, one engine job per asset, and the run's summary.
+
+The test split is the embedded sample garments (default), a folder of garment files (``--assets``: their protocol
+ground truth is rendered into ``RESULTS/ground_truth``, cached), or a protocol render made earlier (``--data``: one
+made under other conditions is refused, the mismatch named). Results: :mod:`gceval.results`; summary schema:
+``docs/results.md``.
+"""
+from __future__ import annotations
+
+import math
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gcdata.config import fingerprint, to_dict
+from gcdata.engine import BatchSummary, Job, Task, run_batch
+from gcdata.errors import ConfigError, GcdataError, LayoutError
+from gcdata.imageio import ensure_dir
+from gcdata.layout.render import AssetDir, RenderDir
+
+from . import __version__
+from .config import PROTOCOL_NAME, EvalConfig
+from .methods import METHODS
+from .results import RunDir
+
+GT_FOLDER = "ground_truth"
+SAMPLES_FOLDER = "samples"
+
+
+def protocol_mismatches(meta: dict, cfg: EvalConfig) -> list[str]:
+    """How a rendered asset's settings differ from the protocol's ('key: rendered X, protocol Y')."""
+    have = meta.get("settings", {})
+    out = []
+    for k, want in cfg.protocol.render_settings().items():
+        got = have.get(k)
+        if k == "trajectories":
+            if not {"eval12", "eval6"} <= set(got or []):
+                out.append(f"trajectories: rendered {got}, protocol needs eval12 and eval6")
+        elif k == "random_views":
+            continue
+        elif got is None or (isinstance(want, float) and not math.isclose(float(got), want)) or \
+                (not isinstance(want, float) and got != want):
+            out.append(f"{k}: rendered {got!r}, protocol {want!r}")
+    from gcdata.render import RenderConfig
+
+    defaults = RenderConfig().output_settings()
+    for k in ("integrator", "env_radiance", "max_depth", "target_extent"):
+        if have.get(k) != defaults[k]:
+            out.append(f"{k}: rendered {have.get(k)!r}, protocol {defaults[k]!r}")
+    return out
+
+
+def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, list[str], dict[str, str]]:
+    """The protocol render folder, the ids of the assets to evaluate, and the assets that could not be rendered."""
+    from gcdata.render import load_render_config, render_dataset
+
+    out = Path(cfg.out)
+    if cfg.data:
+        root = Path(cfg.data)
+        render = RenderDir(root)
+        render.check()
+        ids = []
+        for a in render.complete_assets():
+            bad = protocol_mismatches(a.meta(), cfg)
+            if bad:
+                raise ConfigError(f"{a.meta_path}: rendered under other conditions than the protocol: "
+                                  f"{'; '.join(bad)} (render it with `gceval run --assets`, or set --resolution, "
+                                  f"--spp ... to match)")
+            ids.append(a.asset_id)
+        if not ids:
+            raise LayoutError(f"{root}: no complete asset to evaluate")
+        return root, ids, {}
+    if cfg.assets:
+        assets = Path(cfg.assets)
+    else:
+        from gcdata.samples import write_samples
+
+        assets = out / SAMPLES_FOLDER
+        write_samples(assets, seed=0)
+    rcfg = load_render_config(None, {**cfg.protocol.render_settings(), "workers": cfg.workers,
+                                     "worker_max_jobs": cfg.worker_max_jobs})
+    summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress)
+    failed = {k: f"ground truth not rendered: {v}" for k, v in summary.failed.items()}
+    return out / GT_FOLDER, sorted(summary.done + summary.skipped), failed
+
+
+class EvalTask(Task):
+    verb = "evaluated"
+
+    def __init__(self, cfg: EvalConfig, gt_root: Path, run: RunDir):
+        self.cfg, self.gt_root, self.run_dir = cfg, Path(gt_root), run
+        self.name = cfg.run_name()
+        self._method = None
+
+    def __getstate__(self):
+        return {**self.__dict__, "_method": None}
+
+    def method(self):
+        if self._method is None:
+            self._method = METHODS.build(self.cfg.method, self.cfg.options)
+        return self._method
+
+    def fingerprint(self, gt: AssetDir) -> str:
+        meta = gt.meta()
+        return fingerprint({**self.cfg.method_settings(), "gt": {"source": meta["source"]["sha256"],
+                                                               "render": meta.get("settings_fingerprint")}})
+
+    def completed(self, job: Job) -> dict | None:
+        out = self.run_dir.asset(job.key)
+        if self.cfg.force or not out.is_complete():
+            return None
+        m = out.meta()
+        return m if m.get("settings_fingerprint") == self.fingerprint(AssetDir(self.gt_root / job.key)) else None
+
+    def setup_worker(self, threads: int) -> None:
+        import drjit as dr
+
+        from gcdata.render.variant import choose_variant
+
+        choose_variant()
+        dr.set_thread_count(threads)
+
+    def run(self, job: Job, progress) -> dict:
+        from gcdata.render.variant import choose_variant
+
+        from .evaluate import evaluate_asset
+
+        choose_variant()
+        gt = AssetDir(self.gt_root / job.key)
+        return evaluate_asset(gt, self.method(), self.name, self.cfg, self.run_dir.asset(job.key), self.fingerprint(gt))
+
+    def detail(self, key: str, r: dict) -> str | None:
+        rc, nv = r.get("reconstruction", {}), r.get("nvs", {})
+        f = lambda x, p=3: "-" if x is None else f"{x:.{p}f}"
+        return (f"recon PSNR {f(rc.get('psnr'), 2)} SSIM {f(rc.get('ssim'))} LPIPS {f(rc.get('lpips'))} "
+                f"Chamfer {f(rc.get('chamfer'), 4)} F {f(rc.get('fscore'))} | NVS PSNR {f(nv.get('psnr'), 2)} "
+                f"CVCS {f(nv.get('cvcs'), 4)}")
+
+
+def protocol_views_table() -> dict:
+    from gcdata.trajectory import EVAL6_ANGLES, EVAL12_ANGLES
+
+    table = lambda name, angles: [{"name": f"{name}_{i:03d}", "azimuth_deg": az, "elevation_deg": el}
+                                  for i, (az, el) in enumerate(angles)]
+    return {"input": "eval12_000 (azimuth 0, elevation 0): RGBA and camera, nothing else",
+            "reconstruction": table("eval12", EVAL12_ANGLES), "nvs": table("eval6", EVAL6_ANGLES)}
+
+
+def _mean(values) -> float | None:
+    vals = [v for v in values if v is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], results: dict[str, dict],
+                  failed: dict[str, str]) -> dict:
+    """summary.json: the run's method, protocol, toolkit, inputs, means over assets and per-asset values."""
+    from gcdata import __version__ as gcdata_version
+    from gcdata.render.job import versions
+
+    from .metrics import CHAMFER_CONVENTION, CVCS_CONVENTION, LPIPS_CONVENTION, PSNR_CONVENTION, SSIM_CONVENTION
+
+    done = {k: results[k] for k in ids if k in results}
+    recon_keys, nvs_keys = ("lpips", "psnr", "ssim", "chamfer", "fscore"), ("lpips", "psnr", "ssim", "cvcs")
+    spec = METHODS.resolve(cfg.method)
+    return {
+        "schema": "gceval-summary/1",
+        "method": {"name": cfg.run_name(), "method": cfg.method, "spec": spec.spec, "origin": spec.origin,
+                   "options": to_dict(cfg.options), "describe": method.describe(),
+                   "uses_ground_truth": bool(getattr(method, "uses_ground_truth", False)),
+                   "seed": cfg.seed},
+        "protocol": {"name": PROTOCOL_NAME, **to_dict(cfg.protocol), "views": protocol_views_table(),
+                     "ground_truth": {"renderer": "gcdata render (Mitsuba 3, direct lighting under a uniform white "
+                                                  "environment)", "settings": cfg.protocol.render_settings()},
+                     "reconstruction_rendering": "the method's mesh rendered unlit (surface colour only, "
+                                                 f"{cfg.protocol.albedo_samples}x{cfg.protocol.albedo_samples} rays "
+                                                 "per pixel, box filter); its colours carry the shading it saw",
+                     "metric_conventions": {"lpips": LPIPS_CONVENTION, "psnr": PSNR_CONVENTION,
+                                            "ssim": SSIM_CONVENTION, "chamfer": CHAMFER_CONVENTION,
+                                            "cvcs": CVCS_CONVENTION,
+                                            "images": f"stored sRGB composited over {cfg.protocol.background}, "
+                                                      "full frame; per-asset values are means over views, run "
+                                                      "values means over assets"}},
+        "toolkit": {"gceval": __version__, "gcdata": gcdata_version, **versions(),
+                    "platform": platform.platform()},
+        "inputs": {"ground_truth": str(Path(gt_root).resolve()), "assets": {k: r.get("inputs") for k, r in done.items()}},
+        "reconstruction": {k: _mean(r["reconstruction"].get(k) for r in done.values()) for k in recon_keys},
+        "nvs": {k: _mean(r["nvs"].get(k) for r in done.values()) for k in nvs_keys},
+        "assets": {k: {"status": "complete", "reconstruction": r["reconstruction"], "nvs": r["nvs"],
+                       "timings": r.get("timings")} for k, r in done.items()},
+        "failed": dict(sorted(failed.items())),
+        "counts": {"assets": len(ids) + len([f for f in failed if f not in ids]), "complete": len(done),
+                   "failed": len(failed)},
+    }
+
+
+def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary, dict]:
+    """Evaluate ``cfg.method`` under the protocol; returns the batch summary and the written summary.json."""
+    from gcdata.render.variant import choose_variant
+
+    t0 = time.perf_counter()
+    method = METHODS.build(cfg.method, cfg.options)  # a bad name, spec or option fails here, before any work
+    choose_variant()
+    ensure_dir(cfg.out)
+    gt_root, ids, failed = prepare_ground_truth(cfg, show_progress)
+    run = RunDir(Path(cfg.out) / cfg.run_name())
+    ensure_dir(run.root)
+    task = EvalTask(cfg, gt_root, run)
+    jobs = [Job(aid, str(Path(gt_root) / aid), ()) for aid in ids]
+    summary = BatchSummary(run.root, task.verb, detail=task.detail)
+    summary.failed.update(failed)
+    summary = run_batch(jobs, task, cfg, run.root, show_progress, summary)
+    doc = build_summary(cfg, method, gt_root, ids, summary.results, summary.failed)
+    run.write_summary(doc)
+    if doc["assets"]:
+        from .sheet import contact_sheet
+
+        try:
+            contact_sheet(run.root, gt_root)
+        except GcdataError as e:
+            summary.warnings.setdefault("(sheet)", []).append(f"no contact sheet: {e}")
+    summary.seconds = time.perf_counter() - t0
+    return summary, doc

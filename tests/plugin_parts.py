@@ -1,0 +1,70 @@
+"""Plug-in parts the tests name on the command line (``--method plugin_parts:...``): nothing in gceval knows them."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from gceval.completers import DepthCompleter
+from gceval.methods import ColoredMesh, Method, Reconstruction
+
+
+class Ellipsoid(Method):
+    """A plug-in method: an ellipsoid filling the input silhouette's bounding box, in the mean input colour."""
+
+    def reconstruct(self, inp):
+        import trimesh
+
+        alpha = inp.image[..., 3] > 0.5
+        colour = inp.image[alpha, :3].mean(axis=0)
+        s = trimesh.creation.icosphere(subdivisions=3)
+        v = s.vertices * np.array([0.35, 0.5, 0.15])
+        return Reconstruction(points=v, colors=np.tile(colour, (len(v), 1)),
+                              mesh=ColoredMesh(v, s.faces, np.tile(colour, (len(v), 1))), info={"plugin": True})
+
+
+class FlatDepth(DepthCompleter):
+    """A plug-in depth completer: the warped depth where known, the median known depth elsewhere."""
+
+    def __init__(self, options=None):
+        self.options = options
+
+    def complete_depth(self, step, rgb, mask):
+        known = step.warped.mask
+        fill = float(np.median(step.warped.depth[known])) if known.any() else 2.0
+        return np.where(known, step.warped.depth, fill).astype(np.float32)
+
+
+class _Bad(Method):
+    def reconstruct(self, inp):
+        return Reconstruction(points=np.zeros((10, 3)), colors=np.zeros((10, 3)))
+
+
+class EmptyCloud(_Bad):
+    def reconstruct(self, inp):
+        return Reconstruction(points=np.zeros((0, 3)))
+
+
+class NaNPoints(_Bad):
+    def reconstruct(self, inp):
+        p = np.random.default_rng(inp.seed).normal(size=(100, 3))
+        p[7, 1] = np.nan
+        return Reconstruction(points=p)
+
+
+class WrongImageSize(_Bad):
+    synthesizes = True
+
+    def synthesize(self, inp, cameras):
+        return [np.zeros((8, 8, 4)) for _ in cameras]
+
+
+class Raises(_Bad):
+    def reconstruct(self, inp):
+        raise RuntimeError("model weights missing")
+
+
+class Hangs(_Bad):
+    def reconstruct(self, inp):
+        while True:
+            time.sleep(0.05)
