@@ -29,6 +29,7 @@ demo: setup
 	$(BIN)/gcdata render --samples $(OUT)/assets $(OUT)/render
 	$(BIN)/gcdata simulate $(OUT)/render $(OUT)/pairs
 	$(BIN)/gcdata preview $(OUT)/pairs/tshirt --out $(OUT)/preview_tshirt.png
+	$(BIN)/gceval run --method ours --out $(OUT)/results
 
 test: setup
 	$(BIN)/python -m pytest -q
@@ -42,7 +43,8 @@ wheel-check: setup
 	build/wheel-check/venv/bin/pip install -q --no-deps -r requirements-nodeps.txt
 	cd build/wheel-check && venv/bin/gcdata render --samples assets render --resolution 64 --spp 4 --quiet \
 	  && venv/bin/gcdata simulate render pairs --quiet \
-	  && venv/bin/gceval image-metrics render/tshirt/rgb/zigzag_000.png render/tshirt_glb/rgb/zigzag_000.png
+	  && venv/bin/gceval image-metrics render/tshirt/rgb/zigzag_000.png render/tshirt_glb/rgb/zigzag_000.png \
+	  && venv/bin/gceval run --method ours --resolution 64 --spp 4 --poisson-depth 6 --random-views 1 --quiet
 	@echo "wheel-check: OK"
 
 bench: setup

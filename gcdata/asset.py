@@ -23,10 +23,15 @@ import numpy as np
 from .camera import transform_points
 
 
+#: The colour of a part its file gives none (no material, no texture, no vertex colours): a mid grey, linear RGB
+#: (sRGB ~188/255). Documented in docs/conventions.md.
+DEFAULT_BASE_COLOR = (0.5, 0.5, 0.5)
+
+
 @dataclass
 class Material:
     name: str
-    base_color: np.ndarray = field(default_factory=lambda: np.ones(3))  # linear RGB
+    base_color: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_BASE_COLOR))  # linear RGB
     texture: np.ndarray | None = None  # uint8 (H,W,3), sRGB-encoded
     texture_source: str | None = None  # where the texture came from (file path or container member)
 
@@ -55,6 +60,7 @@ class GarmentAsset:
     units: str = "unknown"
     meters_per_unit: float | None = None
     warnings: list[str] = field(default_factory=list)
+    texture_problems: list[dict] = field(default_factory=list)  # {file, reason, referenced_by}, lenient policy
 
     @property
     def face_count(self) -> int:

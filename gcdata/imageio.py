@@ -88,13 +88,14 @@ def is_temp_file(path: Path) -> bool:
     return name.startswith(".") and TEMP_MARK + path.suffix in name and name.endswith(path.suffix)
 
 
-def sweep_temp_files(folder: str | os.PathLike) -> int:
-    """Remove the temporary files a killed writer left anywhere under ``folder``; returns how many."""
+def sweep_temp_files(folder: str | os.PathLike, recursive: bool = True) -> int:
+    """Remove the temporary files a killed writer left under ``folder`` (in it only, unless ``recursive``);
+    returns how many. Call it only on a folder no other writer is using."""
     n = 0
     folder = Path(folder)
     if not folder.is_dir():
         return 0
-    for p in folder.rglob(".*"):
+    for p in (folder.rglob(".*") if recursive else folder.glob(".*")):
         if p.is_file() and is_temp_file(p):
             try:
                 p.unlink()
@@ -125,8 +126,12 @@ def srgb_to_linear(x: np.ndarray) -> np.ndarray:
 
 
 def to_uint8(x: np.ndarray) -> np.ndarray:
-    """Floats in [0, 1] -> uint8 with rounding (not truncation)."""
-    return np.clip(np.rint(np.asarray(x, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
+    """Floats in [0, 1] -> uint8 with rounding (not truncation). Non-finite values are a bug upstream: ValueError,
+    never a silent cast."""
+    a = np.asarray(x, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{int((~np.isfinite(a)).sum())} NaN or infinite values in an image being written")
+    return np.clip(np.rint(a * 255.0), 0, 255).astype(np.uint8)
 
 
 # -- PNG -----------------------------------------------------------------------------------------------------------
@@ -201,7 +206,11 @@ def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray]) -> None:
         out[name] = a
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     with atomic_path(path) as tmp:
-        OpenEXR.File(header, out).write(str(tmp))
+        try:
+            OpenEXR.File(header, out).write(str(tmp))
+        except RuntimeError as e:  # OpenEXR reports a failed write (full disk, ...) as RuntimeError
+            reason = str(e).rsplit(".", 2)[-2].strip() if str(e).count(".") >= 2 else str(e)
+            raise OutputError(f"{path}: cannot write ({reason})") from None
 
 
 def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:

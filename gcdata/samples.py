@@ -74,7 +74,7 @@ class Garment:
         out = []
         for p in self.parts:
             verts, faces, uv = _split_by_uv(self.vertices, p)
-            out.append(MeshPart(p.name, verts, faces, Material(p.name, texture=p.texture), uv))
+            out.append(MeshPart(p.name, verts, faces, Material(p.name, np.ones(3), p.texture), uv))
         return out
 
 

@@ -52,6 +52,8 @@ def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndar
         q = np.asarray(m.vertex_scalar_array(), np.float64)  # Poisson's sampling density per vertex
         keep &= q >= np.quantile(q, density_trim)
     f = f[keep[f].all(axis=1)]
+    tri = v[f]
+    f = f[np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) > 0]  # no zero-area faces
     if min_component_fraction > 0 and len(f):
         label, sizes = _components(f, len(v))
         f = f[sizes[label[f[:, 0]]] >= min_component_fraction * sizes.max()]

@@ -83,7 +83,7 @@ BAD = {
     "empty.obj": (b"", "empty file"),
     "nan.obj": (b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "NaN"),
     "nofaces.obj": (b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "without faces"),
-    "truncated.glb": (b"glTF\x02\x00\x00\x00\xff\xff\x00\x00JSON", "cannot parse"),
+    "truncated.glb": (b"glTF\x02\x00\x00\x00\xff\xff\x00\x00JSON", "truncated"),
     "garbage.ply": (b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nend_header\n\x00", ""),
     "mesh.stl": (b"solid x\nendsolid x\n", "unsupported format"),
     "broken.usdz": (b"PK\x03\x04 this is not a zip", ""),

@@ -9,8 +9,11 @@ from gcdata.simulate import SimulateConfig, load_simulate_config
 
 
 def test_config_files_hold_the_defaults():
+    from gceval.config import EvalConfig, load_eval_config
+
     assert dataclasses.asdict(load_render_config()) == dataclasses.asdict(RenderConfig())
     assert dataclasses.asdict(load_simulate_config()) == dataclasses.asdict(SimulateConfig())
+    assert dataclasses.asdict(load_eval_config()) == dataclasses.asdict(EvalConfig())
 
 
 def test_unknown_key_is_named(tmp_path):

@@ -46,8 +46,9 @@ def test_packaged_configs_equal_the_checkout_copies():
 
 def _config_classes():
     from gcdata.cli import CONFIGS
+    from gceval.cli import CONFIGS as EVAL_CONFIGS
 
-    return list(CONFIGS.values())
+    return list(CONFIGS.values()) + list(EVAL_CONFIGS.values())
 
 
 @pytest.mark.parametrize("cls", _config_classes(), ids=lambda c: c.__name__)
@@ -60,12 +61,15 @@ def test_every_key_has_a_flag_that_sets_it(cls):
     flags = config_flags(cls)
 
     dotted = {d for _, d, _, _ in flags}
-    for f in dataclasses.fields(cls):
-        sub = getattr(cls(), f.name)
-        if dataclasses.is_dataclass(sub):
-            assert {f"{f.name}.{g.name}" for g in dataclasses.fields(sub)} <= dotted
-        else:
-            assert f.name in dotted, f"key {f.name} has no flag"
+
+    def leaf_keys(obj, prefix=""):
+        out = set()
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            out |= leaf_keys(v, f"{prefix}{f.name}.") if dataclasses.is_dataclass(v) else {prefix + f.name}
+        return out
+
+    assert leaf_keys(cls()) == dotted, leaf_keys(cls()) ^ dotted
     p = argparse.ArgumentParser()
     add_config_flags(p, cls)
     bools = [(flag, d) for flag, d, tp, _ in flags if tp is bool]
@@ -116,3 +120,7 @@ def test_wheel_installs_and_runs_from_an_unrelated_directory(tmp_path):
     assert r.returncode == 0 and "PSNR" in r.stdout, r.stdout + r.stderr
     r = run("gcdata", "config", "render")
     assert r.returncode == 0 and "resolution: 512" in r.stdout
+    r = run("gceval", "run", "--method", "mirror", "--resolution", "48", "--spp", "2", "--chamfer-samples", "2000",
+            "--quiet")
+    assert r.returncode == 0 and "mirror over 4 assets" in r.stdout, r.stdout + r.stderr
+    assert (work / "results" / "mirror" / "summary.json").is_file()

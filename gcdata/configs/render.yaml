@@ -20,3 +20,4 @@ env_radiance: 1.0        # uniform white environment (hidden from the camera)
 write_linear_exr: false
 variant: auto            # cuda_ad_rgb > llvm_ad_rgb > scalar_rgb, probed safely
 samples: false           # write the embedded sample garments into the input folder first
+texture_policy: lenient  # a texture that cannot be used: lenient (material colour + warning) or strict (asset fails)

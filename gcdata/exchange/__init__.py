@@ -45,28 +45,50 @@ def _check_file(path: Path, suffixes: tuple[str, ...], kind: str) -> str:
     return suffix
 
 
-def load_asset(path: str | Path, asset_id: str | None = None) -> GarmentAsset:
-    """Load one asset file. Raises :class:`AssetError` (file + reason) for anything unusable."""
+TEXTURE_POLICIES = ("lenient", "strict")
+
+
+def load_asset(path: str | Path, asset_id: str | None = None, root: str | Path | None = None,
+               texture_policy: str = "lenient") -> GarmentAsset:
+    """Load one asset file. Raises :class:`AssetError` (file + reason) for anything unusable.
+
+    ``root``: the input folder references may reach (default: the file's own folder). Texture problems
+    (:mod:`.textures`) fail the asset under ``texture_policy="strict"``; under ``"lenient"`` the part keeps its
+    material colour, and each problem is a warning and an entry of :attr:`GarmentAsset.texture_problems`."""
+    from .textures import TexturePolicy
+
     path = Path(path)
     suffix = _check_file(path, SUPPORTED_SUFFIXES, "format")
+    if texture_policy not in TEXTURE_POLICIES:
+        raise ValueError(f"texture_policy must be one of {', '.join(TEXTURE_POLICIES)}, got {texture_policy!r}")
     if path.stat().st_size == 0:
         raise AssetError(f"{path}: empty file")
     asset_id = asset_id or readable_id(path)
+    policy = TexturePolicy(Path(root) if root is not None else path.parent)
     try:
         if suffix in USD_SUFFIXES:
             from .usd import load_usd
 
-            asset = load_usd(path, asset_id)
+            asset = load_usd(path, asset_id, policy)
         else:
             from .trimesh_formats import load_trimesh_format
 
-            asset = load_trimesh_format(path, asset_id)
+            asset = load_trimesh_format(path, asset_id, policy)
     except AssetError:
         raise
     except Exception as e:  # parsers raise anything from KeyError to struct.error on corrupt/truncated input
         detail = " ".join(str(e).split())[:300]  # one line, whatever the parser printed
         raise AssetError(f"{path}: cannot parse {suffix[1:].upper()} ({type(e).__name__}: {detail})") from None
     _validate(asset)
+    seen = set()
+    for p in policy.problems:  # one entry per texture file, however many materials share it
+        if p.file in seen:
+            continue
+        seen.add(p.file)
+        if texture_policy == "strict":
+            raise AssetError(f"{path}: texture problem: {p.message()} (texture_policy: strict)")
+        asset.texture_problems.append(p.to_dict())
+        asset.warnings.append(f"{p.message()}; the material's colour is used")
     return asset
 
 
@@ -90,6 +112,10 @@ def _validate(asset: GarmentAsset) -> None:
     extent = np.ptp(v[np.unique(f)], axis=0)
     if extent.max() <= 0:
         raise AssetError(f"{path}: degenerate mesh (all vertices at one point)")
+    tri = v[f]
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    if not (area2 > 1e-12 * extent.max() ** 2).any():
+        raise AssetError(f"{path}: degenerate mesh (all {len(f)} triangles have zero area)")
 
 
 def load_point_cloud(path: str | Path) -> np.ndarray:

@@ -6,7 +6,6 @@ from inside the .usdz) gives the material; ``upAxis`` and ``metersPerUnit`` give
 """
 from __future__ import annotations
 
-import io
 import re
 import zipfile
 from pathlib import Path
@@ -16,10 +15,10 @@ import numpy as np
 from ..asset import GarmentAsset, Material, MeshPart
 from ..camera import transform_points
 from ..errors import AssetError
-from .trimesh_formats import _texture_array
+from .textures import TextureError, TexturePolicy, decode_texture
 
 
-def load_usd(path: Path, asset_id: str) -> GarmentAsset:
+def load_usd(path: Path, asset_id: str, policy: TexturePolicy) -> GarmentAsset:
     from pxr import Usd, UsdGeom
 
     stage = Usd.Stage.Open(str(path))
@@ -75,7 +74,7 @@ def load_usd(path: Path, asset_id: str) -> GarmentAsset:
             faces = inverse.reshape(-1, 3).astype(np.int64)
         else:
             vertices, uv, faces = points, None, indices[corners]
-        material = _usd_material(prim, path, notes)
+        material = _usd_material(prim, path, policy)
         parts.append(MeshPart(material.name, vertices, faces, material, uv, None))
     return GarmentAsset(asset_id, path, path.suffix.lower().lstrip("."), parts, to_y_up,
                         "m" if abs(mpu - 1.0) < 1e-12 else f"{mpu} m", mpu, notes)
@@ -107,12 +106,12 @@ def _usd_st_per_corner(prim, n_points: int, indices: np.ndarray, counts: np.ndar
     return None
 
 
-def _usd_material(prim, path: Path, notes: list[str]) -> Material:
+def _usd_material(prim, path: Path, policy: TexturePolicy) -> Material:
     from pxr import UsdShade
 
     name = prim.GetName()
     mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-    material = Material(name, base_color=np.array([0.18, 0.18, 0.18]))
+    material = Material(name)  # unbound: the toolkit's default colour
     if not mat:
         return material
     material.name = mat.GetPrim().GetName()
@@ -131,7 +130,7 @@ def _usd_material(prim, path: Path, notes: list[str]) -> Material:
         file_input = src_shader.GetInput("file")
         asset_path = file_input.Get() if file_input else None
         if asset_path is not None:
-            material.texture, material.texture_source = _read_usd_texture(asset_path, path, notes)
+            material.texture, material.texture_source = _read_usd_texture(asset_path, path, policy)
             material.base_color = np.ones(3)
             scale = src_shader.GetInput("scale")
             if scale and scale.Get() is not None:
@@ -145,34 +144,26 @@ def _usd_material(prim, path: Path, notes: list[str]) -> Material:
     return material
 
 
-def _read_usd_texture(asset_path, path: Path, notes: list[str]):
-    from PIL import Image
-
+def _read_usd_texture(asset_path, path: Path, policy: TexturePolicy):
+    """(texture, source) of a UsdUVTexture's file: a member of the .usdz itself, or a file the policy allows."""
     resolved = asset_path.resolvedPath or ""
     raw = asset_path.path
-    data = None
     try:
         m = re.match(r"^(.*\.usdz)\[(.+)\]$", resolved)
         if m:
             with zipfile.ZipFile(m.group(1)) as z:
-                data = z.read(m.group(2))
-        elif resolved and Path(resolved).is_file():
-            data = Path(resolved).read_bytes()
-        elif path.suffix.lower() == ".usdz":
+                data, where = z.read(m.group(2)), f"{path}[{m.group(2)}]"
+        elif path.suffix.lower() == ".usdz" and raw.lstrip("./") in zipfile.ZipFile(path).namelist():
             with zipfile.ZipFile(path) as z:
-                member = raw.lstrip("./")
-                if member in z.namelist():
-                    data = z.read(member)
-        elif (path.parent / raw).is_file():
-            data = (path.parent / raw).read_bytes()
-    except (OSError, KeyError, zipfile.BadZipFile):
-        data = None
-    if data is None:
-        notes.append(f"{path}: texture {raw} not found; using the material's diffuse colour")
+                data, where = z.read(raw.lstrip("./")), f"{path}[{raw}]"
+        else:
+            located = policy.locate(path.parent, resolved or raw)
+            data, where = located.read_bytes(), str(located)
+    except (TextureError, OSError, KeyError, zipfile.BadZipFile) as e:
+        policy.record(raw, f"texture {e}" if isinstance(e, TextureError) else f"texture unreadable ({e})", path)
         return None, None
     try:
-        img = Image.open(io.BytesIO(data))
-        return _texture_array(img), f"{path}[{raw}]"
-    except Exception as e:
-        notes.append(f"{path}: texture {raw} is not a readable image ({e}); using the material's diffuse colour")
+        return decode_texture(data), where
+    except TextureError as e:
+        policy.record(where, str(e), path)
         return None, None

@@ -57,6 +57,8 @@ class RenderConfig(EngineOptions):
     write_linear_exr: bool = key(False, help="also write linear RGBA EXR per view", flag="--linear-exr")
     variant: str = key("auto", help="Mitsuba variant; 'auto' probes cuda_ad_rgb > llvm_ad_rgb > scalar_rgb")
     samples: bool = key(False, help="first write the embedded sample garments into the (single) input folder")
+    texture_policy: str = key("lenient", help="a texture that cannot be used: 'lenient' (the material's colour, a "
+                                              "warning) or 'strict' (the asset fails)")
 
     def validate(self) -> None:
         self.validate_engine()
@@ -71,13 +73,15 @@ class RenderConfig(EngineOptions):
             raise ValueError(f"key 'integrator': must be 'direct' or 'path', got {self.integrator!r}")
         if self.front_axis not in ("+z", "-z", "+x", "-x"):
             raise ValueError(f"key 'front_axis': must be one of +z, -z, +x, -x, got {self.front_axis!r}")
+        if self.texture_policy not in ("lenient", "strict"):
+            raise ValueError(f"key 'texture_policy': must be 'lenient' or 'strict', got {self.texture_policy!r}")
         if not (0.0 <= self.max_rotation_deg <= 45.0):
             raise ValueError(f"key 'max_rotation_deg': must be in [0, 45], got {self.max_rotation_deg}")
 
     def output_settings(self) -> dict:
         """The keys that change the rendered bytes (workers/force/samples/variant do not)."""
         d = to_dict(self)
-        for k in ("workers", "worker_max_jobs", "force", "samples", "variant"):
+        for k in ("workers", "worker_max_jobs", "force", "samples", "variant", "texture_policy"):
             d.pop(k)
         return d
 
@@ -98,17 +102,19 @@ def versions() -> dict:
             "trimesh": trimesh.__version__, "numpy": np.__version__, "python": platform.python_version()}
 
 
-def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | None = None, progress=None) -> dict:
+def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | None = None, progress=None,
+                 root: Path | None = None) -> dict:
     """Render one asset into ``out_dir/asset_id``; returns its index entry. Raises AssetError for bad input.
 
-    ``progress``: optional callable(n) called after each view."""
+    ``progress``: optional callable(n) called after each view; ``root``: the input folder its references may reach
+    (default: the file's folder)."""
     from .scene import RenderSettings, SceneRenderer
     from .variant import choose_variant
 
     t_start = time.perf_counter()
     variant = choose_variant(cfg.variant)
     path = Path(path)
-    asset = load_asset(path, asset_id)
+    asset = load_asset(path, asset_id, root, cfg.texture_policy)
     try:
         source = AssetSource.of(path)
     except OSError as e:
@@ -163,6 +169,7 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
         "variant": variant,
         "versions": versions(),
         "warnings": warnings,
+        "texture_problems": asset.texture_problems,
         "views": [v.name for v in views],
         "depth": {"kind": "z-depth (planar)", "background_value": 0.0, "units": "normalised"},
     }
@@ -180,10 +187,12 @@ def collect_jobs(inputs: list[Path]) -> tuple[list[Job], dict[str, str]]:
     and the inputs or assets that cannot be jobs ({name: reason}): a missing input, ids that stay equal."""
     failed: dict[str, str] = {}
     found: list[Path] = []
+    roots: dict[Path, Path] = {}
     seen: set[Path] = set()
     for root in inputs:
+        root = Path(root)
         try:
-            paths = find_assets(Path(root))
+            paths = find_assets(root)
         except AssetError as e:
             failed[str(root)] = str(e)
             continue
@@ -192,6 +201,7 @@ def collect_jobs(inputs: list[Path]) -> tuple[list[Job], dict[str, str]]:
             if r not in seen:  # the same file given twice is one asset
                 seen.add(r)
                 found.append(p)
+                roots[p] = root if root.is_dir() else p.parent  # where its references may reach
     ids = assign_ids(found)
     by_id: dict[str, list[Path]] = {}
     for p in found:
@@ -203,7 +213,7 @@ def collect_jobs(inputs: list[Path]) -> tuple[list[Job], dict[str, str]]:
                 others = ", ".join(str(o) for o in paths if o is not p)
                 failed[str(p)] = f"{p}: asset id {aid!r} is also the id of {others}; rename one of them"
             continue
-        jobs.append(Job(aid, str(paths[0]), (str(paths[0]),)))
+        jobs.append(Job(aid, str(paths[0]), (str(paths[0]), str(roots[paths[0]]))))
     return jobs, failed
 
 
@@ -281,7 +291,7 @@ class RenderTask(Task):
         dr.set_thread_count(threads)
 
     def run(self, job: Job, progress) -> dict:
-        return render_asset(Path(job.args[0]), self.out_dir, self.cfg, job.key, progress=progress)
+        return render_asset(Path(job.args[0]), self.out_dir, self.cfg, job.key, progress=progress, root=Path(job.args[1]))
 
     def finished(self, job: Job, result: dict | None, failure: str | None) -> None:
         if self.index is not None:
@@ -304,6 +314,7 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
                                           f"{', '.join(map(str, inputs))}")
         return summary
     ensure_dir(out_dir)
+    sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
     choose_variant(cfg.variant)
     render_dir = RenderDir(out_dir)
     task = RenderTask(out_dir, cfg, probed_state())

@@ -200,6 +200,8 @@ class SceneRenderer:
                 si = self.scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)
                 valid = si.is_valid()
                 c = si.bsdf(ray).eval_diffuse_reflectance(si, valid)
+                # a hit on a zero-area triangle has no defined colour (NaN barycentrics): it counts as a miss
+                valid &= dr.all(dr.isfinite(c))
                 colour += dr.select(valid, c, mi.Color3f(0.0))
                 hits += dr.select(valid, 1.0, 0.0)
         dr.eval(colour, hits)

@@ -8,7 +8,7 @@ from typing import ClassVar
 from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
 from ..engine import BatchSummary, EngineOptions, Job, Task, run_batch
 from ..errors import LayoutError
-from ..imageio import ensure_dir
+from ..imageio import ensure_dir, sweep_temp_files
 from ..layout import read_json
 from ..layout.pairs import PairsDir
 from ..layout.render import AssetDir, RenderDir
@@ -96,10 +96,19 @@ def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_
     render = RenderDir(render_dir)
     render.check()
     ensure_dir(out_dir)
+    sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
     task = SimulateTask(Path(out_dir), cfg)
     summary = BatchSummary(Path(out_dir), task.verb, detail=task.detail)
-    complete = render.complete_assets()
-    done_ids = {a.asset_id for a in complete}
+    complete = []
+    for a in render.asset_dirs():  # a damaged marker is reported by name, not skipped in silence
+        try:
+            meta = a.meta()
+        except LayoutError as e:
+            summary.failed[a.asset_id] = f"render folder damaged: {e}"
+            continue
+        if meta.get("status") == "complete":
+            complete.append(a)
+    done_ids = {a.asset_id for a in complete} | set(summary.failed)
     if render.index_path.is_file():  # assets whose render failed, as the render run recorded them
         try:
             for aid, entry in read_json(render.index_path).get("assets", {}).items():

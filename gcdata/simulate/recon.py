@@ -12,6 +12,7 @@ from .. import __version__
 from ..config import fingerprint
 from ..errors import GcdataError, LayoutError
 from ..geometry import surface_distances
+from ..imageio import sweep_temp_files
 from ..layout.pairs import PairsDir
 from ..layout.render import AssetDir
 from ..progressive import CONSISTENCY_CONVENTION, Completion, ProgressiveEngine, StepInput, consistency
@@ -88,6 +89,7 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
     anchor_gt = gt.load(anchor.name)
     engine = ProgressiveEngine(gt, cfg.progressive)
     out = pairs.asset(render.asset_id)
+    sweep_temp_files(out.root)  # what a killed run of this asset left
     anchor_paths = out.write_anchor(render, anchor.files)
     by_name = {v.name: v for v in views}
     lines, stats = [], []

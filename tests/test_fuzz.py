@@ -1,0 +1,618 @@
+"""Fuzz suite: corrupt and odd inputs the tests make themselves, each with its expected outcome -- rendered right
+(pixel for pixel like a plain twin of the same content) or failed with the file named. `pytest -s` prints every
+case's outcome."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from conftest import ROOT
+
+RES = 40
+
+
+def _texture() -> np.ndarray:
+    y, x = np.mgrid[0:32, 0:32]
+    return np.stack([(x * 8) % 256, (y * 8) % 256, ((x // 4 + y // 4) % 2) * 200 + 30], -1).astype(np.uint8)
+
+
+def _grid():
+    """A bent 6x6 sheet with UVs: vertices, faces (1-based for OBJ), uvs."""
+    u, v = np.meshgrid(np.linspace(0, 1, 6), np.linspace(0, 1, 6))
+    verts = np.stack([u - 0.5, v - 0.5, 0.2 * np.sin(3 * u)], -1).reshape(-1, 3)
+    faces = []
+    for r in range(5):
+        for c in range(5):
+            a = r * 6 + c
+            faces += [(a, a + 1, a + 7), (a, a + 7, a + 6)]
+    return verts, np.array(faces), np.stack([u, v], -1).reshape(-1, 2)
+
+
+def write_obj(folder: Path, name="garment", texture="tex.png", mtl_extra="", encoding="utf-8", newline="\n",
+              bom=b"", write_texture=True, material="cloth", mtl_name=None, kd="0.8 0.6 0.4") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    v, f, uv = _grid()
+    mtl_name = mtl_name or f"{name}.mtl"
+    lines = [f"mtllib {mtl_name}"] + [f"v {a:.6f} {b:.6f} {c:.6f}" for a, b, c in v] + \
+        [f"vt {a:.6f} {b:.6f}" for a, b in uv] + [f"usemtl {material}"] + \
+        [f"f {a + 1}/{a + 1} {b + 1}/{b + 1} {c + 1}/{c + 1}" for a, b, c in f]
+    (folder / f"{name}.obj").write_bytes(bom + newline.join(lines).encode(encoding) + newline.encode(encoding))
+    mtl = f"newmtl {material}\nKd {kd}\n{mtl_extra}" + (f"map_Kd {texture}\n" if texture else "")
+    (folder / mtl_name).write_bytes(bom + mtl.replace("\n", newline).encode(encoding))
+    if write_texture and texture and "://" not in texture:
+        p = folder / texture
+        p.parent.mkdir(parents=True, exist_ok=True)
+        Image.fromarray(_texture()).save(p)
+    return folder / f"{name}.obj"
+
+
+def render(path: Path, root: Path | None = None, policy: str = "lenient"):
+    """The asset as the renderer sees it (loaded, normalised, no random rotation), one view, a fixed seed."""
+    from gcdata.camera import Intrinsics, orbit_camera
+    from gcdata.exchange import load_asset
+    from gcdata.normalize import normalization_matrix
+    from gcdata.render.scene import RenderSettings, SceneRenderer
+    from gcdata.render.variant import choose_variant
+
+    choose_variant()
+    a = load_asset(path, None, root, policy)
+    m, _ = normalization_matrix(a)
+    r = SceneRenderer(a.transformed(m), RenderSettings(spp=4))
+    return r.render_rgba(orbit_camera(Intrinsics.from_fov(40, RES), 20.0, 10.0, 2.0), seed=7), a
+
+
+OUTCOMES: list[tuple[str, str]] = []
+
+
+def like_twin(case: Path, twin: Path, root=None, warn: str | None = None, tol: float = 1e-5):
+    img, a = render(case, root)
+    ref, _ = render(twin)
+    diff = float(np.abs(img - ref).max())
+    assert diff < tol, f"{case}: differs from its plain twin by {diff}"
+    if warn is None:
+        assert not a.warnings, a.warnings
+    else:
+        assert any(warn in w for w in a.warnings), a.warnings
+    return f"rendered like its twin (max diff {diff:.1e})" + (f"; warning: {a.warnings[0]}" if warn else "")
+
+
+def fails(path: Path, reason: str, named: Path | None = None, root=None, policy="lenient"):
+    from gcdata.errors import AssetError
+
+    with pytest.raises(AssetError) as e:
+        render(path, root, policy)
+    msg = str(e.value)
+    assert "\n" not in msg and str(named or path) in msg and reason in msg, msg
+    return f"failed: {msg}"
+
+
+def _twin(tmp: Path, **kw) -> Path:
+    return write_obj(tmp / "twin", **kw)
+
+
+def _no_texture_twin(tmp: Path) -> Path:
+    return write_obj(tmp / "twin_plain", texture="")
+
+
+def _png_mode(img: np.ndarray, mode: str) -> Image.Image:
+    im = Image.fromarray(img)
+    if mode == "I;16":  # 16-bit grey whose 8-bit reduction is exactly the grey twin
+        g = np.asarray(im.convert("L")).astype(np.uint16) * 257
+        return Image.fromarray(g)
+    return im.convert(mode)
+
+
+# -- OBJ / MTL / textures ------------------------------------------------------------------------------------------
+def case_obj_cp1252(tmp):
+    write_obj(tmp / "c", texture="tëxture.png", material="wäsche", encoding="cp1252")
+    return like_twin(tmp / "c/garment.obj", _twin(tmp))
+
+
+def case_obj_cp1252_name_on_disk_in_cp1252(tmp):
+    p = write_obj(tmp / "c", texture="tëx.png", encoding="cp1252", write_texture=False)
+    raw = os.path.join(os.fsencode(str(tmp / "c")), "tëx.png".encode("cp1252"))
+    Image.fromarray(_texture()).save(os.fsdecode(raw), format="PNG")
+    return like_twin(p, _twin(tmp))
+
+
+def case_obj_utf16_bom(tmp):
+    return like_twin(write_obj(tmp / "c", encoding="utf-16-le", bom=b"\xff\xfe"), _twin(tmp))
+
+
+def case_obj_utf8_bom_crlf(tmp):
+    return like_twin(write_obj(tmp / "c", bom=b"\xef\xbb\xbf", newline="\r\n"), _twin(tmp))
+
+
+def case_obj_utf8_names(tmp):
+    return like_twin(write_obj(tmp / "c", texture="布料.png", material="棉布"), _twin(tmp))
+
+
+def case_map_kd_options(tmp):
+    p = write_obj(tmp / "c", texture="-s 1 1 1 -bm 1 tex.png", write_texture=False)
+    Image.fromarray(_texture()).save(tmp / "c/tex.png")
+    return like_twin(p, _twin(tmp))
+
+
+def case_texture_in_sibling_folder_inside_root(tmp):
+    p = write_obj(tmp / "root/garments/a", texture="../../textures/tex.png", write_texture=False)
+    (tmp / "root/textures").mkdir(parents=True)
+    Image.fromarray(_texture()).save(tmp / "root/textures/tex.png")
+    return like_twin(p, _twin(tmp), root=tmp / "root")
+
+
+def _texture_mode_case(mode: str, fmt: str = "PNG", transparency: bool = False):
+    """The texture stored in another mode / format; the twin holds the same pixels as plain 8-bit RGB PNG."""
+    def case(tmp):
+        from gcdata.exchange.textures import image_to_rgb8
+
+        src = _texture()
+        name = f"tex.{fmt.lower()}"
+        p = write_obj(tmp / "c", texture=name, write_texture=False)
+        im = _png_mode(src, mode)
+        im.save(tmp / "c" / name, format=fmt, **({"transparency": 0} if transparency else {}))
+        if mode == "I;16":
+            expect = np.repeat(np.asarray(Image.fromarray(src).convert("L"))[..., None], 3, -1)
+        else:
+            with Image.open(tmp / "c" / name) as back:
+                expect = image_to_rgb8(back)
+        if mode in ("L", "LA", "I;16", "1"):  # grey textures really are grey
+            assert np.all(expect[..., 0] == expect[..., 1])
+        t = write_obj(tmp / "twin", write_texture=False)
+        Image.fromarray(expect).save(tmp / "twin/tex.png")
+        return like_twin(p, t)
+    return case
+
+
+def case_texture_missing(tmp):
+    p = write_obj(tmp / "c", texture="gone.png", write_texture=False)
+    return like_twin(p, _no_texture_twin(tmp), warn="gone.png: texture file not found")
+
+
+def case_texture_missing_strict(tmp):
+    p = write_obj(tmp / "c", texture="gone.png", write_texture=False)
+    return fails(p, "texture_policy: strict", named=tmp / "c/gone.png", policy="strict")
+
+
+def case_texture_corrupt(tmp):
+    p = write_obj(tmp / "c", texture="tex.png", write_texture=False)
+    (tmp / "c/tex.png").write_bytes(os.urandom(300))
+    return like_twin(p, _no_texture_twin(tmp), warn="tex.png: not an image")
+
+
+def case_texture_truncated(tmp):
+    p = write_obj(tmp / "c")
+    data = (tmp / "c/tex.png").read_bytes()
+    (tmp / "c/tex.png").write_bytes(data[: len(data) // 2])
+    out = like_twin(p, _no_texture_twin(tmp), warn="tex.png: unreadable image")
+    img, a = render(p)
+    assert "garment.obj" not in a.warnings[0].split(":")[0]  # the texture is blamed, not the OBJ
+    return out
+
+
+def case_texture_outside_root(tmp):
+    p = write_obj(tmp / "root/a", texture="../../secret.png", write_texture=False)
+    Image.fromarray(_texture()).save(tmp / "secret.png")
+    return like_twin(p, _no_texture_twin(tmp), root=tmp / "root", warn="outside the input folder")
+
+
+def case_texture_url(tmp):
+    p = write_obj(tmp / "c", texture="https://example.com/tex.png")
+    return like_twin(p, _no_texture_twin(tmp), warn="a URL")
+
+
+def case_texture_bomb(tmp):
+    p = write_obj(tmp / "c", texture="tex.png", write_texture=False)
+    # a valid 40000x40000 greyscale PNG of a few kilobytes: IHDR, one zlib stream of zero rows, IEND
+    w = h = 40000
+    raw = zlib.compress(b"\x00" * (w + 1) * 64, 9)  # not all rows: the header alone must refuse it
+
+    def chunk(t, d):
+        return len(d).to_bytes(4, "big") + t + d + zlib.crc32(t + d).to_bytes(4, "big")
+
+    ihdr = w.to_bytes(4, "big") + h.to_bytes(4, "big") + bytes([8, 0, 0, 0, 0])
+    (tmp / "c/tex.png").write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", raw) + chunk(b"IEND", b""))
+    return like_twin(p, _no_texture_twin(tmp), warn="decompression bomb")
+
+
+def case_missing_mtl(tmp):
+    from gcdata.asset import DEFAULT_BASE_COLOR
+
+    p = write_obj(tmp / "c")
+    (tmp / "c/garment.mtl").unlink()
+    img, a = render(p)
+    assert any("garment.mtl: material library file not found" in w for w in a.warnings), a.warnings
+    assert all(np.allclose(part.material.base_color, DEFAULT_BASE_COLOR) and part.material.texture is None
+               for part in a.parts)
+    return f"rendered in the default colour; warning: {a.warnings[0]}"
+
+
+def case_no_material_at_all(tmp):
+    """An OBJ without mtllib and a PLY without colours get the same documented default colour."""
+    from gcdata.asset import DEFAULT_BASE_COLOR
+
+    v, f, _ = _grid()
+    (tmp / "c").mkdir()
+    (tmp / "c/plain.obj").write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v) +
+                                     "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f))
+    ply = _ply(tmp, "plain.ply", colors=False)
+    colours = []
+    for p in (tmp / "c/plain.obj", ply):
+        _, a = render(p)
+        colours += [part.material.base_color for part in a.parts if part.vertex_colors is None]
+    assert colours and all(np.allclose(c, DEFAULT_BASE_COLOR) for c in colours), colours
+    return f"both in the default colour {DEFAULT_BASE_COLOR}"
+
+
+def case_garbage_mtl(tmp):
+    p = write_obj(tmp / "c")
+    (tmp / "c/garment.mtl").write_bytes(os.urandom(500))
+    img, a = render(p)
+    assert any("garment.mtl: material library defines no material" in w for w in a.warnings), a.warnings
+    assert all(part.material.texture is None for part in a.parts)
+    return f"rendered untextured; warning: {a.warnings[0]}"
+
+
+def case_texture_shared_by_many_materials(tmp):
+    p = write_obj(tmp / "c", texture="gone.png", write_texture=False,
+                  mtl_extra="".join(f"newmtl m{i}\nmap_Kd gone.png\n" for i in range(12)) + "newmtl cloth\n")
+    img, a = render(p)
+    assert sum("gone.png" in w for w in a.warnings) == 1, a.warnings  # once per file, not per material
+    return f"one warning for 13 materials: {a.warnings[0]}"
+
+
+def _obj_text(tmp, text: str) -> Path:
+    (tmp / "c").mkdir(parents=True, exist_ok=True)
+    (tmp / "c/bad.obj").write_text(text)
+    return tmp / "c/bad.obj"
+
+
+def case_obj_face_index_zero(tmp):
+    return fails(_obj_text(tmp, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"), "face index 0")
+
+
+def case_obj_index_out_of_range(tmp):
+    return fails(_obj_text(tmp, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99\n"), "cannot parse OBJ")
+
+
+def case_obj_nan(tmp):
+    return fails(_obj_text(tmp, "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n"), "NaN")
+
+
+def case_obj_zero_area(tmp):
+    return fails(_obj_text(tmp, "v 0 0 0\nv 1 1 1\nv 2 2 2\nv 0 0 1\nf 1 2 3\nf 1 1 4\n"), "zero area")
+
+
+def case_obj_no_faces(tmp):
+    return fails(_obj_text(tmp, "v 0 0 0\nv 1 0 0\nv 0 1 0\n"), "point cloud without faces")
+
+
+def case_obj_empty(tmp):
+    return fails(_obj_text(tmp, ""), "empty file")
+
+
+def case_obj_binary_garbage(tmp):
+    (tmp / "c").mkdir(parents=True)
+    (tmp / "c/junk.obj").write_bytes(os.urandom(2000))
+    from gcdata.errors import AssetError
+
+    with pytest.raises(AssetError) as e:
+        render(tmp / "c/junk.obj")
+    assert str(tmp / "c/junk.obj") in str(e.value)
+    return f"failed: {e.value}"
+
+
+# -- glTF / GLB ----------------------------------------------------------------------------------------------------
+def _glb(tmp) -> Path:
+    from gcdata.asset import Material, MeshPart
+    from gcdata.exchange.gltf import write_glb
+
+    v, f, uv = _grid()
+    return write_glb([MeshPart("cloth", v, f, Material("cloth", np.ones(3), _texture()), uv)], tmp / "g" / "garment.glb")
+
+
+def case_glb_round_trip(tmp):
+    # positions: float32 in the GLB, six decimals in the OBJ twin
+    return like_twin(_glb(tmp), _twin(tmp, kd="1 1 1"), tol=1e-3)
+
+
+def case_glb_truncated(tmp):
+    p = _glb(tmp)
+    p.write_bytes(p.read_bytes()[:300])
+    return fails(p, "garment.glb")
+
+
+def case_glb_requires_draco(tmp):
+    p = _glb(tmp)
+    data = bytearray(p.read_bytes())
+    n = int.from_bytes(data[12:16], "little")
+    js = json.loads(data[20:20 + n])
+    js["extensionsRequired"] = ["KHR_draco_mesh_compression"]
+    js["extensionsUsed"] = ["KHR_draco_mesh_compression"]
+    new = json.dumps(js).encode()
+    new += b" " * (-len(new) % 4)
+    rest = data[20 + n:]
+    out = data[:12] + len(new).to_bytes(4, "little") + b"JSON" + new + rest
+    out[8:12] = len(out).to_bytes(4, "little")
+    p.write_bytes(bytes(out))
+    return fails(p, "KHR_draco_mesh_compression")
+
+
+def case_gltf_texture_outside_root(tmp):
+    import trimesh
+
+    v, f, uv = _grid()
+    (tmp / "root/g").mkdir(parents=True)
+    Image.fromarray(_texture()).save(tmp / "outside.png")
+    mat = trimesh.visual.material.PBRMaterial(name="cloth", baseColorTexture=Image.fromarray(_texture()))
+    m = trimesh.Trimesh(v, f - 0, visual=trimesh.visual.TextureVisuals(uv=uv, material=mat), process=False)
+    files = m.export(file_type="gltf")
+    gltf = json.loads(files["model.gltf"])
+    for name, data in files.items():
+        if name != "model.gltf" and not name.endswith(".png"):
+            (tmp / "root/g" / name).write_bytes(data)
+    gltf["images"] = [{"uri": "../../outside.png"}]
+    (tmp / "root/g/model.gltf").write_text(json.dumps(gltf))
+    img, a = render(tmp / "root/g/model.gltf", root=tmp / "root")
+    assert any("outside.png" in w and "outside the input folder" in w for w in a.warnings), a.warnings
+    return f"rendered untextured; warning: {a.warnings[0]}"
+
+
+def case_glb_garbage(tmp):
+    (tmp / "g").mkdir()
+    (tmp / "g/x.glb").write_bytes(b"glTF" + os.urandom(100))
+    return fails(tmp / "g/x.glb", "x.glb")
+
+
+# -- PLY -----------------------------------------------------------------------------------------------------------
+def _ply(tmp, name, encoding="binary", colors=True) -> Path:
+    import trimesh
+
+    v, f, _ = _grid()
+    vc = np.tile([200, 120, 40, 255], (len(v), 1)).astype(np.uint8) if colors else None
+    (tmp / "p").mkdir(exist_ok=True)
+    p = tmp / "p" / name
+    p.write_bytes(trimesh.Trimesh(v, f, vertex_colors=vc, process=False).export(file_type="ply", encoding=encoding))
+    return p
+
+
+def case_ply_ascii_like_binary(tmp):
+    return like_twin(_ply(tmp, "a.ply", "ascii"), _ply(tmp, "b.ply", "binary"))
+
+
+def case_ply_truncated(tmp):
+    p = _ply(tmp, "t.ply")
+    p.write_bytes(p.read_bytes()[:-200])
+    return fails(p, "t.ply")
+
+
+def case_ply_points_only(tmp):
+    import trimesh
+
+    (tmp / "p").mkdir()
+    trimesh.PointCloud(np.random.default_rng(0).random((30, 3))).export(tmp / "p/pc.ply")
+    return fails(tmp / "p/pc.ply", "point cloud without faces")
+
+
+def case_ply_nan(tmp):
+    (tmp / "p").mkdir()
+    (tmp / "p/n.ply").write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                 "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                                 "0 0 0\nnan 1 0\n0 1 0\n3 0 1 2\n")
+    return fails(tmp / "p/n.ply", "NaN")
+
+
+# -- USD -----------------------------------------------------------------------------------------------------------
+def _usda(tmp, name, up="Y", mpu=1.0, texture=None) -> Path:
+    from pxr import Sdf, Usd, UsdGeom, UsdShade
+
+    v, f, uv = _grid()
+    p = tmp / "u" / name
+    p.parent.mkdir(exist_ok=True)
+    stage = Usd.Stage.CreateNew(str(p))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up == "Z" else UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, mpu)
+    pts = v / mpu
+    if up == "Z":  # the same garment, stored Z-up
+        pts = np.stack([pts[:, 0], -pts[:, 2], pts[:, 1]], 1)
+    mesh = UsdGeom.Mesh.Define(stage, "/g")
+    mesh.GetPointsAttr().Set([tuple(map(float, x)) for x in pts])
+    mesh.GetFaceVertexCountsAttr().Set([3] * len(f))
+    mesh.GetFaceVertexIndicesAttr().Set([int(i) for i in f.reshape(-1)])
+    if texture:
+        st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+        st.Set([tuple(map(float, x)) for x in uv])
+        mat = UsdShade.Material.Define(stage, "/mat")
+        sh = UsdShade.Shader.Define(stage, "/mat/pbr")
+        sh.CreateIdAttr("UsdPreviewSurface")
+        tex = UsdShade.Shader.Define(stage, "/mat/tex")
+        tex.CreateIdAttr("UsdUVTexture")
+        tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(texture)
+        out = tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+        sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(out)
+        mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
+    stage.Save()
+    return p
+
+
+def case_usd_zup_centimetres_like_yup_metres(tmp):
+    return like_twin(_usda(tmp, "z.usda", "Z", 0.01), _usda(tmp, "y.usda"))
+
+
+def case_usd_texture_outside_root(tmp):
+    Image.fromarray(_texture()).save(tmp / "outside.png")
+    p = _usda(tmp, "t.usda", texture="../outside.png")
+    img, a = render(p, root=tmp / "u")
+    assert any("outside" in w for w in a.warnings), a.warnings
+    return f"rendered untextured; warning: {a.warnings[0]}"
+
+
+def case_usd_no_mesh(tmp):
+    from pxr import Usd, UsdGeom
+
+    (tmp / "u").mkdir()
+    stage = Usd.Stage.CreateNew(str(tmp / "u/empty.usda"))
+    UsdGeom.Xform.Define(stage, "/nothing")
+    stage.Save()
+    return fails(tmp / "u/empty.usda", "empty mesh")
+
+
+def case_usdz_corrupt(tmp):
+    (tmp / "u").mkdir()
+    (tmp / "u/b.usdz").write_bytes(b"PK\x03\x04" + os.urandom(64))
+    return fails(tmp / "u/b.usdz", "b.usdz")
+
+
+CASES = {name[5:]: fn for name, fn in sorted(globals().items()) if name.startswith("case_")}
+CASES.update({f"texture_{m.replace(';', '')}{'_transparent' if t else ''}_{f.lower()}": _texture_mode_case(m, f, t)
+              for m, f, t in [("I;16", "PNG", False), ("L", "PNG", False), ("LA", "PNG", False), ("RGBA", "PNG", False),
+                              ("P", "PNG", False), ("P", "PNG", True), ("1", "PNG", False), ("RGB", "JPEG", False),
+                              ("CMYK", "JPEG", False), ("RGB", "BMP", False), ("RGB", "TIFF", False)]})
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_input_case(tmp_path, name):
+    outcome = CASES[name](tmp_path)
+    print(f"[fuzz] {name}: {outcome}")
+
+
+# -- damaged renders and pairs, unwritable outputs -----------------------------------------------------------------
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """One garment rendered at 40 px and simulated, to damage copies of."""
+    from gcdata.render import load_render_config, render_dataset
+    from gcdata.simulate import load_simulate_config, simulate_dataset
+
+    root = tmp_path_factory.mktemp("tiny")
+    write_obj(root / "in" / "sheet")
+    s = render_dataset([root / "in"], root / "render", load_render_config(None, {"resolution": RES, "spp": 2,
+                                                                                  "random_views": 1}), False)
+    assert s.ok, s.text()
+    s = simulate_dataset(root / "render", root / "pairs", load_simulate_config(None, {"report_samples": 0,
+                                                                                     "random_views": 1}), False)
+    assert s.ok, s.text()
+    return root
+
+
+def _damaged_render(tiny, tmp, damage) -> tuple:
+    from gcdata.simulate import load_simulate_config, simulate_dataset
+
+    shutil.copytree(tiny / "render", tmp / "render")
+    target = damage(tmp / "render" / "sheet")
+    s = simulate_dataset(tmp / "render", tmp / "pairs", load_simulate_config(None, {"report_samples": 1000,
+                                                                                   "random_views": 1}), False)
+    return s, target
+
+
+def _nan_depth(a: Path) -> Path:
+    from gcdata.imageio import read_exr_channel, write_exr
+
+    p = a / "depth/zigzag_002.exr"
+    d = read_exr_channel(p, "Z")
+    d[5, 5] = np.nan
+    write_exr(p, {"Z": d})
+    return p
+
+
+def _unlink(p: Path) -> Path:
+    p.unlink()
+    return p
+
+
+def _write(p: Path, data: bytes) -> Path:
+    p.write_bytes(data)
+    return p
+
+
+DAMAGE = {
+    "depth_with_nan": (_nan_depth, "NaN"),
+    "mask_missing": (lambda a: _unlink(a / "mask/zigzag_003.png"), "file not found"),
+    "rgb_corrupt": (lambda a: _write(a / "rgb/zigzag_001.png", b"\x89PNG junk"), "not a readable image"),
+    "cameras_garbage": (lambda a: _write(a / "cameras.json", b"{not json"), "not valid JSON"),
+    "meta_truncated": (lambda a: _write(a / "meta.json", (a / "meta.json").read_bytes()[:40]), "not valid JSON"),
+    "mesh_missing": (lambda a: _unlink(a / "mesh.glb"), None),
+}
+
+
+@pytest.mark.parametrize("name", sorted(DAMAGE))
+def test_damaged_render(tiny, tmp_path, name):
+    damage, reason = DAMAGE[name]
+    s, target = _damaged_render(tiny, tmp_path, damage)
+    if reason is None:  # no ground-truth mesh: the pairs are made; the missing report is a named warning
+        assert s.ok and any("mesh.glb" in w for ws in s.warnings.values() for w in ws), s.text()
+        outcome = f"simulated; warning: {next(iter(s.warnings.values()))[0]}"
+    else:
+        assert not s.ok and str(target) in s.failed["sheet"] and reason in s.failed["sheet"], s.text()
+        outcome = f"failed: {s.failed['sheet']}"
+    print(f"[fuzz] damaged render {name}: {outcome}")
+
+
+def test_damaged_pairs(tiny, tmp_path):
+    from gcdata.dataset import PairDataset
+    from gcdata.errors import ImageReadError, LayoutError
+
+    shutil.copytree(tiny / "pairs", tmp_path / "pairs")
+    ds = PairDataset(tmp_path / "pairs")
+    bad = tmp_path / "pairs" / ds.lines[2]["warped_rgb"]
+    bad.write_bytes(bad.read_bytes()[:50])
+    ds[1]
+    with pytest.raises(ImageReadError, match=str(bad)):
+        ds[2]
+    print(f"[fuzz] damaged pair image: failed naming {bad.name}")
+    (tmp_path / "pairs/index.jsonl").write_text('{"asset": "garment"}\n{broken\n')
+    with pytest.raises(LayoutError, match="index.jsonl: line 2"):
+        PairDataset(tmp_path / "pairs")
+    print("[fuzz] damaged pairs index: failed naming index.jsonl line 2")
+
+
+def test_unwritable_outputs(tiny, tmp_path):
+    """An output under a regular file: one line naming it, exit 2. A write that fails mid-batch (a file-size limit
+    standing in for a full disk): the assets that could not be written fail by name, the summary is printed,
+    exit 1, nothing half-written."""
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    cli = [sys.executable, "-m", "gcdata.cli"]
+    r = subprocess.run(cli + ["render", str(tiny / "in"), str(blocker / "out"), "--resolution", "16", "--quiet"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and str(blocker / "out") in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    r2 = subprocess.run(cli + ["simulate", str(tiny / "render"), str(blocker / "pairs"), "--quiet"],
+                        capture_output=True, text=True, cwd=ROOT)
+    assert r2.returncode == 2 and str(blocker / "pairs") in r2.stderr and "Traceback" not in r2.stderr, r2.stderr
+    print(f"[fuzz] output under a file: {r.stderr.strip()}")
+    # a full disk: every write past 60 kB fails (EFBIG) in this process
+    for i in range(3):
+        write_obj(tmp_path / "many" / f"g{i}", name=f"g{i}")
+    code = ("import resource, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
+            "resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000)); from gcdata.cli import main; "
+            f"sys.exit(main(['render', {str(tmp_path / 'many')!r}, {str(tmp_path / 'full')!r}, '--resolution', '200', "
+            "'--spp', '1', '--quiet']))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 1 and "3 failed" in r.stdout and "cannot write" in r.stdout, r.stdout + r.stderr
+    assert "Traceback" not in r.stdout + r.stderr
+    assert not list((tmp_path / "full").glob("*/meta.json"))
+    assert not [p for p in (tmp_path / "full").rglob(".*") if p.is_file()], "temporary files left behind"
+    print(f"[fuzz] disk full: {r.stdout.strip().splitlines()[-1]}")
+
+
+def test_files_follow_the_umask(tmp_path):
+    """Outputs are readable by the group and others as the umask allows (not mkstemp's owner-only 0600)."""
+    code = ("import os, sys; os.umask(int(sys.argv[2], 8)); import numpy as np; from gcdata.imageio import write_png, "
+            "write_exr; write_png(sys.argv[1] + '/a.png', np.zeros((4, 4), np.uint8)); "
+            "write_exr(sys.argv[1] + '/b.exr', {'Z': np.zeros((4, 4), np.float32)})")
+    for umask, mode in (("022", 0o644), ("002", 0o664), ("077", 0o600)):
+        d = tmp_path / umask
+        d.mkdir()
+        subprocess.run([sys.executable, "-c", code, str(d), umask], check=True, cwd=ROOT)
+        for f in ("a.png", "b.exr"):
+            assert (d / f).stat().st_mode & 0o777 == mode, (umask, f, oct((d / f).stat().st_mode))
+    print("[fuzz] umask 022/002/077 -> files 644/664/600")
