@@ -28,7 +28,7 @@ ROOT = HERE.parent
 DEFAULT_ASSET = ROOT / ".." / "shared" / "assets" / "garments" / "female_casualsuit01" / "female_casualsuit01.obj"
 
 PART = r"""
-import json, resource, sys, time
+import json, sys, time
 from pathlib import Path
 kind, work, asset = sys.argv[1], Path(sys.argv[2]), sys.argv[3]
 from gceval.config import load_eval_config
@@ -50,7 +50,9 @@ else:
     assert s.ok, s.text()
     m = json.loads((work / "eval" / kind / s.done[0] / "metrics.json").read_text())
     seconds = m["timings"]["scoring_s"]
-print(json.dumps({"seconds": seconds, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
+# VmHWM, not ru_maxrss: Linux carries a parent's ru_maxrss into the child across fork and exec
+hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+print(json.dumps({"seconds": seconds, "peak_rss_mb": hwm / 1024.0}))
 """
 
 

@@ -56,7 +56,7 @@ class MethodOptions:
     step_deg: float = key(60.0, help="`ours`: trajectory step, degrees (30, 60, 90, 120)")
     random_views: int = key(4, help="`ours`: random views completed after the trajectory")
     random_elevation_deg: tuple[float, float] = key((-30.0, 60.0), help="`ours`: elevation range of random views")
-    proxy_thickness: float = key(0.5, help="classical shape prior: depth of the inflated silhouette relative to a "
+    proxy_thickness: float = key(0.8, help="classical shape prior: depth of the inflated silhouette relative to a "
                                            "round cross-section")
     proxy_stride: int = key(2, help="classical shape prior: pixels between proxy vertices")
     poisson_depth: int = key(9, help="Screened Poisson octree depth")

@@ -160,12 +160,13 @@ def _means(per_view: dict, keys) -> dict:
     return out
 
 
-def cvcs_or_none(image, camera, observed_rgb, observed_depth, observed_mask, observed_camera) -> dict:
-    """CVCS of ``image`` against the observed view warped into ``camera``; None where no pixel of the observed view
+def cvcs_or_none(image, camera, observed) -> dict:
+    """CVCS of ``image`` against the observed view's surfels (``observed``, from
+    :func:`gcdata.progressive.surfels.from_view`) splatted into ``camera``; None where no pixel of the observed view
     lands (the back view: its surface faces away), and such views leave the mean."""
-    from gcdata.progressive.warp import warp_view
+    from gcdata.progressive.splat import splat
 
-    warped = warp_view(observed_camera, observed_rgb, observed_depth, observed_mask, camera)
+    warped = splat(observed.xyz, observed.rgb, observed.normal, observed.radius, camera)
     if not warped.mask.any():
         return {"cvcs": None, "known_pixels": 0}
     return {"cvcs": cvcs(image[..., :3], warped.rgb, warped.mask), "known_pixels": int(warped.mask.sum())}
@@ -253,8 +254,10 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
     # the renders are scored as the 8-bit images written (PNG is lossless: the same values as reading them back);
     # a writer thread encodes the files beside the scoring
     recon_views, nvs_views = {}, {}
-    inp_depth, inp_mask = gt.read_depth(inp_view.files), gt.read_mask(inp_view.files)
-    inp_rgb = gt.read_rgba(inp_view.files)[..., :3]
+    from gcdata.progressive.surfels import from_view
+
+    observed = from_view(inp_view.camera, gt.read_rgba(inp_view.files)[..., :3], gt.read_depth(inp_view.files),
+                         gt.read_mask(inp_view.files), 0)  # the input view with its true depth, warped for CVCS
     with ThreadPoolExecutor(max_workers=1) as writer:
         rendered = {}
         for v in e12 + e6:
@@ -264,7 +267,7 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
             recon_views[v.name] = score(rendered[v.name], v)[0]
         for v in e6:
             s, pred = score(nvs8[v.name] if synthesized else rendered[v.name], v)
-            c = cvcs_or_none(pred, v.camera, inp_rgb, inp_depth, inp_mask, inp_view.camera)
+            c = cvcs_or_none(pred, v.camera, observed)
             nvs_views[v.name] = {**s, "cvcs": c["cvcs"], "cvcs_known_pixels": c["known_pixels"]}
     pts = load_point_cloud(out.points_path) if rec.points is not None else None
     gv, gf, _ = gt.load_mesh().merged()

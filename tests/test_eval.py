@@ -177,3 +177,12 @@ def test_entry_point_method_and_ablation_options(results, tmp_path, monkeypatch,
     assert rc == 0
     d = _summary(results, "ours-circular-step90")["method"]["describe"]
     assert d["trajectory"] == "circular" and d["step_deg"] == 90
+
+
+def test_workers_give_the_same_numbers(results, capsys):
+    """`--workers 2` scores the assets in worker processes: the same summary values as in one process."""
+    rc, text = _run(results, "--method", "mirror", "--assets", results / "split", "--workers", "2", "--name",
+                    "mirror-w2", capsys=capsys)
+    assert rc == 0, text
+    a, b = _summary(results, "mirror"), _summary(results, "mirror-w2")
+    assert a["reconstruction"] == b["reconstruction"] and a["nvs"] == b["nvs"]

@@ -135,3 +135,20 @@ def test_ssim_matches_skimage_flat_and_large():
     ref = structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
                                 data_range=1.0, channel_axis=-1)
     assert abs(ssim(a, b) - ref) < 1e-9
+
+
+@pytest.mark.parametrize("where", ["centre", "touching the border", "corner colours differ"])
+def test_ssim_on_a_garment_over_a_background_equals_skimage(where):
+    """The fast path (SSIM computed only around the content, 1 over the shared background) is exact."""
+    rng = np.random.default_rng(5)
+    a = np.ones((200, 240, 3))
+    b = np.ones((200, 240, 3))
+    r0, c0 = (60, 70) if where == "centre" else (0, 149)
+    a[r0:r0 + 70, c0:c0 + 90] = rng.random((70, 90, 3))
+    b[r0 + 2:r0 + 72, c0 + 1:c0 + 91] = rng.random((70, 90, 3))
+    if where == "corner colours differ":
+        b[0, 0] = 0.5
+    ref = structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1.0,
+                                channel_axis=-1)
+    assert ssim(a, b) == pytest.approx(ref, abs=1e-12)
+    assert ssim(a, a) == pytest.approx(1.0, abs=1e-12)

@@ -293,3 +293,29 @@ def test_a_killed_worker_loses_only_its_asset(tmp_path):
     assert proc.returncode == 1, stdout + stderr
     assert "11 rendered" in stdout and "1 failed" in stdout and "worker process died" in stdout, stdout
     assert len(list(out.glob("*/meta.json"))) == 11
+
+
+@pytest.mark.parametrize("asset_id", ["spot", "female_casualsuit02_glb"])
+def test_albedo_pass_is_the_texture_at_the_hit(asset_id):
+    """The unlit pass that shows reconstructions: each pixel is the mean texture colour over its 4x4 sub-pixel rays,
+    as independent Embree rays and a bilinear texture lookup give it (no shading factor at all)."""
+    require_shared()
+    from gcdata.camera import Intrinsics, orbit_camera
+    from gcdata.exchange import load_asset
+    from gcdata.normalize import normalization_matrix
+    from gcdata.render.scene import SceneRenderer
+    from gcdata.render.variant import choose_variant
+
+    choose_variant()
+    entry = next(e for e in shared_assets() if e["id"] == asset_id)
+    a = load_asset(ASSETS / entry["path"])
+    m, _ = normalization_matrix(a)
+    a = a.transformed(m)
+    cam = orbit_camera(Intrinsics.from_fov(40, 120), 35.0, 15.0, 2.0)
+    img = SceneRenderer(a).render_albedo(cam, 4)
+    v, f, _ = a.merged()
+    expected, full = _expected_colour(cam, v, f, a.parts[0].uv, a.parts[0].material.texture)
+    sel = full & (img[..., 3] > 0.999)
+    err = np.abs(img[sel, :3] - expected[sel] * a.parts[0].material.base_color)
+    print(asset_id, f"albedo vs Embree + texture lookup: median {np.median(err):.1e}, p99 {np.quantile(err, 0.99):.1e}")
+    assert sel.sum() > 1000 and np.median(err) < 1e-4 and np.quantile(err, 0.99) < 5e-3

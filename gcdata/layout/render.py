@@ -49,10 +49,13 @@ def view_files(name: str, linear: bool = False) -> ViewFiles:
 
 
 def encode_rgba(rgba_linear_premult: np.ndarray) -> np.ndarray:
-    """Linear premultiplied RGBA float -> the stored 8-bit sRGB with straight alpha."""
+    """Linear premultiplied RGBA float -> the stored 8-bit sRGB with straight alpha (colour 0 where alpha is 0)."""
     alpha = np.clip(rgba_linear_premult[..., 3], 0.0, 1.0)
-    straight = np.where(alpha[..., None] > 0, rgba_linear_premult[..., :3] / np.maximum(alpha[..., None], 1e-12), 0.0)
-    return np.concatenate([to_uint8(linear_to_srgb(straight)), to_uint8(alpha)[..., None]], axis=-1)
+    out = np.zeros(alpha.shape + (4,), np.uint8)
+    fg = alpha > 0  # the sRGB curve only where there is something: the garment covers a small part of the frame
+    out[fg, :3] = to_uint8(linear_to_srgb(rgba_linear_premult[fg, :3] / alpha[fg, None]))
+    out[..., 3] = to_uint8(alpha)
+    return out
 
 
 class AssetDir(AssetFolder):

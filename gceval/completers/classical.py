@@ -27,7 +27,7 @@ from . import Anchor, DepthCompleter, DepthEstimator, ImageCompleter
 class ShapeProxy:
     """The inflated-silhouette solid of one input view (see the module docstring)."""
 
-    def __init__(self, rgb: np.ndarray, mask: np.ndarray, camera: Camera, thickness: float = 0.5, stride: int = 2):
+    def __init__(self, rgb: np.ndarray, mask: np.ndarray, camera: Camera, thickness: float = 0.8, stride: int = 2):
         self.camera = camera
         self.mask = np.asarray(mask, bool)
         d = ndimage.distance_transform_edt(self.mask)
@@ -109,7 +109,7 @@ def proxy_for(anchor: Anchor, options=None) -> ShapeProxy:
     if "shape_proxy" not in anchor.cache:
         mask = anchor.mask if anchor.mask is not None else anchor.image[..., 3] > 0.5
         anchor.cache["shape_proxy"] = ShapeProxy(anchor.rgb, mask, anchor.camera,
-                                                 getattr(options, "proxy_thickness", 0.5),
+                                                 getattr(options, "proxy_thickness", 0.8),
                                                  getattr(options, "proxy_stride", 2))
     return anchor.cache["shape_proxy"]
 

@@ -18,7 +18,7 @@ options:                     # options of the methods
   step_deg: 60.0              # `ours`: trajectory step, degrees (30, 60, 90, 120)
   random_views: 4             # `ours`: random views completed after the trajectory
   random_elevation_deg: [-30.0, 60.0] # `ours`: elevation range of random views
-  proxy_thickness: 0.5        # classical shape prior: depth of the inflated silhouette relative to a round cross-section
+  proxy_thickness: 0.8        # classical shape prior: depth of the inflated silhouette relative to a round cross-section
   proxy_stride: 2             # classical shape prior: pixels between proxy vertices
   poisson_depth: 9            # Screened Poisson octree depth
   poisson_iters: 8            # Screened Poisson solver iterations per level

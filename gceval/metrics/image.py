@@ -174,10 +174,46 @@ def ssim_map(a, b) -> np.ndarray:
     return num.transpose(0, 2, 1)  # (H, W, 3) view of the (H, 3, W) result
 
 
+def _content_box(a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(r0, r1, c0, c1): the rows and columns that hold anything but one colour both images share at their top-left
+    corner (the background of a composited render), or None when the corners differ."""
+    c = a[0, 0]
+    if not np.array_equal(c, b[0, 0]):
+        return None
+    content = np.any(a != c, axis=2) | np.any(b != c, axis=2)
+    rows, cols = np.nonzero(content.any(axis=1))[0], np.nonzero(content.any(axis=0))[0]
+    if len(rows) == 0:
+        return 0, 0, 0, 0
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
 def ssim(a, b, mask=None) -> float:
-    """SSIM of two RGB images in [0, 1] (Wang et al. 2004, scikit-image paper settings; see module doc)."""
-    s = ssim_map(a, b)
+    """SSIM of two RGB images in [0, 1] (Wang et al. 2004, scikit-image paper settings; see module doc).
+
+    Where both images are one shared colour (the background around a garment), every 11x11 window is constant
+    and equal in both, so the SSIM map there is exactly 1: the map is computed only on the content's bounding box
+    grown by two window radii (whose outer ring is background in both images, so 'reflect' padding at the crop
+    sees what the full frame would), and the rest of the frame counts as 1."""
+    a, b = check_pair(a, b)
     r = SSIM_RADIUS
+    h, w = a.shape[:2]
+    box = _content_box(a, b) if mask is None else None
+    if box is not None:
+        r0, r1, c0, c1 = box
+        if r1 == r0:
+            return 1.0  # the same single colour
+        r0, c0 = max(r0 - 2 * r, 0), max(c0 - 2 * r, 0)
+        r1, c1 = min(r1 + 2 * r, h), min(c1 + 2 * r, w)
+        if (r1 - r0) * (c1 - c0) < 0.8 * h * w and min(r1 - r0, c1 - c0) >= 2 * r + 1:
+            s = ssim_map(a[r0:r1, c0:c1], b[r0:r1, c0:c1])
+            # frame pixels (the 5-px border cropped away, as scikit-image does) that the box covers
+            fr0, fr1, fc0, fc1 = max(r0, r), min(r1, h - r), max(c0, r), min(c1, w - r)
+            inner = s[fr0 - r0:fr1 - r0, fc0 - c0:fc1 - c0]
+            n = (h - 2 * r) * (w - 2 * r)
+            per_channel = [(inner[..., ch].sum() + (n - inner.shape[0] * inner.shape[1])) / n
+                           for ch in range(s.shape[2])]
+            return float(np.mean(per_channel))
+    s = ssim_map(a, b)
     crop = s[r:-r, r:-r]
     if mask is None:
         return float(np.mean([crop[..., c].mean() for c in range(crop.shape[2])]))
