@@ -74,6 +74,11 @@ def link_or_copy(src: str | os.PathLike, dst: str | os.PathLike) -> None:
     space), else a copy."""
     import shutil
 
+    try:
+        if os.path.samefile(src, dst):
+            return  # already a link to these bytes (rename() onto the same inode would do nothing, leaving the temp)
+    except OSError:
+        pass
     with atomic_path(dst) as tmp:
         try:
             os.unlink(tmp)

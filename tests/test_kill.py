@@ -71,7 +71,8 @@ def inputs(tmp_path_factory):
 
 def _check(out: Path, ref: Path, index_kind: str) -> None:
     a, b = _tree(out), _tree(ref)
-    assert a.keys() == b.keys(), sorted(set(a) ^ set(b))
+    assert a.keys() == b.keys(), {"only after the resume": sorted(set(a) - set(b)),
+                                  "only in the uninterrupted run": sorted(set(b) - set(a))}
     for k in a:
         assert a[k] == b[k], f"{k} differs after the resume"
     temps = [p for p in out.rglob(".*") if p.is_file()]
