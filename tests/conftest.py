@@ -41,6 +41,29 @@ def children(pid: int) -> list[int]:
     return out
 
 
+def tree_bytes(root: Path, meta_drop: tuple = ("timings",), skip: tuple = ()) -> dict[str, bytes]:
+    """Every file under ``root`` by relative path; ``meta.json`` without the fields in ``meta_drop`` (dotted keys
+    reach nested ones, e.g. ``source.given``), files named in ``skip`` left out."""
+    import json as _json
+
+    out = {}
+    for p in sorted(Path(root).rglob("*")):
+        if not p.is_file() or p.name in skip:
+            continue
+        data = p.read_bytes()
+        if p.name == "meta.json":
+            meta = _json.loads(data)
+            for k in meta_drop:
+                head, _, rest = k.partition(".")
+                if rest and isinstance(meta.get(head), dict):
+                    meta[head].pop(rest, None)
+                else:
+                    meta.pop(k, None)
+            data = _json.dumps(meta, sort_keys=True).encode()
+        out[str(p.relative_to(root))] = data
+    return out
+
+
 SMALL = {"resolution": 128, "spp": 4, "random_views": 2}
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ASSETS, require_shared
+from conftest import ASSETS, require_shared, tree_bytes
 from gcdata.identity import assign_ids, readable_id, sanitize
 
 TINY = {"resolution": 32, "spp": 1, "trajectories": ["zigzag", "random"], "random_views": 1}
@@ -39,18 +39,7 @@ def _garment(folder: Path, name: str = "mesh") -> Path:
 
 def _files(folder: Path) -> dict[str, bytes]:
     """Every file's bytes; meta.json without the fields that say how it was called (timings, the path as given)."""
-    out = {}
-    for p in sorted(folder.rglob("*")):
-        if not p.is_file():
-            continue
-        data = p.read_bytes()
-        if p.name == "meta.json":
-            meta = json.loads(data)
-            meta.pop("timings")
-            meta["source"].pop("given")
-            data = json.dumps(meta, sort_keys=True).encode()
-        out[str(p.relative_to(folder))] = data
-    return out
+    return tree_bytes(folder, ("timings", "source.given"))
 
 
 def test_same_bytes_alone_in_its_folder_and_in_a_shuffled_batch(tmp_path):

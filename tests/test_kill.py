@@ -13,26 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, tree_bytes
 
 FLAGS = ["--resolution", "40", "--spp", "2", "--random-views", "1", "--quiet"]
 
 
 def _tree(root: Path) -> dict[str, bytes]:
-    out = {}
-    for p in sorted(root.rglob("*")):
-        if not p.is_file():
-            continue
-        data = p.read_bytes()
-        if p.name == "meta.json":
-            meta = json.loads(data)
-            meta.pop("timings", None)
-            meta.pop("seconds", None)
-            data = json.dumps(meta, sort_keys=True).encode()
-        if p.name == "index.json":  # derived; compared through the asset list below
-            continue
-        out[str(p.relative_to(root))] = data
-    return out
+    """Every file but the derived index (compared through its asset list); meta.json without timings."""
+    return tree_bytes(root, ("timings", "seconds"), skip=("index.json",))
 
 
 def _cli(*args) -> list[str]:

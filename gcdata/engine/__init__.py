@@ -15,6 +15,7 @@ A Ray backend (issue: scale out) plugs in beside :mod:`.local` with the same Tas
 """
 from __future__ import annotations
 
+import abc
 import os
 import sys
 import time
@@ -54,7 +55,7 @@ class EngineOptions:
             raise ValueError(f"key 'worker_max_jobs': must be >= 0, got {self.worker_max_jobs}")
 
 
-class Task:
+class Task(abc.ABC):
     """How to do one kind of job. Subclasses must be picklable (they are sent to worker processes)."""
 
     verb = "done"  # 'rendered', 'simulated', 'evaluated'
@@ -68,9 +69,9 @@ class Task:
         May raise :class:`GcdataError` (e.g. a collision): the job then fails with that reason, untouched."""
         return None
 
+    @abc.abstractmethod
     def run(self, job: Job, progress: Callable[[int], None]) -> dict:
         """Do the job; return its result (JSON-able; a ``warnings`` list is collected into the summary)."""
-        raise NotImplementedError
 
     def setup_worker(self, threads: int) -> None:
         """Called once in each worker process (e.g. to size thread pools)."""

@@ -21,6 +21,7 @@ entry-point group ``gceval.image_completers``; likewise ``gceval.depth_completer
 """
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,17 +60,17 @@ class Anchor:
         return self.image[..., :3]
 
 
-class DepthEstimator:
+class DepthEstimator(abc.ABC):
     """I_0 -> D_0: the z-depth of the input view's garment pixels."""
 
     uses_ground_truth = False
 
+    @abc.abstractmethod
     def estimate(self, anchor: Anchor) -> tuple[np.ndarray, np.ndarray]:
         """(depth (H,W) float32 z-depth, mask (H,W) bool where it is defined)."""
-        raise NotImplementedError
 
 
-class ImageCompleter:
+class ImageCompleter(abc.ABC):
     """f_img(I'_i, I_0, R_i, T_i) -> I_i."""
 
     uses_ground_truth = False
@@ -77,12 +78,12 @@ class ImageCompleter:
     def begin(self, anchor: Anchor) -> None:
         self.anchor = anchor
 
+    @abc.abstractmethod
     def complete_image(self, step: StepInput) -> tuple[np.ndarray, np.ndarray]:
         """(rgb (H,W,3) stored sRGB in [0, 1], mask (H,W) bool: the garment in view i)."""
-        raise NotImplementedError
 
 
-class DepthCompleter:
+class DepthCompleter(abc.ABC):
     """f_depth(D'_i, I_i) -> D_i."""
 
     uses_ground_truth = False
@@ -90,9 +91,9 @@ class DepthCompleter:
     def begin(self, anchor: Anchor) -> None:
         self.anchor = anchor
 
+    @abc.abstractmethod
     def complete_depth(self, step: StepInput, rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Depth (H,W) z-depth of view i wherever ``mask`` (from the image completer) is set."""
-        raise NotImplementedError
 
 
 class CompletionPipeline:

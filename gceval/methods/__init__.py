@@ -18,6 +18,7 @@ and ``gceval run --method mypkg.module:MyMethod`` runs any class directly. A met
 """
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -67,7 +68,7 @@ class Reconstruction:
     info: dict = field(default_factory=dict)  # anything the method wants recorded (completers used, timings)
 
 
-class Method:
+class Method(abc.ABC):
     """Base class of benchmark methods (see the module docstring)."""
 
     uses_ground_truth = False  # True only for upper bounds that look at the ground truth (the oracle)
@@ -76,8 +77,9 @@ class Method:
     def __init__(self, options=None):
         self.options = options
 
+    @abc.abstractmethod
     def reconstruct(self, inp: MethodInput) -> Reconstruction:
-        raise NotImplementedError(f"{type(self).__name__}.reconstruct")
+        """The coloured reconstruction of ``inp``'s garment."""
 
     def can_synthesize(self, inp: MethodInput) -> bool:
         """Whether :meth:`synthesize` gives this asset's novel views (default: the class's ``synthesizes``)."""
@@ -85,7 +87,7 @@ class Method:
 
     def synthesize(self, inp: MethodInput, cameras: list[Camera]) -> list[np.ndarray]:
         """One (H,W,4) float image per camera (stored sRGB, straight alpha), after :meth:`reconstruct`."""
-        raise NotImplementedError(f"{type(self).__name__}.synthesize")
+        raise TypeError(f"{type(self).__name__} does not synthesize novel views (synthesizes = False)")
 
     def describe(self) -> dict:
         """What the results record about this method's configuration."""
