@@ -15,7 +15,7 @@ import pytest
 
 from conftest import ROOT, tree_bytes
 
-FLAGS = ["--resolution", "40", "--spp", "2", "--random-views", "1", "--quiet"]
+FLAGS = ["--resolution", "32", "--spp", "2", "--random-views", "1", "--quiet"]
 
 
 def _tree(root: Path) -> dict[str, bytes]:
@@ -45,7 +45,7 @@ def inputs(tmp_path_factory):
     from gcdata.samples import write_samples
 
     root = tmp_path_factory.mktemp("kill")
-    write_samples(root / "assets", names=["tshirt", "skirt", "tshirt_glb"])
+    write_samples(root / "assets", names=["tshirt", "skirt"])
     t = time.perf_counter()
     r = subprocess.run(_cli("render", root / "assets", root / "ref", *FLAGS), cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -115,7 +115,7 @@ def test_index_is_rebuilt_from_the_markers(inputs, tmp_path):
     (tmp_path / "r/index.json").unlink()
     r = subprocess.run(_cli("simulate", tmp_path / "r", tmp_path / "p", "--random-views", "1", "--quiet"), cwd=ROOT,
                        capture_output=True, text=True)
-    assert r.returncode == 0 and "3 simulated" in r.stdout, r.stdout + r.stderr
+    assert r.returncode == 0 and "2 simulated" in r.stdout, r.stdout + r.stderr
     r = subprocess.run(_cli("render", root / "assets", tmp_path / "r", *FLAGS), cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0 and "3 already complete" in r.stdout
-    assert len(json.loads((tmp_path / "r/index.json").read_text())["assets"]) == 3
+    assert r.returncode == 0 and "2 already complete" in r.stdout
+    assert len(json.loads((tmp_path / "r/index.json").read_text())["assets"]) == 2

@@ -5,6 +5,10 @@ Dr.Jit 1.5 aborts the whole process (``LLVM ERROR: Cannot select ... fmaximum``)
 default LLVM 15, so every candidate is probed in a *subprocess* that renders a tiny scene; the caller's process only
 ever sets a variant that rendered there. For LLVM the probe tries drjit's default library first, then installed
 ``libLLVM`` versions from newest to oldest, and sets ``DRJIT_LIBLLVM_PATH`` to the one that works.
+
+The outcome of an ``auto`` probe is cached per machine, interpreter and Mitsuba/Dr.Jit version
+(``$GCDATA_CACHE_DIR`` or ``~/.cache/gcdata``, file ``variant.json``), so a command does not spend two seconds
+probing again; a cached LLVM library that has disappeared makes it probe anew.
 """
 from __future__ import annotations
 
@@ -85,6 +89,9 @@ def choose_variant(requested: str = "auto") -> str:
         mi.set_variant(requested)
         _chosen = requested
         return requested
+    cached = _read_cache()
+    if cached is not None:
+        return adopt(cached)
     available = set(mi.variants())
     if "cuda_ad_rgb" in available and _probe("cuda_ad_rgb"):
         _chosen = "cuda_ad_rgb"
@@ -94,7 +101,54 @@ def choose_variant(requested: str = "auto") -> str:
         warnings.warn(f"Mitsuba falls back to scalar_rgb, which is much slower: {FAST_INSTALL_HINT}", RuntimeWarning, stacklevel=2)
         _chosen = "scalar_rgb"
     mi.set_variant(_chosen)
+    _write_cache(probed_state())
     return _chosen
+
+
+def _cache_file():
+    from pathlib import Path
+
+    root = os.environ.get("GCDATA_CACHE_DIR") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
+                                                              os.path.expanduser("~/.cache"), "gcdata")
+    return Path(root) / "variant.json"
+
+
+def _cache_key() -> dict:
+    import platform
+
+    import drjit
+    import mitsuba
+
+    return {"mitsuba": mitsuba.__version__, "drjit": drjit.__version__, "python": sys.executable,
+            "host": platform.node()}
+
+
+def _read_cache() -> dict | None:
+    import json
+
+    import mitsuba as mi
+
+    try:
+        data = json.loads(_cache_file().read_text())
+    except (OSError, ValueError):
+        return None
+    state = data.get("state") or {}
+    lib = state.get("DRJIT_LIBLLVM_PATH")
+    if data.get("key") != _cache_key() or state.get("variant") not in mi.variants() or (lib and not os.path.isfile(lib)):
+        return None
+    return state
+
+
+def _write_cache(state: dict) -> None:
+    import json
+
+    from ..imageio import write_text_atomic
+    from ..errors import OutputError
+
+    try:
+        write_text_atomic(_cache_file(), json.dumps({"key": _cache_key(), "state": state}, indent=1))
+    except OutputError:
+        pass  # a read-only home: probe again next time
 
 
 def probed_state() -> dict:
