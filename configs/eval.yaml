@@ -5,6 +5,7 @@ method: ours                  # method name (`gceval methods` lists them) or mod
 name: null                    # results folder name under OUT (default: from the method and its options)
 assets: null                  # folder of garment files; default: the embedded sample garments
 data: null                    # a protocol render made earlier (instead of --assets)
+split: auto                   # assets evaluated: auto = the test split of the --data/--assets folder's splits.json when it has one, else all; a splits.json path (its test split); none
 out: results                  # results folder
 force: false                  # re-evaluate assets whose results are complete
 seed: 0                       # seeds the methods' random choices and the metric samples

@@ -68,6 +68,23 @@ def cmd_simulate(args, cfg: SimulateConfig) -> int:
     return 0 if summary.ok else 1
 
 
+from .splits import SplitConfig  # noqa: E402  (dataclass only)
+
+
+@cli.command("split", "write DATASET/splits.json: a seeded train/val/test split by asset (once; kept after)",
+             config=SplitConfig, arguments=lambda p: p.add_argument(
+                 "dataset", type=Path, help="output folder of `gcdata render` (or `gcdata simulate`)"))
+def cmd_split(args, cfg: SplitConfig) -> int:
+    from .splits import write_dataset_splits
+
+    existed = (args.dataset / "splits.json").is_file() and not cfg.force
+    path, doc = write_dataset_splits(args.dataset, cfg)
+    counts = ", ".join(f"{n} {len(v)}" for n, v in doc["splits"].items())
+    print(f"{path}: {'kept (exists; --force draws again)' if existed else 'written'}: {counts} "
+          f"(seed {doc['seed']})")
+    return 0
+
+
 def _preview_args(p) -> None:
     p.add_argument("pair_dir", type=Path, help="PAIRS/ASSET folder written by `gcdata simulate`")
     p.add_argument("--out", type=Path, default=None, help="PNG path (default: PAIR_DIR/preview.png)")

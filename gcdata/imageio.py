@@ -182,6 +182,11 @@ def read_png(path: str | os.PathLike) -> np.ndarray:
         raise ImageReadError(f"{path}: not a readable image ({e})") from None
 
 
+# The colours transparent pixels are composited over, by name: PairDataset and gceval's image metrics share them,
+# so training inputs and scored images agree (stored sRGB values in [0, 1]).
+BACKGROUNDS = {"white": (1.0, 1.0, 1.0), "black": (0.0, 0.0, 0.0)}
+
+
 def read_rgb_float(path: str | os.PathLike, background: float | tuple = 1.0, with_alpha: bool = False):
     """Read an 8-bit image as float RGB in [0, 1] (sRGB values as stored), alpha composited over ``background``.
 

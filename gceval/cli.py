@@ -30,28 +30,6 @@ def _jsonable(x):
 
 
 # -- image-metrics ---------------------------------------------------------------------------------------------
-def _read_image(path: str, background) -> np.ndarray:
-    from gcdata.imageio import read_rgb_float
-
-    p = Path(path)
-    if p.suffix.lower() == ".npy":
-        try:
-            a = np.load(p, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise CLIError(f"{p}: not a readable .npy array ({e})") from None
-        return a
-    return read_rgb_float(p, background=background)
-
-
-def _read_mask(path: str) -> np.ndarray:
-    from gcdata.imageio import read_png
-
-    m = read_png(path)
-    if m.ndim == 3:
-        m = m[..., 3] if m.shape[2] == 4 else m.mean(axis=2)
-    return m.astype(np.float64) / 255.0 > 0.5
-
-
 def _image_metrics_args(p) -> None:
     p.add_argument("a", help="predicted image (PNG/JPEG, or .npy float (H,W,3) in [0,1])")
     p.add_argument("b", help="reference image")
@@ -64,14 +42,10 @@ def _image_metrics_args(p) -> None:
 @cli.command("image-metrics", "PSNR, SSIM and LPIPS of two images (PNG, or .npy float (H,W,3) in [0,1])",
              arguments=_image_metrics_args)
 def cmd_image_metrics(args, cfg) -> int:
-    from gceval.metrics import BACKGROUNDS, image_metrics
+    from gceval.metrics import image_metrics
 
-    bg = BACKGROUNDS[args.background]
-    a = _read_image(args.a, bg)
-    b = _read_image(args.b, bg)
-    mask = _read_mask(args.mask) if args.mask else None
     try:
-        res = image_metrics(a, b, mask=mask, background=args.background, names=(args.a, args.b))
+        res = image_metrics(args.a, args.b, mask=args.mask, background=args.background)
     except ValueError as e:
         msg = str(e)
         if msg.startswith("mask:") and args.mask:
@@ -86,28 +60,11 @@ def cmd_image_metrics(args, cfg) -> int:
 
 
 # -- chamfer ---------------------------------------------------------------------------------------------------
-def _load_geometry(path: str, need_mesh: bool):
-    """A (vertices, faces) tuple from any mesh the toolkit's asset loader reads (OBJ/GLB/PLY/USD...), or, for the
-    prediction, a point cloud (N,3) (PLY without faces, NPY, XYZ) -- both through :mod:`gcdata.exchange`."""
-    from gcdata.errors import AssetError, PointCloudWithoutFaces
-    from gcdata.exchange import SUPPORTED_SUFFIXES, load_asset, load_point_cloud
-
-    p = Path(path)
-    if p.suffix.lower() in SUPPORTED_SUFFIXES:
-        try:
-            v, f, _ = load_asset(p).merged()
-            return v, f
-        except PointCloudWithoutFaces:
-            if need_mesh:
-                raise CLIError(f"{p}: the ground truth must be a mesh with faces, got a point cloud") from None
-    elif need_mesh:
-        raise AssetError(f"{p}: the ground truth must be a mesh ({', '.join(SUPPORTED_SUFFIXES)})")
-    return load_point_cloud(p)
-
-
 def _chamfer_args(p) -> None:
-    p.add_argument("pred", help="predicted point cloud (PLY/XYZ/NPY) or mesh (OBJ/PLY/GLB)")
-    p.add_argument("gt", help="ground-truth mesh")
+    p.add_argument("pred", help="predicted point cloud (PLY/XYZ/NPY) or mesh (OBJ/PLY/GLB), or a `gceval run` / "
+                                "pairs asset folder")
+    p.add_argument("gt", help="ground-truth mesh file, or a rendered asset folder (its mesh.glb: the normalised "
+                              "frame of the toolkit's outputs)")
     p.add_argument("--samples", type=int, default=100_000, help="surface samples (default 100000)")
     p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     p.add_argument("--threshold", type=float, default=0.01, help="F-score threshold (default 0.01)")
@@ -117,17 +74,17 @@ def _chamfer_args(p) -> None:
 @cli.command("chamfer", "point-to-mesh Chamfer distance and F-score of a prediction against a GT mesh",
              arguments=_chamfer_args)
 def cmd_chamfer(args, cfg) -> int:
-    from gceval.metrics import chamfer
+    from gceval.metrics import FrameMismatch, chamfer
 
     if args.samples <= 0:
         raise CLIError(f"--samples must be positive, got {args.samples}")
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         raise CLIError(f"--threshold must be a positive number, got {args.threshold}")
-    pred = _load_geometry(args.pred, need_mesh=False)
-    gt = _load_geometry(args.gt, need_mesh=True)
     try:
-        res = chamfer(pred, gt, samples=args.samples, rng=np.random.default_rng(args.seed),
+        res = chamfer(args.pred, args.gt, samples=args.samples, rng=np.random.default_rng(args.seed),
                       threshold=args.threshold)
+    except FrameMismatch as e:
+        raise CLIError(str(e)) from None
     except ValueError as e:
         raise CLIError(f"{args.pred} vs {args.gt}: {e}") from None
     res["seed"] = args.seed

@@ -88,6 +88,8 @@ class EvalConfig(EngineOptions):
     name: str | None = key(None, help="results folder name under OUT (default: from the method and its options)")
     assets: str | None = key(None, help="folder of garment files; default: the embedded sample garments")
     data: str | None = key(None, help="a protocol render made earlier (instead of --assets)")
+    split: str = key("auto", help="assets evaluated: auto = the test split of the --data/--assets folder's "
+                                  "splits.json when it has one, else all; a splits.json path (its test split); none")
     out: str = key("results", help="results folder")
     force: bool = key(False, help="re-evaluate assets whose results are complete")
     seed: int = key(0, help="seeds the methods' random choices and the metric samples")

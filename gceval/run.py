@@ -52,17 +52,46 @@ def protocol_mismatches(meta: dict, cfg: EvalConfig) -> list[str]:
     return out
 
 
+def split_file(cfg: EvalConfig) -> Path | None:
+    """The splits.json whose test assets are evaluated (``cfg.split``: auto, none or a path), or None for all."""
+    from gcdata.splits import SPLITS_FILE
+
+    if cfg.split == "none":
+        return None
+    if cfg.split == "auto":
+        folder = cfg.data or cfg.assets
+        found = Path(folder) / SPLITS_FILE if folder else None
+        return found if found is not None and found.is_file() else None
+    p = Path(cfg.split)
+    if not p.is_file():
+        raise ConfigError(f"key 'split': {p}: file not found (a splits.json from `gcdata split`, auto or none)")
+    return p
+
+
 def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, list[str], dict[str, str]]:
-    """The protocol render folder, the ids of the assets to evaluate, and the assets that could not be rendered."""
+    """The protocol render folder, the ids of the assets to evaluate, and the assets that could not be rendered.
+    With a split (:func:`split_file`) only its test assets; one that is not among the inputs fails by name."""
     from gcdata.render import load_render_config, render_dataset
+    from gcdata.splits import split_assets
 
     out = Path(cfg.out)
+    splits = split_file(cfg)
+    test = set(split_assets(splits, "test")) if splits else None
+    if test is not None and not test:
+        raise ConfigError(f"{splits}: the test split is empty")
     if cfg.data:
         root = Path(cfg.data)
         render = RenderDir(root)
         render.check()
         ids = []
-        for a in render.complete_assets():
+        complete = render.complete_assets()
+        failed = {}
+        if test is not None:
+            have = {a.asset_id for a in complete}
+            failed = {aid: f"in the test split of {splits} but not a complete asset of {root}"
+                      for aid in sorted(test - have)}
+            complete = [a for a in complete if a.asset_id in test]
+        for a in complete:
             bad = protocol_mismatches(a.meta(), cfg)
             if bad:
                 raise ConfigError(f"{a.meta_path}: rendered under other conditions than the protocol: "
@@ -71,7 +100,7 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
             ids.append(a.asset_id)
         if not ids:
             raise LayoutError(f"{root}: no complete asset to evaluate")
-        return root, ids, {}
+        return root, ids, failed
     if cfg.assets:
         assets = Path(cfg.assets)
     else:
@@ -81,8 +110,10 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
         write_samples(assets, seed=0)
     rcfg = load_render_config(None, {**cfg.protocol.render_settings(), "workers": cfg.workers,
                                      "worker_max_jobs": cfg.worker_max_jobs})
-    summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress)
+    summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress, only=test)
     failed = {k: f"ground truth not rendered: {v}" for k, v in summary.failed.items()}
+    for aid in sorted((test or set()) - set(summary.done + summary.skipped) - set(failed)):
+        failed[aid] = f"in the test split of {splits} but not among the assets of {assets}"
     return out / GT_FOLDER, sorted(summary.done + summary.skipped), failed
 
 
@@ -148,6 +179,15 @@ def protocol_views_table() -> dict:
             "reconstruction": table("eval12", EVAL12_ANGLES), "nvs": table("eval6", EVAL6_ANGLES)}
 
 
+def _split_record(cfg: EvalConfig) -> dict | None:
+    import hashlib
+
+    p = split_file(cfg)
+    if p is None:
+        return None
+    return {"file": str(p.resolve()), "sha256": hashlib.sha256(p.read_bytes()).hexdigest(), "split": "test"}
+
+
 def _mean(values) -> float | None:
     vals = [v for v in values if v is not None]
     return float(np.mean(vals)) if vals else None
@@ -184,7 +224,8 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
                                                       "values means over assets"}},
         "toolkit": {"gceval": __version__, "gcdata": gcdata_version, **versions(),
                     "platform": platform.platform()},
-        "inputs": {"ground_truth": str(Path(gt_root).resolve()), "assets": {k: r.get("inputs") for k, r in done.items()}},
+        "inputs": {"ground_truth": str(Path(gt_root).resolve()), "split": _split_record(cfg),
+                   "assets": {k: r.get("inputs") for k, r in done.items()}},
         "reconstruction": {k: _mean(r["reconstruction"].get(k) for r in done.values()) for k in recon_keys},
         "nvs": {k: _mean(r["nvs"].get(k) for r in done.values()) for k in nvs_keys},
         "assets": {k: {"status": "complete", "reconstruction": r["reconstruction"], "nvs": r["nvs"],

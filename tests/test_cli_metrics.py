@@ -102,3 +102,29 @@ def test_chamfer_cli_errors(geo, capsys):
     (geo / "junk.obj").write_text("this is not an obj\x00\x01")
     assert main(["chamfer", str(geo / "pts.npy"), str(geo / "junk.obj")]) != 0
     assert "junk.obj" in _err(capsys)
+
+
+def test_library_calls_take_paths(imgs, geo):
+    """The Python functions read files as the CLI does: the same figures as with arrays, errors naming the file."""
+    from gcdata.imageio import read_rgb_float
+    from gceval.metrics import FrameMismatch, chamfer, image_metrics
+
+    by_path = image_metrics(imgs / "a.png", str(imgs / "b.png"))
+    by_array = image_metrics(read_rgb_float(imgs / "a.png"), read_rgb_float(imgs / "b.png"))
+    assert {k: by_path[k] for k in ("psnr", "ssim", "lpips")} == {k: by_array[k] for k in ("psnr", "ssim", "lpips")}
+    with pytest.raises(Exception, match="nothere.png"):
+        image_metrics(imgs / "nothere.png", imgs / "b.png")
+    m = trimesh.load(geo / "gt.obj")
+    a = chamfer(geo / "pts.npy", geo / "gt.obj", samples=3000, seed=1)
+    b = chamfer(np.load(geo / "pts.npy"), (m.vertices, m.faces), samples=3000, seed=1)
+    assert a["chamfer"] == pytest.approx(b["chamfer"], rel=1e-12)
+    # frames that cannot agree: a copy in centimetres, a copy moved away
+    np.save(geo / "cm.npy", np.load(geo / "pts.npy") * 100.0)
+    np.save(geo / "moved.npy", np.load(geo / "pts.npy") + 5.0)
+    for name in ("cm.npy", "moved.npy"):
+        with pytest.raises(FrameMismatch, match=name):
+            chamfer(geo / name, geo / "gt.obj", samples=1000)
+    # a partial prediction in the right frame is scored, not refused
+    half = np.load(geo / "pts.npy")
+    np.save(geo / "half.npy", half[half[:, 2] > 0])
+    assert chamfer(geo / "half.npy", geo / "gt.obj", samples=1000)["pred_to_gt"] == pytest.approx(0.01, abs=1e-9)

@@ -186,3 +186,26 @@ def test_workers_give_the_same_numbers(results, capsys):
     assert rc == 0, text
     a, b = _summary(results, "mirror"), _summary(results, "mirror-w2")
     assert a["reconstruction"] == b["reconstruction"] and a["nvs"] == b["nvs"]
+
+
+def test_test_split_is_the_default_asset_set(results, tmp_path, capsys):
+    """A protocol render with a splits.json: `gceval run --data` evaluates its test assets only (recorded in the
+    summary); `--split none` evaluates all; a test asset that is missing fails by name."""
+    from gcdata.cli import main as gcdata_main
+
+    gt = tmp_path / "gt"
+    shutil.copytree(results / "ground_truth", gt)
+    assert gcdata_main(["split", str(gt), "--test", "0.5", "--val", "0", "--seed", "1"]) == 0
+    test = json.loads((gt / "splits.json").read_text())["splits"]["test"]
+    assert len(test) == 1
+    rc, _ = _run(tmp_path / "r", "--method", "mirror", "--data", gt)
+    s = _summary(tmp_path / "r", "mirror")
+    assert rc == 0 and sorted(s["assets"]) == test and s["inputs"]["split"]["split"] == "test"
+    assert len(s["inputs"]["split"]["sha256"]) == 64
+    rc, _ = _run(tmp_path / "r", "--method", "mirror", "--data", gt, "--split", "none", "--name", "all")
+    assert rc == 0 and sorted(_summary(tmp_path / "r", "all")["assets"]) == ASSETS_EVAL
+    doc = json.loads((gt / "splits.json").read_text())
+    doc["splits"]["test"].append("not_rendered")
+    (gt / "splits.json").write_text(json.dumps(doc))
+    rc, text = _run(tmp_path / "r", "--method", "mirror", "--data", gt, "--name", "missing", capsys=capsys)
+    assert rc == 1 and "not_rendered" in text and "in the test split" in text, text

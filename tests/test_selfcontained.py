@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from conftest import ASSETS, ROOT, require_shared
 
@@ -30,6 +31,19 @@ def test_render_folder_moved_and_simulated_elsewhere(tmp_path):
     # reference: simulate from the checkout
     r = _cli("simulate", tmp_path / "render", tmp_path / "pairs_here", "--report-samples", "5000", "--quiet", cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
+    # gceval chamfer in one frame: the pairs cloud against the render folder (its normalised mesh.glb) agrees with
+    # the simulator's report; against the source file (file frame) it is refused, not silently 100x off
+    cloud = tmp_path / "pairs_here/female_sportsuit01/pointcloud.ply"
+    g = subprocess.run([sys.executable, "-m", "gceval.cli", "chamfer", cloud, tmp_path / "render/female_sportsuit01",
+                        "--samples", "5000", "--json"], capture_output=True, text=True)
+    assert g.returncode == 0, g.stderr
+    report = json.loads((tmp_path / "pairs_here/female_sportsuit01/meta.json").read_text())["cloud_report"]
+    assert json.loads(g.stdout)["pred_to_gt"] == pytest.approx(report["pred_to_gt"], rel=1e-4)
+    g = subprocess.run([sys.executable, "-m", "gceval.cli", "chamfer", cloud, src / "female_sportsuit01.obj"],
+                       capture_output=True, text=True)
+    print("file-frame GT:", g.stderr.strip())
+    assert g.returncode != 0 and "female_sportsuit01.obj" in g.stderr and "frame" in g.stderr
+    assert len(g.stderr.strip().splitlines()) == 1
     # move the render away, remove the source asset, simulate from an unrelated directory
     shutil.move(tmp_path / "render", tmp_path / "moved" / "render")
     shutil.rmtree(tmp_path / "assets")

@@ -6,7 +6,8 @@ can be copied alone to a training machine.
 
     PAIRS/
       index.jsonl                       derived: the pairs.jsonl lines of every complete asset (paths relative
-                                        to PAIRS/), rebuilt by every run
+                                        to PAIRS/; R, T, K and both c2w as in pose.json), rebuilt by every run
+      splits.json                       the render's train/val/test split, when it has one (gcdata.splits)
       ASSET/
         anchor/rgb.png, depth.exr, mask.png   the anchor view I_0 (render bytes)
         step_NN_VIEW/warped_rgb.png     RGBA: warped colour (stored sRGB), alpha = known mask

@@ -298,15 +298,19 @@ class RenderTask(Task):
             self.index.update(job.key, job.label, result, failure)
 
 
-def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_progress: bool = True) -> BatchSummary:
-    """Render every asset under ``inputs`` into ``out_dir``; failures are collected, never raised (a variant that
-    does not work here, or an output folder that cannot be made, is a GcdataError before any asset is touched)."""
+def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_progress: bool = True,
+                   only: set[str] | None = None) -> BatchSummary:
+    """Render every asset under ``inputs`` (or those whose id is in ``only``) into ``out_dir``; failures are
+    collected, never raised (a variant that does not work here, or an output folder that cannot be made, is a
+    GcdataError before any asset is touched)."""
     from ..imageio import ensure_dir
     from .variant import choose_variant, probed_state
 
     out_dir = Path(out_dir)
     summary = BatchSummary(out_dir, "rendered")
     jobs, failed = collect_jobs(list(inputs))
+    if only is not None:
+        jobs = [j for j in jobs if j.key in only]  # input errors (an unreadable folder) stay reported
     summary.failed.update(failed)
     if not jobs:
         if not failed:

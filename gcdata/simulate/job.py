@@ -8,11 +8,12 @@ from typing import ClassVar
 from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
 from ..engine import BatchSummary, EngineOptions, Job, Task, run_batch
 from ..errors import LayoutError
-from ..imageio import ensure_dir, sweep_temp_files
+from ..imageio import ensure_dir, sweep_temp_files, write_bytes_atomic
 from ..layout import read_json
 from ..layout.pairs import PairsDir
 from ..layout.render import AssetDir, RenderDir
 from ..progressive import ProgressiveConfig
+from ..splits import SPLITS_FILE, read_splits
 from .recon import render_identity, simulate_asset
 
 TASKS = ("recon",)
@@ -116,6 +117,10 @@ def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_
                     summary.failed[aid] = f"render failed: {entry.get('reason', 'unknown')}"
         except LayoutError:
             pass
+    splits = Path(render_dir) / SPLITS_FILE
+    if splits.is_file():  # the pairs folder carries the render's split (self-contained; PairDataset reads it)
+        read_splits(splits)
+        write_bytes_atomic(Path(out_dir) / SPLITS_FILE, splits.read_bytes())
     jobs = [Job(a.asset_id, str(a.root), (str(a.root),)) for a in complete]
     summary = run_batch(jobs, task, cfg, Path(out_dir), show_progress, summary)
     task.pairs.write_index()

@@ -97,10 +97,11 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
     def record(rec) -> tuple[dict, dict]:
         """Write one step's pair files and score it (runs on the writer thread, beside the next step)."""
         w = rec.warped
+        cameras = {"K": rec.view.camera.intrinsics.K.tolist(), "anchor_c2w_opencv": anchor.camera.c2w.tolist(),
+                   "target_c2w_opencv": rec.view.camera.c2w.tolist()}
         rel = out.write_step(rec.index, rec.view.name, w.rgb, w.depth, w.mask, {
             "R": rec.R.tolist(), "T": rec.T.tolist(), "convention": "x_target = R @ x_anchor + T (OpenCV camera axes)",
-            "anchor_c2w_opencv": anchor.camera.c2w.tolist(), "target_c2w_opencv": rec.view.camera.c2w.tolist(),
-            "K": rec.view.camera.intrinsics.K.tolist()}, render, by_name[rec.view.name].files)
+            **cameras}, render, by_name[rec.view.name].files)
         known = int(w.mask.sum())
         score = consistency(rec.target.rgb, w.rgb, w.mask) if known else None
         d_ok = float(np.mean(np.abs(w.depth[w.mask] - rec.target.depth[w.mask]) < 1e-3)) if known else None
@@ -113,7 +114,7 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
                       "points_after": rec.points_after}
         line = {"asset": render.asset_id, "task": cfg.task, "step": rec.index, "view": rec.view.name,
                 **rel, **anchor_paths, "known_pixels": known, "anchor_view": anchor.name,
-                "R": rec.R.tolist(), "T": rec.T.tolist(), "cvcs": score}
+                "R": rec.R.tolist(), "T": rec.T.tolist(), **cameras, "cvcs": score}
         return step_stats, line
 
     # PNG/EXR encoding and scoring release the GIL: one writer thread overlaps them with the next step's warp

@@ -6,10 +6,11 @@ from .chamfer import CHAMFER_CONVENTION, MeshDistance, chamfer, point_to_mesh_di
 from .image import PSNR_CONVENTION, SSIM_CONVENTION, check_mask, check_pair, psnr, ssim
 from .cvcs import CVCS_CONVENTION, cross_view_consistency, cvcs
 from .lpips import LPIPS, LPIPS_CONVENTION, LPIPSWeightsError
+from .inputs import FrameMismatch, is_path, read_image, read_mask
 
 _LPIPS = None
 
-BACKGROUNDS = {"white": (1.0, 1.0, 1.0), "black": (0.0, 0.0, 0.0)}
+from gcdata.imageio import BACKGROUNDS  # one background convention for training data and scoring
 
 
 def default_lpips() -> LPIPS:
@@ -23,7 +24,15 @@ def default_lpips() -> LPIPS:
 def image_metrics(a, b, mask=None, background: str = "white", metrics=("psnr", "ssim", "lpips"),
                   lpips_model: LPIPS | None = None, names=("a", "b")) -> dict:
     """PSNR, SSIM and LPIPS of one image pair (float (H, W, 3) in [0, 1], already composited over ``background``,
-    which is recorded), optionally over a boolean mask (H, W). Returns the values and the options used."""
+    which is recorded), optionally over a boolean mask (H, W). Each of ``a``, ``b`` and ``mask`` may also be a path
+    (PNG/JPEG composited over ``background``, or .npy; a mask PNG). Returns the values and the options used."""
+    if background not in BACKGROUNDS:
+        raise ValueError(f"background must be one of {sorted(BACKGROUNDS)}, got {background!r}")
+    if is_path(a) or is_path(b):
+        names = (str(a) if is_path(a) else names[0], str(b) if is_path(b) else names[1])
+    a = read_image(a, BACKGROUNDS[background]) if is_path(a) else a
+    b = read_image(b, BACKGROUNDS[background]) if is_path(b) else b
+    mask = read_mask(mask) if is_path(mask) else mask
     a, b = check_pair(a, b, names)
     m = None if mask is None else check_mask(mask, a.shape)
     out = {}
@@ -48,5 +57,5 @@ def image_metrics(a, b, mask=None, background: str = "white", metrics=("psnr", "
 __all__ = [
     "psnr", "ssim", "LPIPS", "LPIPSWeightsError", "default_lpips", "image_metrics", "chamfer",
     "point_to_mesh_distance", "sample_surface", "MeshDistance", "BACKGROUNDS", "CHAMFER_CONVENTION",
-    "cvcs", "cross_view_consistency", "CVCS_CONVENTION",
+    "cvcs", "cross_view_consistency", "CVCS_CONVENTION", "FrameMismatch",
 ]

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcdata.geometry import (MeshDistance, point_to_mesh_distance, point_triangle_distance2, sample_surface,
-                             surface_distances)
+from gcdata.geometry import (MeshDistance, check_mesh, check_points, is_mesh, point_to_mesh_distance,
+                             point_triangle_distance2, sample_surface, surface_distances)
 
 __all__ = ["CHAMFER_CONVENTION", "chamfer", "fscore", "MeshDistance", "point_to_mesh_distance",
            "point_triangle_distance2", "sample_surface"]
@@ -35,11 +35,27 @@ def fscore(precision: float, recall: float) -> float:
 
 
 def chamfer(pred, gt_mesh, samples: int = 100_000, rng: np.random.Generator | None = None, threshold: float = 0.01,
-            seed: int | None = None) -> dict:
+            seed: int | None = None, check_frames: bool | None = None) -> dict:
     """Chamfer distance and F-score of a prediction (points (N,3), or a mesh) against a ground-truth mesh.
 
-    ``rng`` (a numpy Generator) draws the surface samples; if None, ``np.random.default_rng(seed)`` with ``seed``
-    (default 0) is used. The seed, when known, is recorded in the result."""
+    Either may be a path (:mod:`gceval.metrics.inputs`: a point cloud or mesh file, a results or pairs folder for
+    the prediction, a rendered asset folder for the ground truth in the normalised frame). With ``check_frames``
+    (default: when a path is given) inputs whose bounding boxes cannot share a frame raise
+    :class:`~gceval.metrics.inputs.FrameMismatch`. ``rng`` (a numpy Generator) draws the surface samples; if None,
+    ``np.random.default_rng(seed)`` with ``seed`` (default 0) is used. The seed, when known, is recorded."""
+    from .inputs import check_same_frame, is_path, load_ground_truth_mesh, load_prediction
+
+    if check_frames is None:
+        check_frames = is_path(pred) or is_path(gt_mesh)
+    names = (str(pred) if is_path(pred) else "prediction", str(gt_mesh) if is_path(gt_mesh) else "ground truth")
+    if is_path(pred):
+        pred = load_prediction(pred)
+    if is_path(gt_mesh):
+        gt_mesh = load_ground_truth_mesh(gt_mesh)
+    if check_frames:
+        gv, _ = check_mesh(gt_mesh)
+        pv = check_mesh(pred)[0] if is_mesh(pred) else check_points(pred, "predicted points")
+        check_same_frame(pv, gv, names)
     if rng is None:
         seed = 0 if seed is None else int(seed)
         rng = np.random.default_rng(seed)
