@@ -37,10 +37,12 @@ class ProtocolConfig:
             raise ValueError("keys 'protocol.resolution' (16..4096), 'protocol.spp', 'protocol.albedo_samples' (>= 1)")
 
     def render_settings(self) -> dict:
-        """The `gcdata render` keys of the protocol's ground truth (everything else at the render defaults)."""
+        """The `gcdata render` keys of the protocol's ground truth (everything else at the render defaults). Its
+        lighting is the uniform white environment, whatever the training renders use: the protocol's figures were
+        measured under it, and it does not favour a method that bakes one lighting into its colours."""
         return {"resolution": self.resolution, "spp": self.spp, "fov_deg": self.fov_deg,
                 "camera_distance": self.camera_distance, "trajectories": ["eval12", "eval6"], "random_views": 0,
-                "max_rotation_deg": 0.0}
+                "max_rotation_deg": 0.0, "lighting": "uniform", "random_lighting": False}
 
 
 @dataclass

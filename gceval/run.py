@@ -34,7 +34,8 @@ def protocol_mismatches(meta: dict, cfg: EvalConfig) -> list[str]:
     have = meta.get("settings", {})
     out = []
     for k, want in cfg.protocol.render_settings().items():
-        got = have.get(k)
+        # renders made before lighting was a setting were lit by the uniform environment
+        got = have.get(k, {"lighting": "uniform", "random_lighting": False}.get(k))
         if k == "trajectories":
             if not {"eval12", "eval6"} <= set(got or []):
                 out.append(f"trajectories: rendered {got}, protocol needs eval12 and eval6")

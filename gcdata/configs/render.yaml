@@ -16,7 +16,11 @@ target_extent: 1.0       # largest bounding-box extent after normalisation
 front_axis: "+z"         # the file's garment-front direction, turned to +Z
 integrator: direct       # direct (one bounce) or path
 max_depth: 3             # path only
-env_radiance: 1.0        # uniform white environment (hidden from the camera)
+lighting: sky            # sky (brighter from above + soft key light), uniform, or envmap (the file below)
+env_radiance: 1.0        # brightness: uniform radiance; the sky's brightest irradiance equals it; envmap scale
+envmap: null             # lighting envmap: EXR/HDR latitude-longitude map, +Y up
+envmap_rotation_deg: 0.0 # lighting envmap: turn about +Y, degrees
+random_lighting: false   # per-asset seeded key direction / brightness (augmentation), recorded in meta.json
 write_linear_exr: false
 variant: auto            # cuda_ad_rgb > llvm_ad_rgb > scalar_rgb, probed safely
 samples: false           # write the embedded sample garments into the input folder first

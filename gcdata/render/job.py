@@ -29,6 +29,7 @@ from ..normalize import normalization_matrix, random_rotation
 from ..seeding import asset_rng, asset_seed
 from ..trajectory import TRAJECTORIES, build_views, count_views
 from ..views import Rig
+from .lighting import LIGHTINGS, check_envmap, draw_lighting
 
 
 @dataclass
@@ -53,7 +54,14 @@ class RenderConfig(EngineOptions):
     front_axis: str = key("+z", help="the asset file's garment-front direction (turned to +Z): +z, -z, +x, -x")
     integrator: str = key("direct", help="'direct' (one bounce, fast) or 'path'")
     max_depth: int = key(3, help="path integrator only: longest path")
-    env_radiance: float = key(1.0, help="radiance of the uniform white environment light")
+    lighting: str = key("sky", help="sky (brighter from above, soft key light: shows shape), uniform (flat white "
+                                    "environment) or envmap (the file of key envmap); fixed in the world frame")
+    env_radiance: float = key(1.0, help="brightness: the uniform environment's radiance; the sky's brightest "
+                                        "irradiance equals it; the envmap's scale")
+    envmap: str | None = key(None, help="lighting envmap: an HDR environment map (EXR/HDR, latitude-longitude, +Y up)")
+    envmap_rotation_deg: float = key(0.0, help="lighting envmap: turn of the map about +Y, degrees")
+    random_lighting: bool = key(False, help="per-asset seeded lighting changes (key direction, brightness; a map's "
+                                            "turn), recorded in meta.json: augmentation")
     write_linear_exr: bool = key(False, help="also write linear RGBA EXR per view", flag="--linear-exr")
     variant: str = key("auto", help="Mitsuba variant; 'auto' probes cuda_ad_rgb > llvm_ad_rgb > scalar_rgb")
     samples: bool = key(False, help="first write the embedded sample garments into the (single) input folder")
@@ -75,6 +83,12 @@ class RenderConfig(EngineOptions):
             raise ValueError(f"key 'front_axis': must be one of +z, -z, +x, -x, got {self.front_axis!r}")
         if self.texture_policy not in ("lenient", "strict"):
             raise ValueError(f"key 'texture_policy': must be 'lenient' or 'strict', got {self.texture_policy!r}")
+        if self.lighting not in LIGHTINGS:
+            raise ValueError(f"key 'lighting': must be one of {', '.join(LIGHTINGS)}, got {self.lighting!r}")
+        if self.lighting == "envmap":
+            check_envmap(self.envmap)
+        if not (self.env_radiance > 0):
+            raise ValueError(f"key 'env_radiance': must be positive, got {self.env_radiance}")
         if not (0.0 <= self.max_rotation_deg <= 45.0):
             raise ValueError(f"key 'max_rotation_deg': must be in [0, 45], got {self.max_rotation_deg}")
 
@@ -127,7 +141,10 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
     matrix, norm_record = normalization_matrix(asset, cfg.target_extent, cfg.front_axis, rot)
     normalised = asset.transformed(matrix)
     t_load = time.perf_counter()
-    renderer = SceneRenderer(normalised, RenderSettings(cfg.spp, cfg.integrator, cfg.max_depth, cfg.env_radiance))
+    light = draw_lighting(cfg.lighting, cfg.env_radiance, cfg.envmap, cfg.envmap_rotation_deg,
+                          asset_rng(cfg.seed, seed_key, "lighting") if cfg.random_lighting else None)
+    renderer = SceneRenderer(normalised, RenderSettings(cfg.spp, cfg.integrator, cfg.max_depth, cfg.env_radiance,
+                                                        light))
     planned = build_views(cfg.trajectories, cfg.rig(), asset_rng(cfg.seed, seed_key, "random-views"),
                           cfg.zigzag_step_deg, cfg.random_views, tuple(cfg.random_elevation_deg))
     views, timings, warnings = [], [], list(asset.warnings)
@@ -163,7 +180,9 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
         "random_rotation_euler_xyz_deg": rot_angles,
         "seed": cfg.seed,
         "seeding": {"seed": cfg.seed, "asset_key": seed_key, "asset_key_kind": "sha256 of the source file",
-                    "purposes": ["rotation", "random-views", "view-noise:VIEW"]},
+                    "purposes": ["rotation", "random-views", "view-noise:VIEW"] +
+                                (["lighting"] if cfg.random_lighting else [])},
+        "lighting": light.record(),
         "settings": cfg.output_settings(),
         "settings_fingerprint": fingerprint(cfg.output_settings()),
         "variant": variant,

@@ -1,8 +1,9 @@
 """Mitsuba 3 ground-truth renderer: RGB with alpha from coverage, plus exact per-pixel depth, mask and normals.
 
-* RGB: Mitsuba path tracing (``direct`` integrator by default) of a two-sided diffuse garment under a uniform white
-  environment that the camera does not see (so background is transparent, alpha = pixel coverage), box pixel filter,
-  ``spp`` samples per pixel. Output is *linear* RGB premultiplied by alpha.
+* RGB: Mitsuba path tracing (``direct`` integrator by default) of a two-sided diffuse garment under an environment
+  fixed in the world frame (:mod:`gcdata.render.lighting`: the sky preset, a uniform white one, or a user's map) that
+  the camera does not see (so background is transparent, alpha = pixel coverage), box pixel filter, ``spp`` samples
+  per pixel. Output is *linear* RGB premultiplied by alpha.
 * Geometry: one primary ray through each pixel centre (:meth:`gcdata.camera.Camera.rays`), intersected with the same
   Mitsuba scene -- never the filtered multi-sample average, which mixes depths at silhouettes. Depth is **z-depth**
   (planar), 0 on background; normals are world-space geometric normals flipped to face the camera.
@@ -20,6 +21,7 @@ import numpy as np
 from ..asset import GarmentAsset, MeshPart
 from ..camera import Camera
 from ..imageio import srgb_to_linear
+from .lighting import Lighting, emitter
 
 # Mitsuba's camera frame is x left, y up, z forward; OpenCV's is x right, y down, z forward.
 OPENCV_TO_MITSUBA = np.diag([-1.0, -1.0, 1.0, 1.0])
@@ -41,7 +43,8 @@ class RenderSettings:
     spp: int = 32
     integrator: str = "direct"  # 'direct' or 'path'
     max_depth: int = 3  # for 'path'
-    env_radiance: float = 1.0
+    env_radiance: float = 1.0   # used when no lighting is given: the uniform environment
+    lighting: Lighting | None = None
 
 
 class SceneRenderer:
@@ -56,11 +59,16 @@ class SceneRenderer:
         scene = {"type": "scene"}
         for i, part in enumerate(asset.parts):
             scene[f"part_{i:03d}"] = self._mesh(part, f"part_{i:03d}")
-        scene["env"] = {"type": "constant", "radiance": {"type": "rgb", "value": float(settings.env_radiance)}}
-        if settings.integrator == "direct":
+        light = settings.lighting or Lighting("uniform", settings.env_radiance)
+        scene["env"] = emitter(light)
+        if settings.integrator == "direct" and light.kind in ("uniform", "sky"):
             # Under a uniform environment, cosine-weighted BSDF sampling alone is the ideal importance sampler for
-            # a diffuse surface (zero variance where unoccluded), and costs one ray fewer per sample than MIS.
+            # a diffuse surface (zero variance where unoccluded), and costs one ray fewer per sample than MIS; the
+            # sky is smooth (no radiance peak), so it stays a good one there (measured: MIS is ~6x slower per view).
             scene["integrator"] = {"type": "direct", "hide_emitters": True, "emitter_samples": 0, "bsdf_samples": 1}
+        elif settings.integrator == "direct":
+            # a user's map may hold a sun: one emitter sample (the map's importance sampling) and one BSDF sample, MIS
+            scene["integrator"] = {"type": "direct", "hide_emitters": True, "emitter_samples": 1, "bsdf_samples": 1}
         elif settings.integrator == "path":
             scene["integrator"] = {"type": "path", "max_depth": int(settings.max_depth), "hide_emitters": True}
         else:

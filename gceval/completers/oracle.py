@@ -15,10 +15,12 @@ class GroundTruthRenderer:
     colour is 8-bit quantised as the stored ground-truth images are."""
 
     def __init__(self, asset_dir, spp: int, seed: int):
+        from gcdata.render.lighting import Lighting
         from gcdata.render.scene import RenderSettings, SceneRenderer
 
         self.asset_dir = asset_dir
-        self.renderer = SceneRenderer(asset_dir.load_mesh(), RenderSettings(spp=spp))
+        light = Lighting.from_record(asset_dir.meta().get("lighting"))  # the lighting the ground truth was made in
+        self.renderer = SceneRenderer(asset_dir.load_mesh(), RenderSettings(spp=spp, lighting=light))
         self.seed = int(seed)
         self._cache: dict[bytes, tuple] = {}
 
