@@ -26,7 +26,8 @@ def rendered(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("cvcs")
     render_dataset([ASSETS / "garments/female_sportsuit01"], out,
-                   load_render_config(None, {"resolution": 256, "spp": 16, "trajectories": ["zigzag"]}), show_progress=False)
+                   load_render_config(None, {"resolution": 256, "spp": 16, "trajectories": ["zigzag"],
+                                             "lighting": "uniform"}), show_progress=False)
     return AssetDir(out / "female_sportsuit01")
 
 

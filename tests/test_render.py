@@ -116,12 +116,13 @@ def _expected_colour(cam: Camera, v, f, uv_vertex, tex, flip_v=False, sub=4):
 
 @pytest.mark.parametrize("asset_id", ["female_casualsuit01", "spot", "female_casualsuit02_glb", "male_casualsuit03_usdz"])
 def test_rgb_shows_the_asset_texture(tmp_path, asset_id):
-    """Each pixel's colour is the texture colour at the hit point's UV times a grey shading factor."""
+    """Each pixel's colour is the texture colour at the hit point's UV times a grey shading factor (under the uniform
+    environment, where that factor is ambient occlusion only; the sky's shading is tested in test_lighting.py)."""
     require_shared()
     from gcdata.render import load_render_config, render_dataset
 
     entry = next(e for e in shared_assets() if e["id"] == asset_id)
-    cfg = load_render_config(None, {"resolution": 160, "spp": 64, "trajectories": ["zigzag"]})
+    cfg = load_render_config(None, {"resolution": 160, "spp": 64, "trajectories": ["zigzag"], "lighting": "uniform"})
     summary = render_dataset([ASSETS / entry["path"]], tmp_path, cfg, show_progress=False)
     assert summary.ok, summary.text()
     adir = AssetDir(tmp_path / summary.done[0])

@@ -119,3 +119,37 @@ def check_same_frame(pred_points: np.ndarray, gt_vertices: np.ndarray, names=("p
     if overlap < 0.5:
         warnings.warn(f"{names[0]} and {names[1]} overlap by only {overlap:.0%} of the smaller box ({where}); "
                       "check that they are in one frame", stacklevel=3)
+
+
+def check_not_normalised(pred_points: np.ndarray, gt_path, names=("prediction", "ground truth")) -> None:
+    """Refuse a prediction that fits the toolkit's normalised frame of a ground-truth *file* much better than the
+    file's own frame: the toolkit's outputs (pairs clouds, `gceval run` results) are normalised, the source file is
+    not, and their boxes may overlap well (a file in metres, Y up, 1.3x the normalised size) while the Chamfer figure
+    comes out dozens of times too large. Both frames get the same chance: the prediction is rigidly aligned to each
+    by ICP (trimesh.registration.icp, no scaling; the render's small random rotation is not known here) and refused
+    when the normalised frame fits 3x better. Rendered asset folders (whose mesh.glb is normalised) are not checked."""
+    import trimesh
+
+    from gcdata.exchange import load_asset
+    from gcdata.layout.render import MESH_FILE
+    from gcdata.normalize import normalization_matrix
+
+    p = Path(gt_path)
+    if p.is_dir() or (p.name == MESH_FILE and (p.parent / "meta.json").is_file()):
+        return
+    asset = load_asset(p)
+    v, f, _ = asset.merged()
+    m, _ = normalization_matrix(asset)
+    nv, nf, _ = asset.transformed(m).merged()
+    pts = pred_points[:: max(1, len(pred_points) // 20000)]
+    fit = {}
+    for frame, (fv, ff) in (("file", (v, f)), ("normalised", (nv, nf))):
+        _, _, cost = trimesh.registration.icp(pts, trimesh.Trimesh(fv, ff, process=False), max_iterations=20,
+                                              scale=False)
+        fit[frame] = float(cost) ** 0.5  # icp's cost: mean squared distance to the closest surface point
+    diag = float(np.linalg.norm(v.max(0) - v.min(0)))
+    if fit["file"] > 0.005 * diag and fit["normalised"] < fit["file"] / 3.0:
+        raise FrameMismatch(
+            f"{names[0]} fits the toolkit's normalised frame of {names[1]} far better than the file's own frame "
+            f"(RMS distance after rigid alignment {fit['normalised']:.4g} against {fit['file']:.4g}): give the "
+            "rendered asset folder (its mesh.glb is normalised) instead of the source file")
