@@ -24,6 +24,7 @@ a second file; the remaining files are decoded on a small thread pool (PNG and E
 """
 from __future__ import annotations
 
+import os
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -65,6 +66,7 @@ class PairDataset:
         self._anchor_key = None
         self._anchor = None
         self._pool = None
+        self._pid = os.getpid()
 
     def __len__(self) -> int:
         return len(self.lines)
@@ -78,7 +80,9 @@ class PairDataset:
         return read_png(p) if p.suffix == ".png" else read_exr_channel(p, DEPTH_CHANNEL)
 
     def _read_all(self, rels: list[str]) -> list:
-        if self.threads == 1 or len(rels) == 1:
+        # threads only in the process that made the dataset: DataLoader workers (forked or spawned) are the
+        # parallelism there, and more threads per worker only compete for the same cores
+        if self.threads == 1 or len(rels) == 1 or os.getpid() != self._pid:
             return [self._read(r) for r in rels]
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=self.threads)
