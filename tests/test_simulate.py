@@ -18,12 +18,15 @@ OUTFITS = [e["id"] for e in shared_assets() if e["id"] != "spot"]
 
 @pytest.fixture(scope="session")
 def gt_512(tmp_path_factory):
-    """Every shared asset rendered at 512^2, 128 spp (zigzag + 4 random views), then simulated."""
+    """Every shared asset rendered at 512^2, 128 spp (zigzag + 4 random views), then simulated -- except the GLB and
+    USDZ copies of two outfits, the same geometry and texture as their OBJ files (their CVCS agreed with the OBJ's to
+    0.001: 0.9848 vs 0.9853, 0.9768 vs 0.9760, under the sky default), whose loaders test_render checks."""
     require_shared()
     from gcdata.render import load_render_config, render_dataset
 
     root = tmp_path_factory.mktemp("sim512")
-    summary = render_dataset([ASSETS], root / "render", load_render_config(None, {"spp": 128}), show_progress=False)
+    files = [ASSETS / e["path"] for e in shared_assets() if e["id"] not in SAME_AS_OBJ]
+    summary = render_dataset(files, root / "render", load_render_config(None, {"spp": 128}), show_progress=False)
     assert summary.ok, summary.text()
     sim = simulate_dataset(root / "render", root / "pairs", load_simulate_config(None, {"report_samples": 30000}),
                            show_progress=False)
@@ -37,7 +40,7 @@ def _isolated_crack(mask: np.ndarray) -> np.ndarray:
     return ~mask & m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
 
 
-@pytest.mark.parametrize("asset_id", [e["id"] for e in shared_assets()])
+@pytest.mark.parametrize("asset_id", [e["id"] for e in shared_assets() if e["id"] not in SAME_AS_OBJ])
 def test_warp_geometry_on_ground_truth(gt_512, asset_id):
     """Every step: >= 99% of known pixels within 1e-3 of the ground-truth depth. Known pixels on background: at most
     1e-4 of the asset's known pixels (a warped silhouette may land one pixel past a stepped ground-truth silhouette
@@ -79,7 +82,7 @@ def test_warp_colour_cvcs_goal(gt_512):
 def test_merged_cloud_covers_the_garment(gt_512):
     """Final zigzag (+ random views) cloud: Chamfer to the ground-truth mesh < 0.005 on the shared outfits."""
     _, sim = gt_512
-    for aid in OUTFITS:
+    for aid in (a for a in OUTFITS if a not in SAME_AS_OBJ):
         rep = sim.results[aid]["cloud_report"]
         assert rep["chamfer"] < 0.005, f"{aid}: Chamfer {rep['chamfer']:.5f}"
         assert 0.0 < rep["coverage"] <= 1.0 and rep["coverage"] > 0.9, f"{aid}: coverage {rep['coverage']:.3f}"
