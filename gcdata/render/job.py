@@ -54,7 +54,7 @@ class RenderConfig(EngineOptions):
     front_axis: str = key("+z", help="the asset file's garment-front direction (turned to +Z): +z, -z, +x, -x")
     integrator: str = key("direct", help="'direct' (one bounce, fast) or 'path'")
     max_depth: int = key(3, help="path integrator only: longest path")
-    lighting: str = key("sky", help="sky (brighter from above, soft key light: shows shape), uniform (flat white "
+    lighting: str = key("sky", help="sky (brighter from above, broad key light: shows shape), uniform (flat white "
                                     "environment) or envmap (the file of key envmap); fixed in the world frame")
     env_radiance: float = key(1.0, help="brightness: the uniform environment's radiance; the sky's brightest "
                                         "irradiance equals it; the envmap's scale")
