@@ -14,6 +14,7 @@ from gcdata.simulate import (GroundTruthCompletion, load_simulate_config, loop_v
                              simulate_dataset)
 
 OUTFITS = [e["id"] for e in shared_assets() if e["id"] != "spot"]
+SAME_AS_OBJ = {"female_casualsuit02_glb", "male_casualsuit03_usdz"}  # see gt_512
 
 
 @pytest.fixture(scope="session")
