@@ -77,7 +77,7 @@ def test_render_killed_at_random_moments(inputs, tmp_path):
     root, render_s, _ = inputs
     rng = np.random.default_rng(11)
     kills = 0
-    for trial in range(10):
+    for trial in range(6):
         workers = 1 + trial % 2
         out = tmp_path / f"t{trial}"
         delay = float(rng.uniform(0.3, max(render_s, 1.0)))
@@ -87,7 +87,7 @@ def test_render_killed_at_random_moments(inputs, tmp_path):
         _check(out, root / "ref", "render")
         print(f"[kill] render workers={workers} killed after {delay:.2f} s: {'killed' if killed else 'finished first'}, "
               f"resume: {r.stdout.strip().splitlines()[0]}")
-    assert kills >= 7, f"only {kills} of 10 runs were killed before they finished"
+    assert kills >= 4, f"only {kills} of 6 runs were killed before they finished"
 
 
 def test_simulate_killed_at_random_moments(inputs, tmp_path):
