@@ -65,7 +65,7 @@ class SceneRenderer:
             # Under a uniform environment, cosine-weighted BSDF sampling alone is the ideal importance sampler for
             # a diffuse surface (zero variance where unoccluded), and costs one ray fewer per sample than MIS; the
             # sky is smooth (no radiance peak), so it stays a good one there (benchmarks/lighting_sweep.py: MIS
-            # gains 1.5 dB at 2.3-4x the time per view).
+            # gains 1.5 dB at 1.6-4x the time per view).
             scene["integrator"] = {"type": "direct", "hide_emitters": True, "emitter_samples": 0, "bsdf_samples": 1}
         elif settings.integrator == "direct":
             # a user's map may hold a sun: one emitter sample (the map's importance sampling) and one BSDF sample, MIS
