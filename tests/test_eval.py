@@ -209,3 +209,25 @@ def test_test_split_is_the_default_asset_set(results, tmp_path, capsys):
     (gt / "splits.json").write_text(json.dumps(doc))
     rc, text = _run(tmp_path / "r", "--method", "mirror", "--data", gt, "--name", "missing", capsys=capsys)
     assert rc == 1 and "not_rendered" in text and "in the test split" in text, text
+
+
+def test_protocol_ground_truth_lighting_is_pinned():
+    """The protocol's ground truth is lit by the uniform environment, whatever the training renders' default: a
+    render lit by the sky (or at random) is named as a mismatch; one from before lighting was recorded counts as
+    uniform."""
+    from gceval.config import EvalConfig
+    from gceval.run import protocol_mismatches
+
+    cfg = EvalConfig()
+    want = cfg.protocol.render_settings()
+    assert want["lighting"] == "uniform" and want["random_lighting"] is False
+    from gcdata.render import RenderConfig
+
+    base = {**RenderConfig().output_settings(), **want}
+    assert protocol_mismatches({"settings": base}, cfg) == []
+    sky = protocol_mismatches({"settings": {**base, "lighting": "sky"}}, cfg)
+    assert sky == ["lighting: rendered 'sky', protocol 'uniform'"], sky
+    assert protocol_mismatches({"settings": {**base, "random_lighting": True}}, cfg) == \
+        ["random_lighting: rendered True, protocol False"]
+    old = {k: v for k, v in base.items() if k not in ("lighting", "random_lighting")}
+    assert protocol_mismatches({"settings": old}, cfg) == []
