@@ -187,6 +187,17 @@ def read_png(path: str | os.PathLike) -> np.ndarray:
 BACKGROUNDS = {"white": (1.0, 1.0, 1.0), "black": (0.0, 0.0, 0.0)}
 
 
+def composite_over(rgba: np.ndarray, background: float | tuple | str = 1.0) -> np.ndarray:
+    """Straight-alpha RGBA floats in [0, 1] (stored sRGB values) over ``background`` (a colour, or a name of
+    :data:`BACKGROUNDS`): (H,W,3) float64, ``c * a + bg * (1 - a)``. The one compositing rule of the toolkit's float64
+    paths (image files read for metrics, scored renders, contact sheets); :class:`gcdata.dataset.PairDataset` computes
+    the same rule in float32 on its hot path."""
+    a = np.asarray(rgba, np.float64)
+    bg = BACKGROUNDS[background] if isinstance(background, str) else background
+    bg = np.broadcast_to(np.asarray(bg, dtype=np.float64), (3,))
+    return a[..., :3] * a[..., 3:4] + bg * (1.0 - a[..., 3:4])
+
+
 def read_rgb_float(path: str | os.PathLike, background: float | tuple = 1.0, with_alpha: bool = False):
     """Read an 8-bit image as float RGB in [0, 1] (sRGB values as stored), alpha composited over ``background``.
 
@@ -197,8 +208,7 @@ def read_rgb_float(path: str | os.PathLike, background: float | tuple = 1.0, wit
     alpha = np.ones(a.shape[:2])
     if a.shape[2] == 4:
         alpha = a[..., 3]
-        bg = np.broadcast_to(np.asarray(background, dtype=np.float64), (3,))
-        a = a[..., :3] * alpha[..., None] + bg * (1.0 - alpha[..., None])
+        a = composite_over(a, background)
     return (a, alpha) if with_alpha else a
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from gcdata.errors import GcdataError, LayoutError
 from gcdata.exchange import load_asset, load_point_cloud
 from gcdata.exchange.ply import write_colored_mesh, write_point_cloud
+from gcdata.imageio import composite_over as composite  # the one compositing rule; sheet.py and tests use it here
 from gcdata.imageio import sweep_temp_files, to_uint8, write_png
 from gcdata.layout import write_json
 from gcdata.layout.render import AssetDir, encode_rgba
@@ -33,7 +34,7 @@ from gcdata.seeding import asset_rng, asset_seed
 
 from .config import EvalConfig
 from .methods import Method, MethodInput, Reconstruction
-from .metrics import BACKGROUNDS, chamfer, default_lpips, image_metrics
+from .metrics import chamfer, default_lpips, image_metrics
 from .metrics.cvcs import cvcs
 from .results import ResultAssetDir
 
@@ -139,13 +140,6 @@ def check_images(images, cameras) -> list[np.ndarray]:
             a = np.concatenate([a, np.ones(a.shape[:2] + (1,))], axis=-1)
         out.append(np.clip(a, 0.0, 1.0))
     return out
-
-
-def composite(rgba: np.ndarray, background: str) -> np.ndarray:
-    """Stored sRGB with straight alpha, over the background colour: (H,W,3) float64 in [0, 1]."""
-    a = np.asarray(rgba, np.float64)
-    bg = np.asarray(BACKGROUNDS[background], np.float64)
-    return a[..., :3] * a[..., 3:4] + bg * (1.0 - a[..., 3:4])
 
 
 def _finite(x):

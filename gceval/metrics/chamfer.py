@@ -43,22 +43,23 @@ def chamfer(pred, gt_mesh, samples: int = 100_000, rng: np.random.Generator | No
     (default: when a path is given) inputs whose bounding boxes cannot share a frame raise
     :class:`~gceval.metrics.inputs.FrameMismatch`. ``rng`` (a numpy Generator) draws the surface samples; if None,
     ``np.random.default_rng(seed)`` with ``seed`` (default 0) is used. The seed, when known, is recorded."""
-    from .inputs import check_not_normalised, check_same_frame, is_path, load_ground_truth_mesh, load_prediction
+    from .inputs import check_not_normalised, check_same_frame, is_path, load_ground_truth, load_prediction
 
     if check_frames is None:
         check_frames = is_path(pred) or is_path(gt_mesh)
     names = (str(pred) if is_path(pred) else "prediction", str(gt_mesh) if is_path(gt_mesh) else "ground truth")
     if is_path(pred):
         pred = load_prediction(pred)
-    gt_path = gt_mesh if is_path(gt_mesh) else None
-    if gt_path is not None:
-        gt_mesh = load_ground_truth_mesh(gt_mesh)
+    source = None
+    if is_path(gt_mesh):
+        gv, gf, source = load_ground_truth(gt_mesh)
+        gt_mesh = (gv, gf)
     if check_frames:
         gv, _ = check_mesh(gt_mesh)
         pv = check_mesh(pred)[0] if is_mesh(pred) else check_points(pred, "predicted points")
         check_same_frame(pv, gv, names)
-        if gt_path is not None:
-            check_not_normalised(pv, gt_path, names)
+        if source is not None:
+            check_not_normalised(pv, source, names)
     if rng is None:
         seed = 0 if seed is None else int(seed)
         rng = np.random.default_rng(seed)

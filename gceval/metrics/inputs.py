@@ -72,10 +72,11 @@ def load_prediction(path):
     return load_point_cloud(p)
 
 
-def load_ground_truth_mesh(path):
-    """The ground-truth mesh ``(vertices, faces)``. A rendered asset folder (``gcdata render`` or a protocol render)
-    gives its ``mesh.glb``, which is in the normalised frame every toolkit output uses; a plain asset file is in
-    its file's own frame."""
+def load_ground_truth(path):
+    """The ground-truth mesh ``(vertices, faces, source)``. A rendered asset folder (``gcdata render`` or a protocol
+    render) gives its ``mesh.glb``, which is in the normalised frame every toolkit output uses, and ``source`` None;
+    a plain asset file is in its file's own frame, and ``source`` is the loaded asset (for
+    :func:`check_not_normalised`)."""
     from gcdata.exchange import SUPPORTED_SUFFIXES, load_asset
     from gcdata.layout.render import MESH_FILE
 
@@ -88,10 +89,12 @@ def load_ground_truth_mesh(path):
         raise AssetError(f"{p}: the ground truth must be a mesh ({', '.join(SUPPORTED_SUFFIXES)}) or a rendered "
                          "asset folder")
     try:
-        v, f, _ = load_asset(p).merged()
+        asset = load_asset(p)
+        v, f, _ = asset.merged()
     except PointCloudWithoutFaces:
         raise AssetError(f"{p}: the ground truth must be a mesh with faces, got a point cloud") from None
-    return v, f
+    rendered = p.name == MESH_FILE and (p.parent / "meta.json").is_file()
+    return v, f, None if rendered else asset
 
 
 def check_same_frame(pred_points: np.ndarray, gt_vertices: np.ndarray, names=("prediction", "ground truth")) -> None:
@@ -121,26 +124,20 @@ def check_same_frame(pred_points: np.ndarray, gt_vertices: np.ndarray, names=("p
                       "check that they are in one frame", stacklevel=3)
 
 
-def check_not_normalised(pred_points: np.ndarray, gt_path, names=("prediction", "ground truth")) -> None:
-    """Refuse a prediction that fits the toolkit's normalised frame of a ground-truth *file* much better than the
-    file's own frame: the toolkit's outputs (pairs clouds, `gceval run` results) are normalised, the source file is
-    not, and their boxes may overlap well (a file in metres, Y up, 1.3x the normalised size) while the Chamfer figure
-    comes out dozens of times too large. Both frames get the same chance: the prediction is rigidly aligned to each
-    by ICP (trimesh.registration.icp, no scaling; the render's small random rotation is not known here) and refused
-    when the normalised frame fits 3x better. Rendered asset folders (whose mesh.glb is normalised) are not checked."""
+def check_not_normalised(pred_points: np.ndarray, source, names=("prediction", "ground truth")) -> None:
+    """Refuse a prediction that fits the toolkit's normalised frame of a ground-truth *file* (``source``, the loaded
+    asset) much better than the file's own frame: the toolkit's outputs (pairs clouds, `gceval run` results) are
+    normalised, the source file is not, and their boxes may overlap well (a file in metres, Y up, 1.3x the
+    normalised size) while the Chamfer figure comes out dozens of times too large. Both frames get the same chance:
+    the prediction is rigidly aligned to each by ICP (trimesh.registration.icp, no scaling; the render's small random
+    rotation is not known here) and refused when the normalised frame fits 3x better."""
     import trimesh
 
-    from gcdata.exchange import load_asset
-    from gcdata.layout.render import MESH_FILE
     from gcdata.normalize import normalization_matrix
 
-    p = Path(gt_path)
-    if p.is_dir() or (p.name == MESH_FILE and (p.parent / "meta.json").is_file()):
-        return
-    asset = load_asset(p)
-    v, f, _ = asset.merged()
-    m, _ = normalization_matrix(asset)
-    nv, nf, _ = asset.transformed(m).merged()
+    v, f, _ = source.merged()
+    m, _ = normalization_matrix(source)
+    nv, nf, _ = source.transformed(m).merged()
     pts = pred_points[:: max(1, len(pred_points) // 20000)]
     fit = {}
     for frame, (fv, ff) in (("file", (v, f)), ("normalised", (nv, nf))):
