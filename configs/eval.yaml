@@ -1,6 +1,7 @@
 # gceval run: every key is validated on load; every CLI flag sets one of them (`gceval run --help`).
 workers: 1                    # parallel worker processes (1: in this process)
 worker_max_jobs: 20           # jobs a worker process does before it is replaced (0: never)
+kernel_cache: null            # folder whose .drjit keeps Dr.Jit's compiled kernels, shared by workers (null: $GCDATA_KERNEL_CACHE, else home)
 method: ours                  # method name (`gceval methods` lists them) or module:Class
 name: null                    # results folder name under OUT (default: from the method and its options)
 assets: null                  # folder of garment files; default: the embedded sample garments
@@ -52,7 +53,8 @@ options:                     # options of the methods
     clip_far_azimuths_deg: [120.0, -120.0] # azimuths (degrees) of the far-depth clipping
 protocol:                    # the protocol's conditions
   resolution: 512             # ground-truth and scored image size, pixels
-  spp: 64                     # samples per pixel of the ground truth (two seeds agree to >= 40 dB PSNR at 64 spp)
+  spp: 24                     # samples per pixel of the ground truth (two seeds agree to >= 43 dB PSNR; 64 independent: >= 41.6)
+  sampler: multijitter        # sample generator of the ground truth
   fov_deg: 40.0               # horizontal field of view of every view, degrees
   camera_distance: 2.0        # camera distance from the origin, normalised units
   background: white           # colour every image is composited over before the image metrics: white or black

@@ -1,9 +1,11 @@
 # gcdata render: every key here is validated on load; every CLI flag sets one of them (`gcdata render --help`).
 resolution: 512          # square images, pixels
-spp: 32                  # samples per pixel of the RGB pass
+spp: 16                  # samples per pixel of the RGB pass (meta.json records the count a sampler rounds it to)
+sampler: multijitter     # independent, stratified, multijitter, orthogonal or ldsampler (benchmarks/render_speed.py)
 seed: 0                  # global seed (rotations, random views, render noise derive from it and each asset's content)
 workers: 1               # parallel worker processes (1 = in this process)
 worker_max_jobs: 20      # assets a worker process renders before it is replaced (0 = never)
+kernel_cache: null       # folder whose .drjit keeps Dr.Jit's compiled kernels, shared by workers (null: $GCDATA_KERNEL_CACHE, else home)
 force: false             # re-render assets already complete
 fov_deg: 40.0            # horizontal field of view, degrees
 camera_distance: 2.0     # camera distance from the origin, normalised units

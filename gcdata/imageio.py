@@ -110,6 +110,51 @@ def sweep_temp_files(folder: str | os.PathLike, recursive: bool = True) -> int:
     return n
 
 
+class WriteBehind:
+    """Runs file writes on one background thread while the caller goes on (the next view renders while this one is
+    encoded and written: PNG and EXR encoding release the GIL). At most one write is in flight: :meth:`submit` waits
+    for the previous one first, so memory stays bounded; an error of a write is raised by the next :meth:`submit` or
+    by :meth:`close`, so nothing fails silently. Use as a context manager; leaving it waits for the last write.
+
+    Threads, not processes: the arrays are handed over without copying, and 2 cores gain 1.2x (one worker, 6 views
+    of 512 px at 16 spp: 103 -> 86 ms per view, ``benchmarks/render_speed.py``)."""
+
+    def __init__(self):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="gcdata-write")
+        self._pending = None
+
+    def submit(self, fn, *args, **kwargs) -> None:
+        self.wait()
+        self._pending = self._pool.submit(fn, *args, **kwargs)
+
+    def wait(self) -> None:
+        """Block until the write in flight is done; re-raise its error."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
+
+    def close(self) -> None:
+        try:
+            self.wait()
+        finally:
+            self._pool.shutdown(wait=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:  # already failing: finish the write in flight (its own error would hide the first one)
+            try:
+                self.close()
+            except Exception:  # noqa: BLE001
+                pass
+        return False
+
+
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)

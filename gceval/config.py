@@ -21,7 +21,10 @@ class ProtocolConfig:
     """The conditions of the benchmark (GarmentCrafter's Table 1 and NVS table), recorded in every summary."""
 
     resolution: int = key(512, help="ground-truth and scored image size, pixels")
-    spp: int = key(64, help="samples per pixel of the ground truth (two seeds agree to >= 40 dB PSNR at 64 spp)")
+    spp: int = key(24, help="samples per pixel of the ground truth (multijitter at 24: two seeds agree to >= 43 dB "
+                            "PSNR on the shared assets; independent at 64, the earlier choice, to >= 41.6 at 1.8x the "
+                            "time)")
+    sampler: str = key("multijitter", help="sample generator of the ground truth (gcdata render's --sampler)")
     fov_deg: float = key(40.0, help="horizontal field of view of every view, degrees")
     camera_distance: float = key(2.0, help="camera distance from the origin, normalised units")
     background: str = key("white", help="colour every image is composited over before the image metrics: white or "
@@ -33,6 +36,10 @@ class ProtocolConfig:
     def validate(self) -> None:
         if self.background not in ("white", "black"):
             raise ValueError(f"key 'protocol.background': must be 'white' or 'black', got {self.background!r}")
+        from gcdata.render.scene import SAMPLERS
+
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"key 'protocol.sampler': must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
         if not (16 <= self.resolution <= 4096) or self.spp < 1 or self.albedo_samples < 1:
             raise ValueError("keys 'protocol.resolution' (16..4096), 'protocol.spp', 'protocol.albedo_samples' (>= 1)")
 
@@ -40,7 +47,7 @@ class ProtocolConfig:
         """The `gcdata render` keys of the protocol's ground truth (everything else at the render defaults). Its
         lighting is the uniform white environment, whatever the training renders use: the protocol's figures were
         measured under it, and it does not favour a method that bakes one lighting into its colours."""
-        return {"resolution": self.resolution, "spp": self.spp, "fov_deg": self.fov_deg,
+        return {"resolution": self.resolution, "spp": self.spp, "sampler": self.sampler, "fov_deg": self.fov_deg,
                 "camera_distance": self.camera_distance, "trajectories": ["eval12", "eval6"], "random_views": 0,
                 "max_rotation_deg": 0.0, "lighting": "uniform", "random_lighting": False}
 

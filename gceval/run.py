@@ -34,8 +34,8 @@ def protocol_mismatches(meta: dict, cfg: EvalConfig) -> list[str]:
     have = meta.get("settings", {})
     out = []
     for k, want in cfg.protocol.render_settings().items():
-        # renders made before lighting was a setting were lit by the uniform environment
-        got = have.get(k, {"lighting": "uniform", "random_lighting": False}.get(k))
+        # renders made before lighting and sampler were settings: uniform environment, independent samples
+        got = have.get(k, {"lighting": "uniform", "random_lighting": False, "sampler": "independent"}.get(k))
         if k == "trajectories":
             if not {"eval12", "eval6"} <= set(got or []):
                 out.append(f"trajectories: rendered {got}, protocol needs eval12 and eval6")
@@ -110,7 +110,7 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
         assets = out / SAMPLES_FOLDER
         write_samples(assets, seed=0)
     rcfg = load_render_config(None, {**cfg.protocol.render_settings(), "workers": cfg.workers,
-                                     "worker_max_jobs": cfg.worker_max_jobs})
+                                     "worker_max_jobs": cfg.worker_max_jobs, "kernel_cache": cfg.kernel_cache})
     summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress, only=test)
     failed = {k: f"ground truth not rendered: {v}" for k, v in summary.failed.items()}
     for aid in sorted((test or set()) - set(summary.done + summary.skipped) - set(failed)):

@@ -127,15 +127,15 @@ def test_unknown_method_and_mismatched_data_are_refused(results, tmp_path, capsy
     assert "unknown method 'no_such'" in err and "ours" in err and "mirror" in err
     assert main(["run", "--method", "mirror", "--data", str(results / "ground_truth"), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "resolution: rendered 96, protocol 512" in err and "spp: rendered 4, protocol 64" in err, err
+    assert "resolution: rendered 96, protocol 512" in err and "spp: rendered 4, protocol 24" in err, err
     assert main(["methods"]) == 0
     listed = capsys.readouterr().out
     assert all(n in listed for n in ("ours", "oracle", "mirror", "precomputed", "classical"))
 
 
 def test_protocol_ground_truth_is_clean_enough():
-    """Under the protocol (512 px, 64 spp) two renders with different seeds agree to PSNR >= 40 dB, so the ground
-    truth's own noise does not cap any method below that."""
+    """Under the protocol (512 px, 24 spp multijitter) two renders with different seeds agree to PSNR >= 40 dB (43-47
+    measured), so the ground truth's own noise does not cap any method below that."""
     require_shared()
     from gcdata.camera import Intrinsics, orbit_camera
     from gcdata.exchange import load_asset
@@ -152,11 +152,11 @@ def test_protocol_ground_truth_is_clean_enough():
     for rel in ("garments/male_elegantsuit01/male_elegantsuit01.obj", "garments/female_casualsuit01/female_casualsuit01.obj"):
         a = load_asset(ASSETS / rel)
         m, _ = normalization_matrix(a)
-        r = SceneRenderer(a.transformed(m), RenderSettings(spp=p.spp))
+        r = SceneRenderer(a.transformed(m), RenderSettings(spp=p.spp, sampler=p.sampler))
         cam = orbit_camera(Intrinsics.from_fov(p.fov_deg, p.resolution), 30.0, 20.0, p.camera_distance)
         img = [composite(encode_rgba(r.render_rgba(cam, seed)) / 255.0, "white") for seed in (1, 2)]
         value = psnr(*img)
-        print(rel, f"two seeds at {p.spp} spp: PSNR {value:.2f} dB")
+        print(rel, f"two seeds at {p.spp} spp ({p.sampler}): PSNR {value:.2f} dB")
         assert value >= 40.0
 
 

@@ -19,7 +19,8 @@ SAME_AS_OBJ = {"female_casualsuit02_glb", "male_casualsuit03_usdz"}  # see gt_51
 
 @pytest.fixture(scope="session")
 def gt_512(tmp_path_factory):
-    """Every shared asset rendered at 512^2, 128 spp (zigzag + 4 random views), then simulated -- except the GLB and
+    """Every shared asset rendered at the render defaults (512^2, 16 spp multijitter, sky; zigzag + 4 random views),
+    then simulated -- except the GLB and
     USDZ copies of two outfits, the same geometry and texture as their OBJ files (their CVCS agreed with the OBJ's to
     0.001: 0.9848 vs 0.9853, 0.9768 vs 0.9760, under the sky default), whose loaders test_render checks."""
     require_shared()
@@ -27,7 +28,7 @@ def gt_512(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("sim512")
     files = [ASSETS / e["path"] for e in shared_assets() if e["id"] not in SAME_AS_OBJ]
-    summary = render_dataset(files, root / "render", load_render_config(None, {"spp": 128}), show_progress=False)
+    summary = render_dataset(files, root / "render", load_render_config(None), show_progress=False)
     assert summary.ok, summary.text()
     sim = simulate_dataset(root / "render", root / "pairs", load_simulate_config(None, {"report_samples": 30000}),
                            show_progress=False)
@@ -71,7 +72,8 @@ def test_warp_geometry_on_ground_truth(gt_512, asset_id):
 
 
 def test_warp_colour_cvcs_goal(gt_512):
-    """CVCS per asset over all its steps (512^2, 128 spp): >= 0.97 on every outfit, >= 0.98 on Spot."""
+    """CVCS per asset over all its steps (512^2, the default 16 spp multijitter): >= 0.97 on every outfit, >= 0.98 on
+    Spot."""
     _, sim = gt_512
     scores = {aid: r["cvcs_mean"] for aid, r in sim.results.items()}
     print(json.dumps(scores, indent=1))

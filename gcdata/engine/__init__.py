@@ -47,6 +47,8 @@ class EngineOptions:
 
     workers: int = key(1, help="parallel worker processes (1: in this process)")
     worker_max_jobs: int = key(20, help="jobs a worker process does before it is replaced (0: never)")
+    kernel_cache: str | None = key(None, help="folder whose .drjit holds Dr.Jit's compiled kernels, shared by the "
+                                              "workers (default: $GCDATA_KERNEL_CACHE, else your home)")
 
     def validate_engine(self) -> None:
         if self.workers < 1:
@@ -97,7 +99,10 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
     batch, finished work is kept)."""
     from tqdm import tqdm
 
+    from ..render.variant import use_kernel_cache
+
     t0 = time.perf_counter()
+    use_kernel_cache(options.kernel_cache)  # before any Dr.Jit import here; workers inherit GCDATA_KERNEL_CACHE
     summary = summary or BatchSummary(Path(out_dir), task.verb, detail=task.detail)
     todo = []
     for job in jobs:

@@ -22,7 +22,7 @@ from ..engine import BatchSummary, EngineOptions, Job, Task, run_batch
 from ..errors import AssetError, CollisionError, LayoutError
 from ..exchange import SUPPORTED_SUFFIXES, find_assets, load_asset
 from ..identity import AssetSource, assign_ids
-from ..imageio import sweep_temp_files
+from ..imageio import WriteBehind, sweep_temp_files
 from ..layout import LAYOUT_VERSION
 from ..layout.render import AssetDir, RenderDir, view_files
 from ..normalize import normalization_matrix, random_rotation
@@ -30,6 +30,7 @@ from ..seeding import asset_rng, asset_seed
 from ..trajectory import TRAJECTORIES, build_views, count_views
 from ..views import Rig
 from .lighting import LIGHTINGS, check_envmap, draw_lighting
+from .scene import SAMPLERS
 
 
 @dataclass
@@ -39,7 +40,10 @@ class RenderConfig(EngineOptions):
     DEFAULTS: ClassVar[Path] = PACKAGE_CONFIGS / "render.yaml"
 
     resolution: int = key(512, help="image width and height, pixels")
-    spp: int = key(32, help="samples per pixel of the RGB pass")
+    spp: int = key(16, help="samples per pixel of the RGB pass (some samplers round it up; meta.json records the "
+                            "count rendered)")
+    sampler: str = key("multijitter", help=f"Mitsuba sample generator, one of {', '.join(SAMPLERS)} (multijitter at "
+                                           "16 spp is cleaner than independent at 32: benchmarks/render_speed.py)")
     seed: int = key(0, help="global seed: rotations, random views and render noise derive from it and each asset's "
                             "content")
     force: bool = key(False, help="re-render assets that are already complete")
@@ -74,6 +78,8 @@ class RenderConfig(EngineOptions):
             raise ValueError(f"key 'resolution': must be in [16, 8192], got {self.resolution}")
         if self.spp < 1:
             raise ValueError(f"key 'spp': must be >= 1, got {self.spp}")
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"key 'sampler': must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
         for t in self.trajectories:
             if t not in TRAJECTORIES:
                 raise ValueError(f"key 'trajectories': unknown trajectory {t!r}; known: {', '.join(TRAJECTORIES)}")
@@ -95,7 +101,7 @@ class RenderConfig(EngineOptions):
     def output_settings(self) -> dict:
         """The keys that change the rendered bytes (workers/force/samples/variant do not)."""
         d = to_dict(self)
-        for k in ("workers", "worker_max_jobs", "force", "samples", "variant", "texture_policy"):
+        for k in ("workers", "worker_max_jobs", "kernel_cache", "force", "samples", "variant", "texture_policy"):
             d.pop(k)
         return d
 
@@ -143,26 +149,27 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
     t_load = time.perf_counter()
     light = draw_lighting(cfg.lighting, cfg.env_radiance, cfg.envmap, cfg.envmap_rotation_deg,
                           asset_rng(cfg.seed, seed_key, "lighting") if cfg.random_lighting else None)
-    renderer = SceneRenderer(normalised, RenderSettings(cfg.spp, cfg.integrator, cfg.max_depth, cfg.env_radiance,
-                                                        light))
+    renderer = SceneRenderer(normalised, RenderSettings(cfg.spp, cfg.sampler, cfg.integrator, cfg.max_depth,
+                                                        cfg.env_radiance, light))
     planned = build_views(cfg.trajectories, cfg.rig(), asset_rng(cfg.seed, seed_key, "random-views"),
                           cfg.zigzag_step_deg, cfg.random_views, tuple(cfg.random_elevation_deg))
     views, timings, warnings = [], [], list(asset.warnings)
-    for view in planned:
-        seed = asset_seed(cfg.seed, seed_key, f"view-noise:{view.name}")
-        r = renderer.render_view(view.camera, seed)
-        files = view_files(view.name, cfg.write_linear_exr)
-        adir.write_view(files, r.rgba, r.depth, r.mask, r.normals)
-        views.append(view.rendered(seed, files))
-        timings.append({"view": view.name, "rgb_s": round(r.rgb_seconds, 4), "geometry_s": round(r.geometry_seconds, 4),
-                        "foreground_pixels": int(r.mask.sum())})
-        if r.mask.sum() == 0:
-            warnings.append(f"{path}: view {view.name} shows no garment pixels")
-        if r.mask[0, :].any() or r.mask[-1, :].any() or r.mask[:, 0].any() or r.mask[:, -1].any():
-            warnings.append(f"{path}: view {view.name}: the garment touches the image border "
-                            f"(increase camera_distance or fov_deg)")
-        if progress:
-            progress(1)
+    with WriteBehind() as writer:  # view i's files are written while view i+1 renders
+        for view in planned:
+            seed = asset_seed(cfg.seed, seed_key, f"view-noise:{view.name}")
+            r = renderer.render_view(view.camera, seed)
+            files = view_files(view.name, cfg.write_linear_exr)
+            writer.submit(adir.write_view, files, r.rgba, r.depth, r.mask, r.normals)
+            views.append(view.rendered(seed, files))
+            timings.append({"view": view.name, "rgb_s": round(r.rgb_seconds, 4), "geometry_s": round(r.geometry_seconds, 4),
+                            "foreground_pixels": int(r.mask.sum())})
+            if r.mask.sum() == 0:
+                warnings.append(f"{path}: view {view.name} shows no garment pixels")
+            if r.mask[0, :].any() or r.mask[-1, :].any() or r.mask[:, 0].any() or r.mask[:, -1].any():
+                warnings.append(f"{path}: view {view.name}: the garment touches the image border "
+                                f"(increase camera_distance or fov_deg)")
+            if progress:
+                progress(1)
     adir.write_cameras(views)
     adir.write_mesh(normalised)
     meta = {
@@ -183,6 +190,8 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
                     "purposes": ["rotation", "random-views", "view-noise:VIEW"] +
                                 (["lighting"] if cfg.random_lighting else [])},
         "lighting": light.record(),
+        "sampling": {"sampler": cfg.sampler, "spp_requested": cfg.spp, "spp": renderer.effective_spp(),
+                     "pixel_filter": "box"},
         "settings": cfg.output_settings(),
         "settings_fingerprint": fingerprint(cfg.output_settings()),
         "variant": variant,

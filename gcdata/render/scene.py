@@ -3,7 +3,9 @@
 * RGB: Mitsuba path tracing (``direct`` integrator by default) of a two-sided diffuse garment under an environment
   fixed in the world frame (:mod:`gcdata.render.lighting`: the sky preset, a uniform white one, or a user's map) that
   the camera does not see (so background is transparent, alpha = pixel coverage), box pixel filter, ``spp`` samples
-  per pixel. Output is *linear* RGB premultiplied by alpha.
+  per pixel drawn by the ``sampler`` (:data:`SAMPLERS`; default ``multijitter``: stratified, so a view is as clean at
+  16 spp as with independent samples at about 64 -- ``benchmarks/render_speed.py``). Output is *linear* RGB
+  premultiplied by alpha.
 * Geometry: one primary ray through each pixel centre (:meth:`gcdata.camera.Camera.rays`), intersected with the same
   Mitsuba scene -- never the filtered multi-sample average, which mixes depths at silhouettes. Depth is **z-depth**
   (planar), 0 on background; normals are world-space geometric normals flipped to face the camera.
@@ -38,9 +40,31 @@ class ViewRender:
     geometry_seconds: float
 
 
+# Mitsuba's sample generators; all are deterministic given the seed. Some take only certain counts (stratified and
+# ldsampler: squares of powers of two, orthogonal: squares of primes, multijitter: a w x h grid) and round the rest up:
+# :func:`effective_spp` says what a count becomes, and that is what is rendered and recorded.
+SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
+
+
+def effective_spp(sampler: str, spp: int) -> int:
+    """The samples per pixel Mitsuba's ``sampler`` takes when asked for ``spp`` (needs a variant set)."""
+    import mitsuba as mi
+
+    if sampler not in SAMPLERS:
+        raise ValueError(f"unknown sampler {sampler!r}; use one of {', '.join(SAMPLERS)}")
+    logger = mi.Thread.thread().logger()
+    old = logger.log_level()
+    logger.set_log_level(mi.LogLevel.Error)  # the rounding warning: the caller records the count instead
+    try:
+        return int(mi.load_dict({"type": sampler, "sample_count": int(spp)}).sample_count())
+    finally:
+        logger.set_log_level(old)
+
+
 @dataclass(frozen=True)
 class RenderSettings:
-    spp: int = 32
+    spp: int = 16
+    sampler: str = "multijitter"
     integrator: str = "direct"  # 'direct' or 'path'
     max_depth: int = 3  # for 'path'
     env_radiance: float = 1.0   # used when no lighting is given: the uniform environment
@@ -75,6 +99,7 @@ class SceneRenderer:
         else:
             raise ValueError(f"unknown integrator {settings.integrator!r}; use 'direct' or 'path'")
         self.scene = mi.load_dict(scene)
+        self._spp_cache: dict[int, int] = {}
         # shape -> part index (scene.shapes() order is not guaranteed to be insertion order)
         self._shape_part = {s.id(): int(s.id().split("_")[1]) for s in self.scene.shapes()}
 
@@ -115,8 +140,16 @@ class SceneRenderer:
         params.update()
         return mesh
 
+    def effective_spp(self, spp: int | None = None) -> int:
+        """Samples per pixel actually rendered when ``spp`` (default: the settings') is asked for."""
+        spp = int(spp or self.settings.spp)
+        if spp not in self._spp_cache:
+            self._spp_cache[spp] = effective_spp(self.settings.sampler, spp)
+        return self._spp_cache[spp]
+
     def sensor(self, camera: Camera, spp: int):
         mi = self.mi
+        spp = self.effective_spp(spp)
         to_world = mi.ScalarTransform4f(camera.c2w @ OPENCV_TO_MITSUBA)
         k = camera.intrinsics
         return mi.load_dict({
@@ -130,14 +163,14 @@ class SceneRenderer:
             "to_world": to_world,
             "film": {"type": "hdrfilm", "width": k.width, "height": k.height, "pixel_format": "rgba",
                      "rfilter": {"type": "box"}, "sample_border": False},
-            "sampler": {"type": "independent", "sample_count": int(spp)},
+            "sampler": {"type": self.settings.sampler, "sample_count": spp},
         })
 
     # -- passes --------------------------------------------------------------------------------------------------
     def render_rgba(self, camera: Camera, seed: int, spp: int | None = None) -> np.ndarray:
         """Linear premultiplied RGBA (H,W,4) float32 with alpha = coverage."""
         mi = self.mi
-        spp = int(spp or self.settings.spp)
+        spp = self.effective_spp(spp)
         img = mi.render(self.scene, sensor=self.sensor(camera, spp), spp=spp, seed=int(seed) & 0xFFFFFFFF)
         return np.array(img, dtype=np.float32).reshape(camera.height, camera.width, 4)
 

@@ -6,6 +6,11 @@ default LLVM 15, so every candidate is probed in a *subprocess* that renders a t
 ever sets a variant that rendered there. For LLVM the probe tries drjit's default library first, then installed
 ``libLLVM`` versions from newest to oldest, and sets ``DRJIT_LIBLLVM_PATH`` to the one that works.
 
+Dr.Jit's compiled kernels are cached on disk in ``$HOME/.drjit`` (drjit-core reads ``HOME`` once, when it is
+imported; it has no setting of its own). :func:`use_kernel_cache` puts that cache elsewhere -- a node-local folder
+that every worker on the node shares, when ``HOME`` is a slow network mount -- by importing Dr.Jit with ``HOME``
+pointing at the chosen folder (kernels go to ``FOLDER/.drjit``) and restoring it at once.
+
 The outcome of an ``auto`` probe is cached per machine, interpreter and Mitsuba/Dr.Jit version
 (``$GCDATA_CACHE_DIR`` or ``~/.cache/gcdata``, file ``variant.json``), so a command does not spend two seconds
 probing again; a cached LLVM library that has disappeared makes it probe anew.
@@ -37,6 +42,41 @@ print('PROBE_OK')
 """
 
 _chosen: str | None = None
+KERNEL_CACHE_ENV = "GCDATA_KERNEL_CACHE"
+_kernel_cache: str | None = None  # the folder whose .drjit this process's Dr.Jit uses
+
+
+def use_kernel_cache(folder: str | os.PathLike | None = None) -> str:
+    """Make Dr.Jit keep its kernels in ``folder/.drjit`` (default: ``$GCDATA_KERNEL_CACHE``, else ``$HOME``) and
+    import it; returns the folder. Sets ``GCDATA_KERNEL_CACHE`` so worker processes started later share the folder.
+    A ConfigError if Dr.Jit was imported earlier in this process with another folder (it cannot be moved then)."""
+    global _kernel_cache
+    folder = os.path.abspath(os.path.expanduser(str(folder or os.environ.get(KERNEL_CACHE_ENV) or
+                                                    os.path.expanduser("~"))))
+    if _kernel_cache is None and "drjit" in sys.modules:
+        _kernel_cache = os.path.expanduser("~")  # imported by someone else: where it looked then (HOME unchanged)
+    if _kernel_cache is not None:
+        if os.path.realpath(_kernel_cache) != os.path.realpath(folder):
+            raise ConfigError(f"key 'kernel_cache': Dr.Jit was already imported in this process with its kernel "
+                              f"cache in {_kernel_cache}/.drjit; set {KERNEL_CACHE_ENV}={folder} before importing "
+                              f"mitsuba or drjit")
+        return _kernel_cache
+    try:
+        os.makedirs(os.path.join(folder, ".drjit"), exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"key 'kernel_cache': cannot make {folder}/.drjit ({e.strerror or e})") from None
+    home = os.environ.get("HOME")
+    os.environ["HOME"] = folder
+    try:
+        import drjit  # noqa: F401  -- drjit-core's jit_init reads HOME here
+    finally:
+        if home is None:
+            del os.environ["HOME"]
+        else:
+            os.environ["HOME"] = home
+    os.environ[KERNEL_CACHE_ENV] = folder
+    _kernel_cache = folder
+    return folder
 
 FAST_INSTALL_HINT = ("install LLVM 19 for Dr.Jit's fast CPU backend, e.g. `apt-get install libllvm19` on Debian "
                      "(Debian's default LLVM 15 crashes Dr.Jit 1.5), or set DRJIT_LIBLLVM_PATH to a libLLVM >= 16")
@@ -71,6 +111,7 @@ def choose_variant(requested: str = "auto") -> str:
     """Probe (once per process) and set the Mitsuba variant; returns its name. ``requested`` may name one; a named
     variant that does not work here is a :class:`ConfigError` (one line), raised before any asset is touched."""
     global _chosen
+    use_kernel_cache()
     import mitsuba as mi
 
     requested = os.environ.get("GCDATA_VARIANT", requested)
@@ -159,6 +200,7 @@ def probed_state() -> dict:
 def adopt(state: dict) -> str:
     """Use the variant another process of this run probed (:func:`probed_state`)."""
     global _chosen
+    use_kernel_cache()
     import mitsuba as mi
 
     if state.get("DRJIT_LIBLLVM_PATH"):

@@ -47,7 +47,7 @@ class SimulateConfig(EngineOptions):
     def output_settings(self) -> dict:
         """The keys that change the pairs' bytes (workers/force do not)."""
         d = to_dict(self)
-        for k in ("workers", "worker_max_jobs", "force"):
+        for k in ("workers", "worker_max_jobs", "kernel_cache", "force"):
             d.pop(k)
         return d
 

@@ -19,8 +19,10 @@ class GroundTruthRenderer:
         from gcdata.render.scene import RenderSettings, SceneRenderer
 
         self.asset_dir = asset_dir
-        light = Lighting.from_record(asset_dir.meta().get("lighting"))  # the lighting the ground truth was made in
-        self.renderer = SceneRenderer(asset_dir.load_mesh(), RenderSettings(spp=spp, lighting=light))
+        meta = asset_dir.meta()
+        light = Lighting.from_record(meta.get("lighting"))  # the lighting the ground truth was made in
+        sampler = meta.get("settings", {}).get("sampler", "independent")  # and its sampler (older renders: independent)
+        self.renderer = SceneRenderer(asset_dir.load_mesh(), RenderSettings(spp=spp, sampler=sampler, lighting=light))
         self.seed = int(seed)
         self._cache: dict[bytes, tuple] = {}
 
