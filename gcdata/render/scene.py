@@ -52,7 +52,7 @@ def effective_spp(sampler: str, spp: int) -> int:
 
     if sampler not in SAMPLERS:
         raise ValueError(f"unknown sampler {sampler!r}; use one of {', '.join(SAMPLERS)}")
-    logger = mi.Thread.thread().logger()
+    logger = mi.logger()
     old = logger.log_level()
     logger.set_log_level(mi.LogLevel.Error)  # the rounding warning: the caller records the count instead
     try:
