@@ -69,8 +69,8 @@ def main() -> None:
             rows = {"cold": [], "warm": []}
             for r in range(args.rounds):
                 cache = work / f"cache_{a.name}_{r}"
-                rows["cold"].append(render_once(a, work / "out", cache, args.spp))
-                rows["warm"].append(render_once(a, work / "out", cache, args.spp))
+                rows["cold"].append(render_once(a, work / f"out_{a.name}", cache, args.spp))
+                rows["warm"].append(render_once(a, work / f"out_{a.name}", cache, args.spp))
                 shutil.rmtree(cache)
             results[a.name] = rows
     finally:

@@ -6,7 +6,7 @@ Scoring = what the evaluator does beyond the method's own inference: render the 
 protocol views, every image metric (LPIPS, PSNR, SSIM per view, CVCS), Chamfer and F-score, and the files. The
 scored outputs are the oracle's, read back through `precomputed` (its inference is excluded). Meshing a point-only
 prediction (Screened Poisson at the default depth) is timed separately. Ground truth = `gcdata render` of the asset
-under the protocol (512 px, 64 spp, 18 views, every file). Each part runs in its own process, in alternating rounds,
+under the protocol (512 px, 24 spp multijitter, 18 views, every file). Each part runs in its own process, in alternating rounds,
 after a warm-up that compiles the kernels; the ratio is per round, median reported, with each part's peak memory.
 Writes benchmarks/results/eval_speed.json.
 """
@@ -103,7 +103,7 @@ def main() -> None:
               "peak_rss_mb": {k: max(r["peak_rss_mb"] for r in v) for k, v in rows.items()},
               "oracle_scores": {k: oracle[k] for k in ("psnr", "ssim", "lpips", "chamfer", "fscore")}}
     print(f"asset {asset.name} ({os.cpu_count()} cpus), median of {args.rounds} alternating rounds:")
-    print(f"  protocol ground truth render (18 views, 512 px, 64 spp, all files): {med['render']:.2f} s, "
+    print(f"  protocol ground truth render (18 views, 512 px, 24 spp multijitter, all files): {med['render']:.2f} s, "
           f"peak {result['peak_rss_mb']['render']:.0f} MB")
     print(f"  scoring a method's mesh (18 renders, all metrics, Chamfer): {med['scoring']:.2f} s, "
           f"peak {result['peak_rss_mb']['scoring']:.0f} MB -> scoring / ground truth = {ratio:.2f} (goal < 1)")

@@ -1,7 +1,7 @@
 """Simulation speed: surfel splat of 1M points into 512^2, and a whole asset's simulation against rendering it.
 
 Both the render and the simulation of the same asset run in this one script, one after the other (default render
-settings: 512^2, 32 spp, zigzag + 4 random views; simulation with the default error-reduction measures and the
+settings: 512^2, 16 spp multijitter, zigzag + 4 random views; simulation with the default error-reduction measures and the
 Chamfer report off, which is evaluation, not simulation). Goal: simulating an asset costs less than rendering it.
 
     python benchmarks/simulate_speed.py [--asset PATH] [--repeat 3]
@@ -112,7 +112,7 @@ def main() -> None:
     print(f"asset {asset.name}, load avg {load[0]:.2f}")
     print(f"splat 1M points -> 512^2: {s['seconds']:.3f} s (plain nearest-pixel z-buffer: {s['nearest_zbuffer_seconds']:.3f} s), "
           f"{s['known_pixels']} known pixels")
-    print(f"render asset ({a['views']} views, 512^2, 32 spp): {a['render_s']:.2f} s")
+    print(f"render asset ({a['views']} views, 512^2, 16 spp multijitter): {a['render_s']:.2f} s")
     print(f"simulate asset ({a['steps']} steps): {a['simulate_s']:.2f} s  -> simulate/render = "
           f"{result['simulate_over_render']:.2f} (goal < 1)")
     print(f"peak memory {result['peak_rss_mb']:.0f} MB")
