@@ -185,6 +185,44 @@ class SceneRenderer:
             self._dir_key = key
         return self._dir_cam
 
+    def _centre_rays(self, camera: Camera):
+        """(camera-space unit directions, world origin, world directions) of the pixel-centre rays, on Dr.Jit."""
+        mi = self.mi
+        d_cam = self._camera_space_directions(camera)
+        rot = mi.Matrix3f(camera.c2w[:3, :3].astype(np.float32))
+        return d_cam, mi.Point3f(*[float(x) for x in camera.center]), rot @ d_cam
+
+    def face_hits(self, camera: Camera, layers: int = 1, min_step: float = 1e-5):
+        """The first ``layers`` surfaces each pixel-centre ray crosses: (face index in :meth:`GarmentAsset.merged`
+        order (L,H,W) int64, -1 for none; distance along the ray (L,H,W) float32, 0 for none). A later layer is the
+        next hit beyond the previous one (the ray restarted ``min_step`` past it), so the cloth behind a surface is
+        found too."""
+        mi = self.mi
+        import drjit as dr
+
+        _, o, d = self._centre_rays(camera)
+        offsets = np.cumsum([0] + [len(p.faces) for p in self.asset.parts])
+        h, w = camera.height, camera.width
+        faces = np.full((layers, h * w), -1, np.int64)
+        dist = np.zeros((layers, h * w), np.float32)
+        travelled = dr.zeros(mi.Float, h * w)
+        alive = dr.full(mi.Bool, True, h * w)
+        for layer in range(layers):
+            si = self.scene.ray_intersect(mi.Ray3f(o + d * travelled, d), ray_flags=mi.RayFlags.Minimal, coherent=True)
+            valid = si.is_valid() & alive
+            part = dr.full(mi.Int32, -1, h * w)
+            for s in self.scene.shapes():
+                part = dr.select(valid & (si.shape == mi.ShapePtr(s)), self._shape_part[s.id()], part)
+            t = dr.select(valid, travelled + si.t, 0.0)
+            dr.eval(part, t, si.prim_index)
+            part_np = np.array(part, dtype=np.int64)
+            hit = part_np >= 0
+            faces[layer, hit] = offsets[part_np[hit]] + np.array(si.prim_index, dtype=np.int64)[hit]
+            dist[layer] = np.array(t, dtype=np.float32)
+            alive = valid
+            travelled = dr.select(valid, t + min_step, travelled)
+        return faces.reshape(layers, h, w), dist.reshape(layers, h, w)
+
     def render_geometry(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Exact per-pixel-centre z-depth, mask, camera-facing normals and part index.
 
@@ -192,10 +230,7 @@ class SceneRenderer:
         mi = self.mi
         import drjit as dr
 
-        d_cam = self._camera_space_directions(camera)
-        rot = mi.Matrix3f(camera.c2w[:3, :3].astype(np.float32))
-        d = rot @ d_cam
-        o = mi.Point3f(*[float(x) for x in camera.center])
+        d_cam, o, d = self._centre_rays(camera)
         si = self.scene.ray_intersect(mi.Ray3f(o, d), ray_flags=mi.RayFlags.Minimal, coherent=True)
         valid = si.is_valid()
         z = dr.select(valid, si.t * d_cam.z, 0.0)  # ray distance * cos(angle to the optical axis) = z-depth
