@@ -192,6 +192,16 @@ class SceneRenderer:
         rot = mi.Matrix3f(camera.c2w[:3, :3].astype(np.float32))
         return d_cam, mi.Point3f(*[float(x) for x in camera.center]), rot @ d_cam
 
+    def _part_index(self, si, valid):
+        """Index of the mesh part each valid hit is on, -1 elsewhere (Dr.Jit Int32)."""
+        mi = self.mi
+        import drjit as dr
+
+        part = dr.full(mi.Int32, -1, dr.width(valid))
+        for s in self.scene.shapes():
+            part = dr.select(valid & (si.shape == mi.ShapePtr(s)), self._shape_part[s.id()], part)
+        return part
+
     def face_hits(self, camera: Camera, layers: int = 1, min_step: float = 1e-5):
         """The first ``layers`` surfaces each pixel-centre ray crosses: (face index in :meth:`GarmentAsset.merged`
         order (L,H,W) int64, -1 for none; distance along the ray (L,H,W) float32, 0 for none). A later layer is the
@@ -210,9 +220,7 @@ class SceneRenderer:
         for layer in range(layers):
             si = self.scene.ray_intersect(mi.Ray3f(o + d * travelled, d), ray_flags=mi.RayFlags.Minimal, coherent=True)
             valid = si.is_valid() & alive
-            part = dr.full(mi.Int32, -1, h * w)
-            for s in self.scene.shapes():
-                part = dr.select(valid & (si.shape == mi.ShapePtr(s)), self._shape_part[s.id()], part)
+            part = self._part_index(si, valid)
             t = dr.select(valid, travelled + si.t, 0.0)
             dr.eval(part, t, si.prim_index)
             part_np = np.array(part, dtype=np.int64)
@@ -236,9 +244,7 @@ class SceneRenderer:
         z = dr.select(valid, si.t * d_cam.z, 0.0)  # ray distance * cos(angle to the optical axis) = z-depth
         n = dr.select(dr.dot(si.n, d) > 0, -si.n, si.n)
         n = dr.select(valid, n, mi.Vector3f(0.0))
-        part = dr.full(mi.Int32, -1, dr.width(valid))
-        for s in self.scene.shapes():
-            part = dr.select(valid & (si.shape == mi.ShapePtr(s)), self._shape_part[s.id()], part)
+        part = self._part_index(si, valid)
         dr.eval(z, n, part)
         h, w = camera.height, camera.width
         depth = np.array(z, dtype=np.float32).reshape(h, w)
