@@ -1,5 +1,9 @@
 # gcdata simulate: every key is validated on load; every CLI flag sets one of them (`gcdata simulate --help`).
-task: recon              # recon: progressive reconstruction pairs
+task: recon              # pair types, comma-separated: recon, edit (recon,edit: the joint dataset)
+edits: 2                 # edit: edits per asset (without edit_share, edit pairs are edits / (1 + edits) of a joint index)
+edit_kinds: [part, local]  # edit: kinds drawn in turn (part: a whole component/material; local: a cut through the cloth)
+edit_share: null         # joint index: thin the more plentiful kind to about this share of edit pairs (null: all)
+edit_thickness: 0.02     # edit: a local cut removes the surfaces this far behind the first one
 trajectory: zigzag       # which rendered trajectory the loop follows: zigzag or circular (its step is the render's)
 random_views: 4          # rendered random views processed after the trajectory
 seed: 0                  # seeds the surface samples of the final Chamfer/coverage report

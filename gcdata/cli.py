@@ -88,13 +88,15 @@ def cmd_split(args, cfg: SplitConfig) -> int:
 def _preview_args(p) -> None:
     p.add_argument("pair_dir", type=Path, help="PAIRS/ASSET folder written by `gcdata simulate`")
     p.add_argument("--out", type=Path, default=None, help="PNG path (default: PAIR_DIR/preview.png)")
+    p.add_argument("--edit", default=None, help="show this edit (e0, e1, ...) of an asset simulated with --task edit")
 
 
-@cli.command("preview", "write a contact sheet (PNG) of every step of one simulated asset", arguments=_preview_args)
+@cli.command("preview", "write a contact sheet (PNG) of every step of one simulated asset, or of one edit",
+             arguments=_preview_args)
 def cmd_preview(args, cfg) -> int:
     from .preview import contact_sheet
 
-    print(contact_sheet(args.pair_dir, args.out))
+    print(contact_sheet(args.pair_dir, args.out, args.edit))
     return 0
 
 

@@ -13,7 +13,10 @@ An item holds everything a training step needs, so a script never opens ``pose.j
 * ``warped_depth``, ``anchor_depth``, ``target_depth``: float32 z-depth in normalised units, 0 = unknown/background;
 * ``R`` (3,3), ``T`` (3,): anchor-camera to target-camera coordinates, ``x_t = R x_a + T``; ``K`` (3,3) intrinsics
   (pixels, centres at +0.5); ``anchor_c2w``, ``target_c2w`` (4,4) camera-to-world, OpenCV axes (all float32);
-* ``asset``, ``view``, ``step``, ``task``.
+* ``asset``, ``view``, ``step``, ``task`` (``recon`` or ``edit``; ``PairDataset(task="edit")`` keeps one kind);
+  ``edit`` (the edit id, ``""`` on reconstruction pairs) and ``edit_mask`` (bool: pixels where the full garment
+  shows removed surface; all false on reconstruction pairs). On an edit pair ``warped_*`` are the merged conditions
+  I''_i, D''_i.
 
 ``layout="HWC"`` (default) gives images (H,W,3) and single channels (H,W); ``"CHW"`` gives (3,H,W) and (1,H,W).
 ``split="train"`` keeps the assets of that split in the dataset's ``splits.json`` (:mod:`gcdata.splits`).
@@ -137,6 +140,8 @@ class PairDataset:
             raise IndexError(f"pair {i} out of range ({len(self)} pairs)")
         l = self.lines[i]
         names = ["warped_rgb", "warped_depth", "target_rgb", "target_depth", "target_mask"]
+        if l.get("edit_mask"):
+            names.append("edit_mask")
         anchor_key = (l["asset"], l["anchor_rgb"])
         if anchor_key != self._anchor_key:
             names += ["anchor_rgb", "anchor_depth", "anchor_mask"]
@@ -160,6 +165,8 @@ class PairDataset:
             "anchor_mask": self._anchor["anchor_mask"] > 127,
             "target_rgb": target_rgb, "target_alpha": target_alpha, "target_depth": raw["target_depth"],
             "target_mask": raw["target_mask"] > 127,
+            # every item has the same keys (a DataLoader batch may mix tasks): no edit region on a recon pair
+            "edit_mask": raw["edit_mask"] > 127 if "edit_mask" in raw else np.zeros(raw["target_mask"].shape, bool),
         }
         item = {k: self._shape(v) for k, v in item.items()}
         item.update({
@@ -168,6 +175,7 @@ class PairDataset:
             "anchor_c2w": np.asarray(pose["anchor_c2w_opencv"], dtype=np.float32),
             "target_c2w": np.asarray(pose["target_c2w_opencv"], dtype=np.float32),
             "asset": l["asset"], "view": l["view"], "step": int(l["step"]), "task": l["task"],
+            "edit": l.get("edit", ""),
         })
         return item
 

@@ -55,11 +55,15 @@ def test_part_edit_removes_every_face_of_the_part(garments):
 
     for name, (a, r, cam) in garments.items():
         _, faces, part_of_face = a.merged()
-        for seed in range(4):
+        for seed in range(6):
             e = draw_edit(a, r, cam, np.random.default_rng(seed), "part")
-            labels = face_components(faces) if e.region["source"] == "component" else part_of_face
+            labels = part_of_face if e.region["source"] == "material" else face_components(faces)
             members = np.flatnonzero(labels == e.region["label"])
-            assert np.array_equal(np.sort(members), e.removed), f"{name} seed {seed}"
+            if e.region["source"] == "cut":  # every face of the component beyond the plane
+                v = a.merged()[0]
+                t = (v[faces[members]].mean(axis=1) - e.region["centre"]) @ np.asarray(e.region["axis"])
+                members = members[t * e.region["side"] > e.region["offset"]]
+            assert np.array_equal(np.sort(members), e.removed), f"{name} seed {seed} {e.region['source']}"
             assert _triples(remove_faces(a, e.removed)).isdisjoint(_triples(a, members))
 
 
@@ -119,3 +123,117 @@ def test_same_generator_same_edit_and_bounds_are_enforced(garments):
     assert e.visible_fraction >= 0.1 and e.redraws and all("outside" in why for why in e.redraws)
     with pytest.raises(AssetError, match="tshirt"):
         draw_edit(a, r, cam, np.random.default_rng(0), "local", EditSettings(max_visible_fraction=1e-4, max_draws=3))
+
+
+# -- editing pairs ------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def joint(tmp_path_factory):
+    """The embedded samples rendered at 128 px and simulated with --task recon,edit."""
+    from gcdata.render import load_render_config, render_dataset
+    from gcdata.samples import write_samples
+    from gcdata.simulate import load_simulate_config, simulate_dataset
+
+    root = tmp_path_factory.mktemp("joint")
+    write_samples(root / "assets")
+    s = render_dataset([root / "assets"], root / "render", load_render_config(None, {"resolution": 128, "spp": 8}),
+                       show_progress=False)
+    assert s.ok, s.text()
+    cfg = load_simulate_config(None, {"task": "recon,edit", "report_samples": 20000})
+    sim = simulate_dataset(root / "render", root / "pairs", cfg, show_progress=False)
+    assert sim.ok, sim.text()
+    return root, cfg, sim
+
+
+def test_joint_index_holds_both_kinds(joint):
+    from gcdata.dataset import PairDataset
+    from gcdata.layout.pairs import PairsDir
+
+    root, cfg, sim = joint
+    lines = PairsDir(root / "pairs").read_index()
+    for aid in sim.results:
+        mine = [l for l in lines if l["asset"] == aid]
+        assert sum(l["task"] == "recon" for l in mine) == 9
+        assert sorted({l["edit"] for l in mine if l["task"] == "edit"}) == ["e0", "e1"]
+        assert sum(l["task"] == "edit" for l in mine) == 9 * cfg.edits
+    for l in lines:
+        if l["task"] == "edit":
+            assert (root / "pairs" / l["edit_mask"]).is_file() and l["edit_kind"] in ("part", "local")
+    both, edits = PairDataset(root / "pairs"), PairDataset(root / "pairs", task="edit")
+    assert len(edits) == sum(l["task"] == "edit" for l in lines) and len(both) == len(lines)
+    e, r = edits[0], both[0]
+    assert sorted(e) == sorted(r) and e["edit"] == "e0" and e["edit_mask"].any() and not r["edit_mask"].any()
+
+
+def test_edit_conditions_merge_the_known_garment_by_depth(joint):
+    """Per edit step: G''s known observation (its render outside the edit region) is known in I''; where I'' shows
+    G''s depth it shows G''s colour; nowhere is I'' behind G' (the nearer wins); D'' agrees with the ground-truth depth
+    within 1e-3 on >= 98% of its known pixels at these 128 px (the goal, >= 99%, is checked at 512 px on the shared
+    outfits in test_simulate: the warped cloud's silhouette pixels weigh 4x more here)."""
+    from gcdata.imageio import read_exr_channel, read_png
+    from gcdata.layout.pairs import PairsDir
+
+    root, _, _ = joint
+    pairs = root / "pairs"
+    for l in (l for l in PairsDir(pairs).read_index() if l["task"] == "edit"):
+        edir = pairs / l["asset"] / "edits" / l["edit"] / "known"
+        g_rgb = read_png(edir / "rgb" / f"{l['view']}.png")[..., :3]
+        g_depth = read_exr_channel(edir / "depth" / f"{l['view']}.exr", "Z")
+        region = read_png(pairs / l["edit_mask"]) > 127
+        g_known = (read_png(edir / "mask" / f"{l['view']}.png") > 127) & ~region
+        rgba = read_png(pairs / l["warped_rgb"])
+        depth = read_exr_channel(pairs / l["warped_depth"], "Z")
+        known = read_png(pairs / l["known_mask"]) > 127
+        where = f"{l['asset']} {l['edit']} step {l['step']}"
+        assert np.all(known[g_known]), where
+        assert np.all(depth[g_known] <= g_depth[g_known] + 1e-6), where
+        same = g_known & (depth == g_depth)
+        assert same.sum() >= 0.9 * g_known.sum() and np.array_equal(rgba[same, :3], g_rgb[same]), where
+        gt = read_exr_channel(pairs / l["target_depth"], "Z")
+        assert np.mean(np.abs(depth[known] - gt[known]) < 1e-3) >= 0.98, where
+
+
+def test_edits_resume_one_at_a_time_with_the_same_bytes(joint, tmp_path):
+    import shutil
+
+    from gcdata.simulate import simulate_dataset
+
+    root, cfg, _ = joint
+    pairs = tmp_path / "pairs"
+    shutil.copytree(root / "pairs", pairs)
+    e1 = pairs / "tshirt" / "edits" / "e1"
+    before = {p.relative_to(e1): p.read_bytes() for p in e1.rglob("*") if p.is_file()}
+    e0_marker = (pairs / "tshirt" / "edits" / "e0" / "edit.json").stat().st_mtime_ns
+    shutil.rmtree(e1)
+    (pairs / "tshirt" / "meta.json").unlink()  # as if killed before the asset finished
+    s = simulate_dataset(root / "render", pairs, cfg, show_progress=False)
+    assert s.ok and s.done == ["tshirt"], s.text()
+    after = {p.relative_to(e1): p.read_bytes() for p in e1.rglob("*") if p.is_file()}
+    assert after.keys() == before.keys() and all(after[k] == before[k] for k in before), "e1 redone differently"
+    assert (pairs / "tshirt" / "edits" / "e0" / "edit.json").stat().st_mtime_ns == e0_marker, "e0 was redone"
+
+
+def test_edit_preview_shows_the_edit(joint, tmp_path):
+    from gcdata.imageio import read_png
+    from gcdata.preview import contact_sheet
+
+    root, _, _ = joint
+    out = contact_sheet(root / "pairs" / "trousers", tmp_path / "e0.png", edit="e0")
+    im = read_png(out)
+    assert im.shape[0] > 9 * 192 and im.std() > 10
+    with pytest.raises(Exception, match="no edit e7"):
+        contact_sheet(root / "pairs" / "trousers", tmp_path / "x.png", edit="e7")
+
+
+def test_edit_share_thins_the_joint_index(joint, tmp_path):
+    from gcdata.layout.pairs import PairsDir
+
+    root, _, _ = joint
+    pairs = PairsDir(root / "pairs")
+    full = pairs.write_index()
+    assert full["edit"] == 2 * full["recon"]  # 2 edits per asset: 2/3 of the pairs
+    half = pairs.write_index(edit_share=0.5, seed=0)
+    assert half["recon"] == full["recon"] and abs(half["edit"] / (half["edit"] + half["recon"]) - 0.5) < 0.12
+    assert pairs.write_index(edit_share=0.5, seed=0) == half  # the same lines again
+    few = pairs.write_index(edit_share=0.2)
+    assert few["recon"] == full["recon"] and few["edit"] < half["edit"]
+    pairs.write_index()  # as the fixture made it, for the tests after this one

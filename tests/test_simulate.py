@@ -20,7 +20,7 @@ SAME_AS_OBJ = {"female_casualsuit02_glb", "male_casualsuit03_usdz"}  # see gt_51
 @pytest.fixture(scope="session")
 def gt_512(tmp_path_factory):
     """Every shared asset rendered at the render defaults (512^2, 16 spp multijitter, sky; zigzag + 4 random views),
-    then simulated -- except the GLB and
+    then simulated with reconstruction and editing pairs -- except the GLB and
     USDZ copies of two outfits, the same geometry and texture as their OBJ files (their CVCS agreed with the OBJ's to
     0.001: 0.9848 vs 0.9853, 0.9768 vs 0.9760, under the sky default), whose loaders test_render checks."""
     require_shared()
@@ -30,7 +30,8 @@ def gt_512(tmp_path_factory):
     files = [ASSETS / e["path"] for e in shared_assets() if e["id"] not in SAME_AS_OBJ]
     summary = render_dataset(files, root / "render", load_render_config(None), show_progress=False)
     assert summary.ok, summary.text()
-    sim = simulate_dataset(root / "render", root / "pairs", load_simulate_config(None, {"report_samples": 30000}),
+    sim = simulate_dataset(root / "render", root / "pairs",
+                           load_simulate_config(None, {"report_samples": 30000, "task": "recon,edit"}),
                            show_progress=False)
     assert sim.ok, sim.text()
     return root, sim
@@ -93,7 +94,7 @@ def test_merged_cloud_covers_the_garment(gt_512):
 
 def test_pairs_index_contract(gt_512):
     root, sim = gt_512
-    lines = PairsDir(root / "pairs").read_index()
+    lines = [l for l in PairsDir(root / "pairs").read_index() if l["task"] == "recon"]
     assert len(lines) == 9 * len(sim.results)
     keys = {"asset", "task", "step", "view", "warped_rgb", "warped_depth", "known_mask", "anchor_rgb", "target_rgb",
             "target_depth", "R", "T"}
@@ -289,3 +290,23 @@ def test_preview_sheet(tmp_path, one_asset):
     sheet = read_png(tmp_path / "sheet.png")
     assert sheet.shape[0] > 6 * 150 and sheet.shape[1] >= 6 * 150
     assert sheet.std() > 10  # not blank
+
+
+def test_edit_goals_with_ground_truth_completion(gt_512):
+    """Every edit of the shared outfits (2 per asset: a part and a local cut) at 512 px: D'' agrees with the ground-truth depth within 1e-3
+    on >= 99% of its known pixels at every step; the edit cloud covers >= 97% of the removed surface the loop's views
+    see (within 0.01); G' plus the edit cloud is within Chamfer 0.005 of the garment."""
+    _, sim = gt_512
+    rows, bad = [], []
+    for aid, r in sorted(sim.results.items()):
+        for e in r["edits"]:
+            rep = e["report"]
+            worst = min(st["depth_within_1e-3"] for st in e["steps"] if st["depth_within_1e-3"] is not None)
+            rows.append(f"{aid:<26}{e['edit']:>4}{e['kind']:>7}{e['visible_fraction']:>7.3f}{worst:>9.4f}"
+                        f"{rep['removed_seen_covered']:>9.4f}{rep['chamfer_edited_plus_cloud']:>10.5f}")
+            if aid in OUTFITS and (worst < 0.99 or rep["removed_seen_covered"] < 0.97 or
+                                   rep["chamfer_edited_plus_cloud"] > 0.005):
+                bad.append(rows[-1])  # the goals are the outfits'; Spot (a cow) is printed for reference
+    print("asset                     edit   kind  front  D''<1e-3  covered   chamfer")
+    print("\n".join(rows))
+    assert not bad, "\n".join(bad)

@@ -15,7 +15,15 @@ can be copied alone to a training machine.
         step_NN_VIEW/known_mask.png     255 where known
         step_NN_VIEW/pose.json          R, T (anchor -> target camera), absolute c2w of both, K
         step_NN_VIEW/target_rgb.png, target_depth.exr, target_mask.png   the ground truth I_i, D_i (render bytes)
-        pairs.jsonl                     this asset's lines of index.jsonl
+        edits/eK/                       editing pairs (--task edit), one folder per edit:
+          mesh.glb, removed_faces.npy     G' (normalised frame) and the removed face indices (GarmentAsset.merged order)
+          known/rgb|depth|mask|normal/VIEW.*   G' rendered at every loop view (the render's settings and seeds)
+          region/VIEW.png               255 where the full garment shows removed surface
+          step_NN_VIEW/...              as above; warped_* are the merged conditions I''_i, D''_i
+          pointcloud.ply                the edit cloud; edit.json (written last): the draw, per-step statistics,
+                                        the coverage/Chamfer report and this edit's index lines
+        pairs.jsonl                     this asset's lines of index.jsonl (task recon, and task edit with edit,
+                                        edit_kind and edit_mask)
         pointcloud.ply                  the final merged cloud (xyz, rgb, normal, step)
         meta.json                       written last: per-step statistics (CVCS, ...), cloud report, settings
 """
@@ -109,12 +117,33 @@ class PairsDir:
         found = (self.asset(p.parent.name) for p in sorted(self.root.glob("*/meta.json")))
         return [a for a in found if a.is_complete()]
 
-    def write_index(self) -> None:
-        """Rebuild ``index.jsonl`` from every complete asset's ``pairs.jsonl`` (sorted by asset id)."""
+    def write_index(self, edit_share: float | None = None, seed: int = 0) -> dict:
+        """Rebuild ``index.jsonl`` from every complete asset's ``pairs.jsonl`` (sorted by asset id); returns the count
+        of lines per task. ``edit_share``: in a dataset with both tasks, the more plentiful kind is thinned so that
+        edit pairs make up about that share -- each line kept or not by a draw of its own (a hash of ``seed`` and the
+        line's asset, task, edit and step), so the choice of one line does not depend on the others; the assets'
+        ``pairs.jsonl`` keep every pair."""
+        from ..seeding import stable_hash
+
         lines = []
         for a in self.complete_assets():
             lines += a.pairs()
+        n_edit = sum(l.get("task") == "edit" for l in lines)
+        n_recon = len(lines) - n_edit
+        if edit_share is not None and n_edit and n_recon:
+            thin, keep_p = ("edit", edit_share / (1.0 - edit_share) * n_recon / n_edit) \
+                if n_edit / len(lines) > edit_share else ("recon", n_edit * (1.0 - edit_share) / edit_share / n_recon)
+
+            def kept(l: dict) -> bool:
+                key = f"{seed}/{l['asset']}/{l.get('task')}/{l.get('edit', '')}/{l['step']}"
+                return l.get("task") != thin or stable_hash(key) / 2.0 ** 63 < keep_p
+
+            lines = [l for l in lines if kept(l)]
         write_jsonl(self.index_path, lines)
+        counts: dict[str, int] = {}
+        for l in lines:
+            counts[l.get("task", "recon")] = counts.get(l.get("task", "recon"), 0) + 1
+        return counts
 
     def read_index(self) -> list[dict]:
         if not self.index_path.is_file():

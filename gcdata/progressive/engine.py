@@ -15,7 +15,7 @@ Per asset, along the trajectory pi_0 -> pi_1 ... pi_N (then any extra views):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterator, Protocol
+from typing import Callable, Iterator, Protocol
 
 import numpy as np
 from scipy import ndimage
@@ -108,9 +108,16 @@ class StepRecord:
 class ProgressiveEngine:
     """Runs the loop; ``cloud`` holds P_i after each step."""
 
-    def __init__(self, completion: CompletionModel, config: ProgressiveConfig = ProgressiveConfig()):
+    def __init__(self, completion: CompletionModel, config: ProgressiveConfig = ProgressiveConfig(),
+                 conditions: Callable[[int, View, SplatResult], SplatResult] | None = None,
+                 merge_region: Callable[[int, View], np.ndarray] | None = None):
+        """``conditions``: turns the warped view into what the completion model is given (editing: merged with the
+        known partial garment); ``merge_region``: the only pixels of a step that may join the cloud (editing: the
+        edit region). Both default to the reconstruction loop's (the warped view; every pixel)."""
         self.completion = completion
         self.config = config
+        self.conditions = conditions
+        self.merge_region = merge_region
         self.cloud = PointCloud.empty()
 
     def start(self, anchor: View, rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray) -> None:
@@ -129,6 +136,8 @@ class ProgressiveEngine:
             warped.mask &= ~drop
             warped.depth[drop] = 0.0
             warped.rgb[drop] = 0.0
+        if self.conditions is not None:
+            warped = self.conditions(index, view, warped)
         R, T = relative_pose(self.anchor.camera, view.camera)
         target = self.completion.complete(StepInput(index, view, warped, self.anchor_rgb, R, T))
         rec = StepRecord(index, view, warped, R, T, target, np.zeros_like(target.mask))
@@ -136,6 +145,8 @@ class ProgressiveEngine:
         known = warped.mask
         core = ndimage.binary_erosion(known, iterations=cfg.merge_border_px) if cfg.merge_border_px > 0 else known
         new = target.mask & ~core
+        if self.merge_region is not None:
+            new &= self.merge_region(index, view)
         overlap = target.mask & known
         if cfg.align_depth and overlap.sum() >= cfg.min_overlap_px:
             rec.depth_scale, rec.depth_shift = fit_scale_shift(depth[overlap], warped.depth[overlap])

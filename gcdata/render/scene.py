@@ -71,6 +71,19 @@ class RenderSettings:
     lighting: Lighting | None = None
 
 
+def settings_of_render(meta: dict, spp: int | None = None) -> RenderSettings:
+    """The :class:`RenderSettings` a render folder's ``meta.json`` records, so another scene (the oracle's, an
+    edit's G') renders as the ground truth did; ``spp`` overrides its count. Renders from before the sampler and the
+    lighting were recorded used independent samples and the uniform environment."""
+    rec = meta.get("settings", {})
+    return RenderSettings(spp=int(spp or rec.get("spp", RenderSettings.spp)),
+                          sampler=rec.get("sampler", "independent"),
+                          integrator=rec.get("integrator", RenderSettings.integrator),
+                          max_depth=int(rec.get("max_depth", RenderSettings.max_depth)),
+                          env_radiance=float(rec.get("env_radiance", RenderSettings.env_radiance)),
+                          lighting=Lighting.from_record(meta.get("lighting")))
+
+
 class SceneRenderer:
     """One Mitsuba scene per (normalised) asset; render any number of views of it."""
 

@@ -16,7 +16,7 @@ from ..progressive import ProgressiveConfig
 from ..splits import SPLITS_FILE, read_splits
 from .recon import render_identity, simulate_asset
 
-TASKS = ("recon",)
+TASKS = ("recon", "edit")
 
 
 @dataclass
@@ -25,7 +25,17 @@ class SimulateConfig(EngineOptions):
 
     DEFAULTS: ClassVar[Path] = PACKAGE_CONFIGS / "simulate.yaml"
 
-    task: str = key("recon", help="pair type: recon (progressive reconstruction pairs)")
+    task: str = key("recon", help="pair types, comma-separated: recon (progressive reconstruction pairs), edit "
+                                  "(editing pairs); recon,edit makes the joint dataset")
+    edits: int = key(2, help="edit: edits per asset (each a region removed; without edit_share, edit pairs make up "
+                             "edits / (1 + edits) of a joint index)")
+    edit_kinds: list[str] = key(help="edit: kinds drawn in turn, part (a whole component or material) and local (a "
+                                     "region cut through the cloth)", factory=lambda: ["part", "local"])
+    edit_share: float | None = key(None, help="joint dataset: index.jsonl thins the more plentiful kind so that edit "
+                                              "pairs are about this share (null: every pair; each asset's "
+                                              "pairs.jsonl keeps all)")
+    edit_thickness: float = key(0.02, help="edit: a local cut removes the surfaces this far behind the first one "
+                                           "(normalised units)")
     trajectory: str = key("zigzag", help="which rendered trajectory the loop follows: zigzag or circular")
     random_views: int = key(4, help="rendered random views processed after the trajectory")
     seed: int = key(0, help="seeds the surface samples of the final Chamfer / coverage report")
@@ -37,17 +47,36 @@ class SimulateConfig(EngineOptions):
 
     def validate(self) -> None:
         self.validate_engine()
-        if self.task not in TASKS:
-            raise ValueError(f"key 'task': must be one of {', '.join(TASKS)}, got {self.task!r}")
+        for t in self.tasks():
+            if t not in TASKS:
+                raise ValueError(f"key 'task': each of its comma-separated names must be one of {', '.join(TASKS)}, "
+                                 f"got {t!r}")
+        if not self.tasks():
+            raise ValueError("key 'task': names no pair type")
+        from .edit import EDIT_KINDS
+
+        for k in self.edit_kinds:
+            if k not in EDIT_KINDS:
+                raise ValueError(f"key 'edit_kinds': must be among {', '.join(EDIT_KINDS)}, got {k!r}")
+        if self.edits < 0 or ("edit" in self.tasks() and (self.edits == 0 or not self.edit_kinds)):
+            raise ValueError(f"key 'edits': the edit task needs at least one edit and one kind, got {self.edits}")
+        if self.edit_share is not None and not (0.0 < self.edit_share < 1.0):
+            raise ValueError(f"key 'edit_share': must be in (0, 1) or null, got {self.edit_share}")
+        if not (self.edit_thickness >= 0):
+            raise ValueError(f"key 'edit_thickness': must be >= 0, got {self.edit_thickness}")
         if self.trajectory not in ("zigzag", "circular"):
             raise ValueError(f"key 'trajectory': must be 'zigzag' or 'circular', got {self.trajectory!r}")
         if self.random_views < 0:
             raise ValueError(f"key 'random_views': must be >= 0, got {self.random_views}")
 
+    def tasks(self) -> list[str]:
+        """The pair types ``task`` names, in the order written."""
+        return [t.strip() for t in str(self.task).split(",") if t.strip()]
+
     def output_settings(self) -> dict:
-        """The keys that change the pairs' bytes (workers/force do not)."""
+        """The keys that change the pairs' bytes (workers/force do not; edit_share changes only the derived index)."""
         d = to_dict(self)
-        for k in ("workers", "worker_max_jobs", "kernel_cache", "force"):
+        for k in ("workers", "worker_max_jobs", "kernel_cache", "force", "edit_share"):
             d.pop(k)
         return d
 
@@ -84,11 +113,18 @@ class SimulateTask(Task):
         return simulate_asset(AssetDir(job.args[0]), self.pairs, self.cfg)
 
     def detail(self, key: str, r: dict) -> str | None:
-        if r.get("cvcs_mean") is None:
-            return None
-        rep = r.get("cloud_report") or {}
-        cov = f", chamfer {rep['chamfer']:.4f}, coverage {rep['coverage']:.3f}" if "chamfer" in rep else ""
-        return f"{len(r['steps'])} steps, CVCS {r['cvcs_mean']:.4f}{cov}"
+        parts = []
+        if r.get("cvcs_mean") is not None:
+            rep = r.get("cloud_report") or {}
+            cov = f", chamfer {rep['chamfer']:.4f}, coverage {rep['coverage']:.3f}" if "chamfer" in rep else ""
+            parts.append(f"{len(r['steps'])} steps, CVCS {r['cvcs_mean']:.4f}{cov}")
+        reps = [e["report"] for e in r.get("edits") or [] if e.get("report")]
+        if reps:
+            covered = [x["removed_seen_covered"] for x in reps if x["removed_seen_covered"] is not None]
+            parts.append(f"{len(r['edits'])} edits, removed surface covered >= {min(covered):.3f}, chamfer of G' + "
+                         f"cloud <= {max(x['chamfer_edited_plus_cloud'] for x in reps):.4f}" if covered else
+                         f"{len(r['edits'])} edits")
+        return "; ".join(parts) or None
 
 
 def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_progress: bool = True) -> BatchSummary:
@@ -123,5 +159,5 @@ def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_
         write_bytes_atomic(Path(out_dir) / SPLITS_FILE, splits.read_bytes())
     jobs = [Job(a.asset_id, str(a.root), (str(a.root),)) for a in complete]
     summary = run_batch(jobs, task, cfg, Path(out_dir), show_progress, summary)
-    task.pairs.write_index()
+    task.pairs.write_index(cfg.edit_share, cfg.seed)
     return summary

@@ -112,23 +112,31 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
                       "depth_scale": rec.depth_scale, "depth_shift": rec.depth_shift, "open_hole_pixels": rec.open_hole_px,
                       "clipped_far_pixels": rec.clipped_px, "outliers_removed": rec.outliers_removed,
                       "points_after": rec.points_after}
-        line = {"asset": render.asset_id, "task": cfg.task, "step": rec.index, "view": rec.view.name,
+        line = {"asset": render.asset_id, "task": "recon", "step": rec.index, "view": rec.view.name,
                 **rel, **anchor_paths, "known_pixels": known, "anchor_view": anchor.name,
                 "R": rec.R.tolist(), "T": rec.T.tolist(), **cameras, "cvcs": score}
         return step_stats, line
 
-    # PNG/EXR encoding and scoring release the GIL: one writer thread overlaps them with the next step's warp
-    with ThreadPoolExecutor(max_workers=1) as writer:
-        futures = [writer.submit(record, rec)
-                   for rec in engine.run(anchor, anchor_gt.rgb, anchor_gt.depth, anchor_gt.mask, steps)]
-        for f in futures:
-            step_stats, line = f.result()
-            stats.append(step_stats)
-            lines.append(line)
-    cloud = engine.cloud
-    out.write_cloud(cloud.xyz, cloud.rgb, cloud.normal, cloud.step)
+    tasks = cfg.tasks()
     report, warnings = None, []
-    if cfg.report_samples > 0:
+    if "recon" in tasks:
+        # PNG/EXR encoding and scoring release the GIL: one writer thread overlaps them with the next step's warp
+        with ThreadPoolExecutor(max_workers=1) as writer:
+            futures = [writer.submit(record, rec)
+                       for rec in engine.run(anchor, anchor_gt.rgb, anchor_gt.depth, anchor_gt.mask, steps)]
+            for f in futures:
+                step_stats, line = f.result()
+                stats.append(step_stats)
+                lines.append(line)
+        cloud = engine.cloud
+        out.write_cloud(cloud.xyz, cloud.rgb, cloud.normal, cloud.step)
+    edits = None
+    if "edit" in tasks:
+        from .edit import simulate_edits
+
+        edits, edit_lines = simulate_edits(render, out, cfg, anchor, steps, gt, anchor_paths, meta)
+        lines += edit_lines
+    if "recon" in tasks and cfg.report_samples > 0:
         try:
             report = cloud_report(render, meta, cloud.xyz, cfg)
         except GcdataError as e:
@@ -142,7 +150,8 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
         "anchor": anchor.name, "steps": stats,
         "cvcs_mean": float(np.mean([s["cvcs"] for s in scored])) if scored else None,
         "cvcs_pixel_weighted": float(np.sum(weights * [s["cvcs"] for s in scored]) / weights.sum()) if scored else None,
-        "cvcs_convention": CONSISTENCY_CONVENTION, "points": len(cloud), "cloud_report": report,
+        "cvcs_convention": CONSISTENCY_CONVENTION, "points": len(engine.cloud) if "recon" in tasks else None,
+        "cloud_report": report, "edits": edits,
         "settings": cfg.output_settings(), "settings_fingerprint": fingerprint(cfg.output_settings()),
         "versions": {"gcdata": __version__}, "seed": cfg.seed, "warnings": warnings,
     }

@@ -15,14 +15,11 @@ class GroundTruthRenderer:
     colour is 8-bit quantised as the stored ground-truth images are."""
 
     def __init__(self, asset_dir, spp: int, seed: int):
-        from gcdata.render.lighting import Lighting
-        from gcdata.render.scene import RenderSettings, SceneRenderer
+        from gcdata.render.scene import SceneRenderer, settings_of_render
 
         self.asset_dir = asset_dir
-        meta = asset_dir.meta()
-        light = Lighting.from_record(meta.get("lighting"))  # the lighting the ground truth was made in
-        sampler = meta.get("settings", {}).get("sampler", "independent")  # and its sampler (older renders: independent)
-        self.renderer = SceneRenderer(asset_dir.load_mesh(), RenderSettings(spp=spp, sampler=sampler, lighting=light))
+        # the lighting and sampler the ground truth was made with, at the protocol's count
+        self.renderer = SceneRenderer(asset_dir.load_mesh(), settings_of_render(asset_dir.meta(), spp))
         self.seed = int(seed)
         self._cache: dict[bytes, tuple] = {}
 
