@@ -2,7 +2,8 @@
 rendering the asset -- goal below 1 -- and the overview sheet of the edits (``--sheet``, e.g. docs/edits.png).
 
 Each asset is rendered once (render defaults: 512 px, 16 spp multijitter, sky, 10 views), then simulated in
-alternating rounds with ``--task recon`` and ``--task recon,edit`` (``--edits`` edits); an edit's cost is the
+alternating rounds with ``--task recon`` and ``--task recon,edit`` (``--edits`` edits), both without the
+coverage/Chamfer reports (a measurement, run once untimed for the figures and the sheet); an edit's cost is the
 difference divided by the number of edits. One process, the same machine, so the ratio is what counts.
 
     python benchmarks/edit_speed.py [ASSET ...] [--edits 2] [--rounds 2] [--sheet docs/edits.png]
@@ -54,7 +55,7 @@ def main() -> None:
         assert s.ok, s.text()
         render_s = {aid: r["timings"]["total_s"] for aid, r in s.results.items()}
         recon = load_simulate_config(None, {"task": "recon", "report_samples": 0})
-        joint = load_simulate_config(None, {"task": "recon,edit", "edits": args.edits, "report_samples": 20000})
+        joint = load_simulate_config(None, {"task": "recon,edit", "edits": args.edits, "report_samples": 0})
         times = {aid: {"recon": [], "joint": []} for aid in render_s}
         for r in range(args.rounds):
             for name, cfg in (("recon", recon), ("joint", joint)):
@@ -63,7 +64,11 @@ def main() -> None:
                 assert sim.ok, sim.text()
                 for aid, res in sim.results.items():
                     times[aid][name].append(res["seconds"])
-        last = work / f"pairs_joint_{args.rounds - 1}"
+        # the coverage/Chamfer reports are a measurement, not part of making the pairs: one untimed run with them
+        last = work / "pairs_reported"
+        rep = load_simulate_config(None, {"task": "recon,edit", "edits": args.edits, "report_samples": 20000})
+        sim = simulate_dataset(work / "render", last, rep, show_progress=False)
+        assert sim.ok, sim.text()
         rows = {}
         print(f"{'asset':<24}{'render s':>9}{'recon s':>9}{'+edits s':>10}{'per edit s':>11}{'edit/render':>12}"
               f"{'covered':>9}{'chamfer':>9}")

@@ -125,9 +125,11 @@ class WriteBehind:
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="gcdata-write")
         self._pending = None
 
-    def submit(self, fn, *args, **kwargs) -> None:
+    def submit(self, fn, *args, **kwargs):
+        """Run ``fn(*args, **kwargs)`` behind the caller, once the write in flight is done; returns its Future."""
         self.wait()
         self._pending = self._pool.submit(fn, *args, **kwargs)
+        return self._pending
 
     def wait(self) -> None:
         """Block until the write in flight is done; re-raise its error."""

@@ -17,7 +17,7 @@ can be copied alone to a training machine.
         step_NN_VIEW/target_rgb.png, target_depth.exr, target_mask.png   the ground truth I_i, D_i (render bytes)
         edits/eK/                       editing pairs (--task edit), one folder per edit:
           mesh.glb, removed_faces.npy     G' (normalised frame) and the removed face indices (GarmentAsset.merged order)
-          known/rgb|depth|mask|normal/VIEW.*   G' rendered at every loop view (the render's settings and seeds)
+          known/rgb|depth|mask/VIEW.*   G' rendered at every loop view (the render's settings and seeds)
           region/VIEW.png               255 where the full garment shows removed surface
           step_NN_VIEW/...              as above; warped_* are the merged conditions I''_i, D''_i
           pointcloud.ply                the edit cloud; edit.json (written last): the draw, per-step statistics,

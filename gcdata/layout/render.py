@@ -75,14 +75,16 @@ class AssetDir(AssetFolder):
 
     # -- writing -------------------------------------------------------------------------------------------------
     def write_view(self, files: ViewFiles, rgba_linear_premult: np.ndarray, depth: np.ndarray, mask: np.ndarray,
-                   normals: np.ndarray) -> None:
+                   normals: np.ndarray | None) -> None:
+        """One view's files (``normals`` None: no normals file, e.g. an edit's G' renders)."""
         write_png(self.root / files.rgb, encode_rgba(rgba_linear_premult))
         if files.rgb_linear:
             write_exr(self.root / files.rgb_linear, {"R": rgba_linear_premult[..., 0], "G": rgba_linear_premult[..., 1],
                                                      "B": rgba_linear_premult[..., 2], "A": rgba_linear_premult[..., 3]})
         write_exr(self.root / files.depth, {DEPTH_CHANNEL: np.where(mask, depth, BACKGROUND_DEPTH).astype(np.float32)})
         write_png(self.root / files.mask, np.where(mask, 255, 0).astype(np.uint8))
-        write_exr(self.root / files.normal, {NORMAL_CHANNEL: normals.astype(np.float32)})
+        if normals is not None:
+            write_exr(self.root / files.normal, {NORMAL_CHANNEL: normals.astype(np.float32)})
 
     def write_cameras(self, views: list[View]) -> None:
         write_json(self.cameras_path, {"convention": CAMERAS_CONVENTION, "views": [v.to_dict() for v in views]})

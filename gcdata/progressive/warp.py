@@ -26,14 +26,13 @@ def warp_view(observed_camera: Camera, rgb: np.ndarray, depth: np.ndarray, mask:
 
 def consistency(image: np.ndarray, projected: np.ndarray, mask: np.ndarray) -> float:
     """1 - mean absolute difference of ``image`` and a ``projected`` (warped) image over its known ``mask``."""
-    image = np.asarray(image, dtype=np.float64)
-    projected = np.asarray(projected, dtype=np.float64)
-    mask = np.asarray(mask, dtype=bool)
+    image, projected, mask = np.asarray(image), np.asarray(projected), np.asarray(mask, dtype=bool)
     if image.shape != projected.shape or image.shape[:2] != mask.shape:
         raise ValueError(f"CVCS needs equal shapes: image {image.shape}, projected {projected.shape}, mask {mask.shape}")
     if not mask.any():
         raise ValueError("CVCS is undefined for an empty projection mask (no pixel of the observed view lands here)")
-    if not (np.isfinite(image[mask]).all() and np.isfinite(projected[mask]).all()):
+    a, b = image[mask].astype(np.float64), projected[mask].astype(np.float64)  # only the masked pixels, in order
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
         raise ValueError("CVCS input has NaN or infinite values inside the mask")
-    diff = np.abs(image - projected).mean(axis=-1) if image.ndim == 3 else np.abs(image - projected)
-    return float(1.0 - diff[mask].sum() / mask.sum())
+    diff = np.abs(a - b).mean(axis=-1) if image.ndim == 3 else np.abs(a - b)
+    return float(1.0 - diff.sum() / mask.sum())

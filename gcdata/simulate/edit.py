@@ -178,9 +178,10 @@ def draw_edit(asset: GarmentAsset, renderer, frontal_camera, rng: np.random.Gene
     raise AssetError(f"{asset.source}: no local edit within bounds in {s.max_draws} draws")
 
 
-def edit_region_mask(renderer, camera, removed: np.ndarray) -> np.ndarray:
-    """Pixels of ``camera`` whose pixel-centre ray first meets removed surface of the full garment (H,W) bool."""
-    front = renderer.face_hits(camera, layers=1)[0][0]
+def edit_region_mask(renderer, camera, removed: np.ndarray, first_faces: np.ndarray | None = None) -> np.ndarray:
+    """Pixels of ``camera`` whose pixel-centre ray first meets removed surface of the full garment (H,W) bool
+    (``first_faces``: that view's first-hit face map, when already cast)."""
+    front = renderer.face_hits(camera, layers=1)[0][0] if first_faces is None else first_faces
     return np.isin(front, removed) & (front >= 0)
 
 
@@ -254,7 +255,7 @@ def simulate_edits(render, out, cfg, anchor, steps, gt, anchor_paths: dict, meta
     (``edits/eK/edit.json``) records the same settings is reused, not redone."""
     from ..config import fingerprint
     from ..exchange.gltf import write_glb
-    from ..imageio import write_png
+    from ..imageio import WriteBehind, write_png
     from ..layout import read_json, write_json
     from ..layout.pairs import PairAssetDir
     from ..layout.render import AssetDir, view_files
@@ -270,6 +271,7 @@ def simulate_edits(render, out, cfg, anchor, steps, gt, anchor_paths: dict, meta
     ident = fingerprint({"settings": cfg.output_settings(), "render": meta.get("settings_fingerprint"),
                          "source": (meta.get("source") or {}).get("sha256")})
     renderer = None
+    first_faces: dict[str, np.ndarray] = {}
     loop = [anchor] + list(steps)
     gt_depth = {v.name: render.read_depth(v.files) for v in loop}
     summaries, lines = [], []
@@ -297,37 +299,46 @@ def simulate_edits(render, out, cfg, anchor, steps, gt, anchor_paths: dict, meta
         g_renderer = SceneRenderer(edited, settings)
         known_dir = AssetDir(edir.root / "known")
         regions, known_obs, region_paths = {}, {}, {}
-        for v in loop:
-            regions[v.name] = edit_region_mask(renderer, v.camera, edit.removed)
-            r, known_obs[v.name] = _known_observation(g_renderer, v, regions[v.name])
-            known_dir.write_view(view_files(v.name), r.rgba, r.depth, r.mask, r.normals)
-            rel = f"region/{v.name}.png"
-            write_png(edir.root / rel, np.where(regions[v.name], 255, 0).astype(np.uint8))
-            region_paths[v.name] = (edir.root / rel).relative_to(out.pairs_root).as_posix()
+
+        def write_known(name, r, region):
+            known_dir.write_view(view_files(name), r.rgba, r.depth, r.mask, None)
+            write_png(edir.root / "region" / f"{name}.png", np.where(region, 255, 0).astype(np.uint8))
+
+        with WriteBehind() as files:  # G''s files are written while its next view renders
+            for v in loop:
+                if v.name not in first_faces:  # the full garment's face maps serve every edit
+                    first_faces[v.name] = renderer.face_hits(v.camera, layers=1)[0][0]
+                regions[v.name] = edit_region_mask(renderer, v.camera, edit.removed, first_faces[v.name])
+                r, known_obs[v.name] = _known_observation(g_renderer, v, regions[v.name])
+                files.submit(write_known, v.name, r, regions[v.name])
+                region_paths[v.name] = (edir.root / "region" / f"{v.name}.png").relative_to(out.pairs_root).as_posix()
         anchor_gt = gt.load(anchor.name)
         engine = ProgressiveEngine(gt, cfg.progressive,
                                    conditions=lambda i, view, warped: merge_conditions(warped, *known_obs[view.name]),
                                    merge_region=lambda i, view: regions[view.name])
-        stats, edit_lines = [], []
+        stats, edit_lines, written = [], [], []
         recs = engine.run(anchor, anchor_gt.rgb, anchor_gt.depth, anchor_gt.mask & regions[anchor.name], steps)
-        for rec in recs:
-            w = rec.warped
-            cameras = {"K": rec.view.camera.intrinsics.K.tolist(), "anchor_c2w_opencv": anchor.camera.c2w.tolist(),
-                       "target_c2w_opencv": rec.view.camera.c2w.tolist()}
-            rel = edir.write_step(rec.index, rec.view.name, w.rgb, w.depth, w.mask, {
-                "R": rec.R.tolist(), "T": rec.T.tolist(), "convention": "x_target = R @ x_anchor + T (OpenCV camera "
-                                                                        "axes)", **cameras}, render, rec.view.files)
-            known = int(w.mask.sum())
-            score = consistency(rec.target.rgb, w.rgb, w.mask) if known else None
-            d_ok = float(np.mean(np.abs(w.depth[w.mask] - rec.target.depth[w.mask]) < 1e-3)) if known else None
-            stats.append({"step": rec.index, "view": rec.view.name, "known_pixels": known,
-                          "edit_region_pixels": int(regions[rec.view.name].sum()), "cvcs": score,
-                          "depth_within_1e-3": d_ok, "merged_pixels": int(rec.merged_mask.sum())})
-            edit_lines.append({"asset": render.asset_id, "task": "edit", "edit": eid, "edit_kind": edit.kind,
-                               "step": rec.index, "view": rec.view.name, **rel, **anchor_paths,
-                               "edit_mask": region_paths[rec.view.name], "known_pixels": known,
-                               "anchor_view": anchor.name, "R": rec.R.tolist(), "T": rec.T.tolist(), **cameras,
-                               "cvcs": score})
+        with WriteBehind() as writer:  # a step's pair files are written while the next step runs
+            for rec in recs:
+                w = rec.warped
+                cameras = {"K": rec.view.camera.intrinsics.K.tolist(), "anchor_c2w_opencv": anchor.camera.c2w.tolist(),
+                           "target_c2w_opencv": rec.view.camera.c2w.tolist()}
+                written.append(writer.submit(edir.write_step, rec.index, rec.view.name, w.rgb, w.depth, w.mask, {
+                    "R": rec.R.tolist(), "T": rec.T.tolist(), "convention": "x_target = R @ x_anchor + T (OpenCV camera "
+                                                                            "axes)", **cameras}, render, rec.view.files))
+                known = int(w.mask.sum())
+                score = consistency(rec.target.rgb, w.rgb, w.mask) if known else None
+                d_ok = float(np.mean(np.abs(w.depth[w.mask] - rec.target.depth[w.mask]) < 1e-3)) if known else None
+                stats.append({"step": rec.index, "view": rec.view.name, "known_pixels": known,
+                              "edit_region_pixels": int(regions[rec.view.name].sum()), "cvcs": score,
+                              "depth_within_1e-3": d_ok, "merged_pixels": int(rec.merged_mask.sum())})
+                edit_lines.append({"asset": render.asset_id, "task": "edit", "edit": eid, "edit_kind": edit.kind,
+                                   "step": rec.index, "view": rec.view.name, **anchor_paths,
+                                   "edit_mask": region_paths[rec.view.name], "known_pixels": known,
+                                   "anchor_view": anchor.name, "R": rec.R.tolist(), "T": rec.T.tolist(), **cameras,
+                                   "cvcs": score})
+        for line, done in zip(edit_lines, written):
+            line.update(done.result())  # the step files' paths
         cloud = engine.cloud
         edir.write_cloud(cloud.xyz, cloud.rgb, cloud.normal, cloud.step)
         report = None
