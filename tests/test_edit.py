@@ -195,7 +195,8 @@ def test_edit_conditions_merge_the_known_garment_by_depth(joint):
 def test_edits_resume_one_at_a_time_with_the_same_bytes(joint, tmp_path):
     import shutil
 
-    from gcdata.simulate import simulate_dataset
+    from gcdata.config import to_dict
+    from gcdata.simulate import load_simulate_config, simulate_dataset
 
     root, cfg, _ = joint
     pairs = tmp_path / "pairs"
@@ -210,6 +211,15 @@ def test_edits_resume_one_at_a_time_with_the_same_bytes(joint, tmp_path):
     after = {p.relative_to(e1): p.read_bytes() for p in e1.rglob("*") if p.is_file()}
     assert after.keys() == before.keys() and all(after[k] == before[k] for k in before), "e1 redone differently"
     assert (pairs / "tshirt" / "edits" / "e0" / "edit.json").stat().st_mtime_ns == e0_marker, "e0 was redone"
+    # a half-written edit (no marker) is cleared and redone; the edits of an edit-only run are the joint run's
+    (e1 / "edit.json").unlink()
+    (e1 / "region" / "leftover.png").write_bytes(b"x")
+    (pairs / "tshirt" / "meta.json").unlink()
+    s = simulate_dataset(root / "render", pairs, load_simulate_config(None, {**to_dict(cfg), "task": "edit"}),
+                         show_progress=False)
+    assert s.ok and not (e1 / "region" / "leftover.png").exists(), s.text()
+    assert (pairs / "tshirt" / "edits" / "e0" / "edit.json").stat().st_mtime_ns == e0_marker, "e0 redone for --task edit"
+    assert {p.relative_to(e1): p.read_bytes() for p in e1.rglob("*") if p.is_file()} == before
 
 
 def test_edit_preview_shows_the_edit(joint, tmp_path):

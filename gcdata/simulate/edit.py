@@ -268,8 +268,9 @@ def simulate_edits(render, out, cfg, anchor, steps, gt, anchor_paths: dict, meta
     full = render.load_mesh()
     settings = settings_of_render(meta)
     key = meta["seeding"]["asset_key"]
-    ident = fingerprint({"settings": cfg.output_settings(), "render": meta.get("settings_fingerprint"),
-                         "source": (meta.get("source") or {}).get("sha256")})
+    # what an edit's bytes depend on (not which other tasks the run makes)
+    ident = fingerprint({"settings": {k: v for k, v in cfg.output_settings().items() if k != "task"},
+                         "render": meta.get("settings_fingerprint"), "source": (meta.get("source") or {}).get("sha256")})
     renderer = None
     first_faces: dict[str, np.ndarray] = {}
     loop = [anchor] + list(steps)
@@ -288,6 +289,8 @@ def simulate_edits(render, out, cfg, anchor, steps, gt, anchor_paths: dict, meta
                     continue
             except LayoutError:
                 pass
+        if edir.root.exists():  # an edit a killed run left unfinished, or one made under other settings
+            shutil.rmtree(edir.root)
         if renderer is None:
             renderer = SceneRenderer(full, settings)
         kind = cfg.edit_kinds[k % len(cfg.edit_kinds)]
