@@ -120,6 +120,34 @@ def cmd_run(args, cfg: EvalConfig) -> int:
     return 0 if summary.ok else 1
 
 
+from gceval.config import LeaderboardConfig  # noqa: E402
+
+
+def _leaderboard_args(p) -> None:
+    p.add_argument("results", nargs="+", type=Path, help="`gceval run` results folders (RESULTS, or RESULTS/NAME)")
+
+
+@cli.command("leaderboard", "benchmark report of any number of runs: Markdown, HTML, CSV, JSON",
+             config=LeaderboardConfig, arguments=_leaderboard_args)
+def cmd_leaderboard(args, cfg: LeaderboardConfig) -> int:
+    from gceval.leaderboard import build_leaderboard, find_runs, write_reports
+
+    runs = find_runs(args.results)
+    board = build_leaderboard(runs, cfg.seed, cfg.bootstrap)
+    paths = write_reports(board, runs, cfg.out, cfg.ground_truth)
+    rec = board["tables"]["reconstruction"]
+    print(f"{len(runs)} runs, ranked on {len(board['common_assets'])} common assets"
+          + ("" if board["protocols_agree"] else "; WARNING: the runs' protocols differ"))
+    for row in rec["rows"]:
+        m = row["metrics"]
+        f = lambda k, d: "-" if m[k]["mean"] is None else f"{m[k]['mean']:.{d}f}"
+        print(f"  {row['run']:<28} PSNR {f('psnr', 2)}  LPIPS {f('lpips', 4)}  Chamfer {f('chamfer', 4)}"
+              + ("  (upper bound)" if row["upper_bound"] else ""))
+    for kind, path in paths.items():
+        print(f"-> {path}")
+    return 0
+
+
 @cli.command("methods", "list the methods and completers that can be named, a line each")
 def cmd_methods(args, cfg) -> int:
     from gceval.completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS

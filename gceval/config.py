@@ -143,3 +143,18 @@ class EvalConfig(EngineOptions):
 
 def load_eval_config(path=None, overrides: dict | None = None) -> EvalConfig:
     return load_config(EvalConfig, path, overrides)
+
+
+@dataclass
+class LeaderboardConfig:
+    """Keys of `gceval leaderboard` (each flag sets one)."""
+
+    out: str = key("reports", help="folder for leaderboard.md, .html, .csv, .json and figures/")
+    seed: int = key(0, help="seed of the bootstrap resamples (confidence intervals, paired tests)")
+    bootstrap: int = key(2000, help="bootstrap resamples of the confidence intervals (paired tests use 5x)")
+    ground_truth: str | None = key(None, help="the protocol render the pictures are drawn from (default: the one the "
+                                              "first run's summary names)")
+
+    def validate(self) -> None:
+        if self.bootstrap < 100:
+            raise ValueError(f"key 'bootstrap': at least 100 resamples, got {self.bootstrap}")

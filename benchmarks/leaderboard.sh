@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The leaderboard from nothing: the protocol ground truth of the assets, the built-in methods, the paper's ablations
+# (trajectory circular; zigzag step 30/90/120 -- 60 is `ours`), then `gceval leaderboard` and a screenshot of its
+# page (headless Chromium from Debian's `chromium`, when installed). Same assets, split and seed: same numbers.
+#
+#   benchmarks/leaderboard.sh [REPORT] [ASSETS] [SPLIT]
+#
+# REPORT (default benchmarks/leaderboard) receives leaderboard.{md,html,csv,json}, figures/ and screenshot.png; the
+# runs go to $RUNS (default benchmarks/results/leaderboard_runs; the ground truth is rendered once and cached there).
+# ASSETS defaults to ../shared/assets; SPLIT to none (every asset), or a splits.json whose test split is scored --
+# benchmarks/leaderboard_subset.json holds the three outfits of the committed leaderboard (the full set of 16 takes
+# hours on 2 cores).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+REPORT="${1:-benchmarks/leaderboard}"
+ASSETS="${2:-../shared/assets}"
+SPLIT="${3:-none}"
+RUNS="${RUNS:-benchmarks/results/leaderboard_runs}"
+BIN="${BIN:-.venv/bin}"
+run() { "$BIN/gceval" run --assets "$ASSETS" --split "$SPLIT" --out "$RUNS" --quiet "$@" | tail -1; }
+for m in oracle ours mirror; do run --method "$m"; done
+run --method ours --trajectory circular
+for s in 30 90 120; do run --method ours --step-deg "$s"; done
+"$BIN/gceval" leaderboard "$RUNS" --out "$REPORT"
+if command -v chromium >/dev/null 2>&1; then
+  chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1366,7000 \
+    --screenshot="$REPORT/screenshot.png" "file://$(realpath "$REPORT")/leaderboard.html" >/dev/null 2>&1 || true
+  echo "screenshot: $REPORT/screenshot.png"
+fi
