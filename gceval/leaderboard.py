@@ -101,7 +101,7 @@ def paired_test(a, b, rng: np.random.Generator, n_resamples: int = 10000) -> dic
     out = {"n": int(len(d)), "mean_difference": float(d.mean()) if len(d) else math.nan}
     if len(d) == 0:
         return {**out, "p_permutation": math.nan, "p_sign": math.nan}
-    if np.all(d == 0):
+    if np.all(d == 0) or len(d) == 1:  # one asset: both sign flips are as extreme (exactly p = 1)
         return {**out, "p_permutation": 1.0, "p_sign": 1.0}
     res = permutation_test((a, b), lambda x, y, axis=-1: np.mean(x - y, axis=axis), permutation_type="samples",
                            vectorized=True, n_resamples=n_resamples, alternative="two-sided", random_state=rng)
@@ -342,7 +342,9 @@ def _md_table(t: dict, board: dict, title: str | None = None) -> list[str]:
             if vb:
                 s += f" p={_p(vb['p_permutation'])} (sign {_p(vb['p_sign'])})"
             cells.append(s)
-        name = row["run"] + (" (upper bound: saw the ground truth; not ranked)" if row["upper_bound"] else "")
+        label = (t.get("variants") or {}).get(row["run"])
+        name = (f"{label} ({row['run']})" if label else row["run"]) + \
+            (" (upper bound: saw the ground truth; not ranked)" if row["upper_bound"] else "")
         flag = "" if not row["missing_from_common"] and not row["extra_assets"] else \
             f" ⚠ {len(row['extra_assets'])} assets outside the common set not used"
         out.append(f"| {name} | " + " | ".join(cells) + f" | {len(t['common_assets'])}{flag} |")

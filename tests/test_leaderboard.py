@@ -65,6 +65,7 @@ def test_paired_test_finds_a_planted_difference_and_not_a_null_one():
     assert null["p_permutation"] > 0.05 and null["p_sign"] > 0.05, null
     tiny = paired_test([1.0, 2.0, 3.0, 4.0], [0.0, 1.0, 2.0, 3.0], np.random.default_rng(0))
     assert tiny["p_permutation"] == pytest.approx(0.125)  # exact: 2 of the 16 sign flips are as extreme
+    assert paired_test([2.0], [1.0], np.random.default_rng(0))["p_permutation"] == 1.0  # one asset: no evidence
 
 
 @pytest.fixture(scope="module")
