@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from gcdata.config import fingerprint, to_dict
+from gcdata.engine import RUNTIME_KEYS
 from gcdata.engine import BatchSummary, Job, Task, run_batch
 from gcdata.errors import ConfigError, GcdataError, LayoutError
 from gcdata.imageio import ensure_dir
@@ -110,7 +111,7 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
         assets = out / SAMPLES_FOLDER
         write_samples(assets, seed=0)
     rcfg = load_render_config(None, {**cfg.protocol.render_settings(), "workers": cfg.workers,
-                                     "worker_max_jobs": cfg.worker_max_jobs, "kernel_cache": cfg.kernel_cache})
+                                     **{k: getattr(cfg, k) for k in RUNTIME_KEYS}})
     summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress, only=test)
     failed = {k: f"ground truth not rendered: {v}" for k, v in summary.failed.items()}
     for aid in sorted((test or set()) - set(summary.done + summary.skipped) - set(failed)):

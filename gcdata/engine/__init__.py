@@ -11,7 +11,7 @@ done. The engine
   :class:`BatchSummary` with the warnings of the jobs that finished;
 * shows progress over jobs and over each job's units (views, steps).
 
-A Ray backend (issue: scale out) plugs in beside :mod:`.local` with the same Task.
+The Ray backend (:mod:`.ray`, ``engine: ray``) runs the same Tasks on a cluster.
 """
 from __future__ import annotations
 
@@ -28,7 +28,11 @@ from ..config import key
 from ..errors import GcdataError
 from .summary import BatchSummary
 
-__all__ = ["Job", "Task", "EngineOptions", "BatchSummary", "run_batch", "describe_failure"]
+__all__ = ["Job", "Task", "EngineOptions", "BatchSummary", "run_batch", "describe_failure", "ENGINES",
+           "RUNTIME_KEYS"]
+ENGINES = ("local", "ray")
+#: engine keys that change where and how fast work runs, never its bytes (left out of output fingerprints)
+RUNTIME_KEYS = ("workers", "worker_max_jobs", "kernel_cache", "engine", "address", "retries")
 
 
 @dataclass(frozen=True)
@@ -49,12 +53,21 @@ class EngineOptions:
     worker_max_jobs: int = key(20, help="jobs a worker process does before it is replaced (0: never)")
     kernel_cache: str | None = key(None, help="folder whose .drjit holds Dr.Jit's compiled kernels, shared by the "
                                               "workers (default: $GCDATA_KERNEL_CACHE, else your home)")
+    engine: str = key("local", help="where the per-asset work runs: local (processes on this machine) or ray (a Ray "
+                                    "cluster: pip install 'gcdata[ray]')")
+    address: str | None = key(None, help="ray: the cluster to join (e.g. auto, or HEAD:6379); default: a Ray instance "
+                                         "started on this machine for the run")
+    retries: int = key(2, help="ray: times a task whose worker died (crash, out of memory) runs again elsewhere")
 
     def validate_engine(self) -> None:
         if self.workers < 1:
             raise ValueError(f"key 'workers': must be >= 1, got {self.workers}")
         if self.worker_max_jobs < 0:
             raise ValueError(f"key 'worker_max_jobs': must be >= 0, got {self.worker_max_jobs}")
+        if self.engine not in ENGINES:
+            raise ValueError(f"key 'engine': must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.retries < 0:
+            raise ValueError(f"key 'retries': must be >= 0, got {self.retries}")
 
 
 class Task(abc.ABC):
@@ -140,7 +153,13 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
         bar_jobs.update(1)
 
     try:
-        if options.workers <= 1 or len(todo) <= 1:
+        if getattr(options, "engine", "local") == "ray" and todo:
+            from .ray import run_on_ray
+
+            threads = max(1, (os.cpu_count() or 1) // max(1, options.workers))
+            summary.engine = run_on_ray(todo, task, options.workers, options.worker_max_jobs, threads, options.retries,
+                                        options.address, bar_units.update, finish)
+        elif options.workers <= 1 or len(todo) <= 1:
             for job in todo:
                 try:
                     result = task.run(job, bar_units.update)

@@ -18,6 +18,7 @@ class BatchSummary:
     results: dict[str, dict] = field(default_factory=dict)  # per job, for done and skipped jobs
     seconds: float = 0.0
     detail: Callable[[str, dict], str | None] | None = None  # one line per result, if given
+    engine: dict | None = None  # what a non-local engine ran on (the Ray version, address, CPUs)
 
     @property
     def ok(self) -> bool:

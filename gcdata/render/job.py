@@ -18,7 +18,7 @@ import numpy as np
 from .. import __version__
 from ..camera import Intrinsics
 from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
-from ..engine import BatchSummary, EngineOptions, Job, Task, run_batch
+from ..engine import RUNTIME_KEYS, BatchSummary, EngineOptions, Job, Task, run_batch
 from ..errors import AssetError, CollisionError, LayoutError
 from ..exchange import SUPPORTED_SUFFIXES, find_assets, load_asset
 from ..identity import AssetSource, assign_ids
@@ -101,7 +101,7 @@ class RenderConfig(EngineOptions):
     def output_settings(self) -> dict:
         """The keys that change the rendered bytes (workers/force/samples/variant do not)."""
         d = to_dict(self)
-        for k in ("workers", "worker_max_jobs", "kernel_cache", "force", "samples", "variant", "texture_policy"):
+        for k in (*RUNTIME_KEYS, "force", "samples", "variant", "texture_policy"):
             d.pop(k)
         return d
 

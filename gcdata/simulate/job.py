@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import ClassVar
 
 from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
-from ..engine import BatchSummary, EngineOptions, Job, Task, run_batch
+from ..engine import RUNTIME_KEYS, BatchSummary, EngineOptions, Job, Task, run_batch
 from ..errors import LayoutError
 from ..imageio import ensure_dir, sweep_temp_files, write_bytes_atomic
 from ..layout import read_json
@@ -76,7 +76,7 @@ class SimulateConfig(EngineOptions):
     def output_settings(self) -> dict:
         """The keys that change the pairs' bytes (workers/force do not; edit_share changes only the derived index)."""
         d = to_dict(self)
-        for k in ("workers", "worker_max_jobs", "kernel_cache", "force", "edit_share"):
+        for k in (*RUNTIME_KEYS, "force", "edit_share"):
             d.pop(k)
         return d
 

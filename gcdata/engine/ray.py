@@ -1,0 +1,102 @@
+"""Ray backend of :func:`gcdata.engine.run_batch` (``--engine ray [--address ADDRESS]``; ``pip install '.[ray]'``).
+
+The same :class:`gcdata.engine.Task` objects as the local engine: one Ray task per asset, run by a worker that sets
+itself up once (variant, thread count, kernel cache) and writes the asset's files with the same atomic writes, so both
+engines give the same bytes. The driver submits at most ``workers`` tasks at a time (``workers: 0`` = as many as the
+cluster has CPUs for), shows progress per finished asset and collects every failure into the same summary.
+
+* Recycling: a worker process exits after ``worker_max_jobs`` tasks (Ray's ``max_calls``): Mitsuba leaks memory across
+  many scene loads (its issues #1890 and #703).
+* A worker that dies (an LLVM abort, an out-of-memory kill) is not the asset's fault: Ray runs the task again on another
+  worker up to ``retries`` times (``max_retries``; an exception the task raises is never retried: it is the asset's
+  failure and is reported as such), then the asset is recorded as failed, naming the cause.
+* Resume is the layout's, as for the local engine: finished assets are skipped by their markers, also after the driver
+  was killed (a task the dead driver left running finishes or is cancelled by Ray; its atomic writes leave no torn
+  file, and a re-run redoes only what has no marker).
+
+``ray`` is imported only when this engine is used; without it the error says how to install it.
+"""
+from __future__ import annotations
+
+import os
+import traceback
+from typing import Callable
+
+from ..errors import ConfigError
+
+_setup_done = False
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("key 'engine': 'ray' needs the ray package: pip install 'gcdata[ray]' (or pip install "
+                          "ray)") from None
+    return ray
+
+
+def _run_one(task, job, threads: int, kernel_cache: str | None):
+    """Body of the Ray task: set the worker up once, do the job, return ('done', result) or ('failed', why, trace)."""
+    global _setup_done
+    from ..errors import GcdataError
+    from . import describe_failure
+
+    if not _setup_done:
+        from ..render.variant import use_kernel_cache
+
+        if kernel_cache:
+            os.environ["GCDATA_KERNEL_CACHE"] = kernel_cache
+        use_kernel_cache()
+        task.setup_worker(threads)
+        _setup_done = True
+    try:
+        return ("done", task.run(job, lambda n=1: None), None)
+    except Exception as e:  # the asset's failure, reported, not retried
+        trace = None if isinstance(e, GcdataError) else traceback.format_exc()
+        return ("failed", describe_failure(e, job), trace)
+
+
+def run_on_ray(todo: list, task, workers: int, max_jobs: int, threads: int, retries: int, address: str | None,
+               progress: Callable[[int], None], finish: Callable) -> dict:
+    """Run ``todo`` as Ray tasks; ``finish(job, result, failure, trace)`` per job, in completion order. Returns what
+    the run used (Ray version, address, CPUs) for the summary."""
+    ray = _import_ray()
+    started_here = False
+    if not ray.is_initialized():
+        kw = {"address": address} if address else {"num_cpus": max(1, workers) * threads}
+        ray.init(**kw, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        started_here = True
+    try:
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        in_flight_max = workers if workers > 0 else max(1, cpus // threads)
+        remote = ray.remote(num_cpus=threads, max_calls=max_jobs or 0, max_retries=retries,
+                            retry_exceptions=False)(_run_one)
+        task_ref = ray.put(task)
+        kernel_cache = os.environ.get("GCDATA_KERNEL_CACHE")
+        pending = list(todo)
+        running: dict = {}
+        while pending or running:
+            while pending and len(running) < in_flight_max:
+                job = pending.pop(0)
+                running[remote.remote(task_ref, job, threads, kernel_cache)] = job
+            done, _ = ray.wait(list(running), num_returns=1)
+            for ref in done:
+                job = running.pop(ref)
+                try:
+                    kind, payload, trace = ray.get(ref)
+                except ray.exceptions.RayError as e:  # the worker died on every try: the asset is recorded failed
+                    cause = type(e).__name__
+                    finish(job, None, f"{job.label}: Ray worker died while working on this asset ({cause}; tried "
+                                      f"{retries + 1} times)", None)
+                    continue
+                if kind == "done":
+                    progress(task.units(job))
+                    finish(job, payload, None, None)
+                else:
+                    finish(job, None, payload, trace)
+        return {"engine": "ray", "ray": ray.__version__, "address": address or "local", "cpus": cpus,
+                "tasks_in_flight": in_flight_max}
+    finally:
+        if started_here:
+            ray.shutdown()
