@@ -9,7 +9,9 @@
 # runs go to $RUNS (default benchmarks/results/leaderboard_runs; the ground truth is rendered once and cached there).
 # ASSETS defaults to ../shared/assets; SPLIT to none (every asset), or a splits.json whose test split is scored --
 # benchmarks/leaderboard_subset.json holds the three outfits of the committed leaderboard (the full set of 16 takes
-# hours on 2 cores).
+# hours on 2 cores). PERF=1 also runs the performance benchmarks (each against its peer, side by side) and writes
+# their printed ratios to REPORT/performance.txt (about an hour; the torch and Cycles peers need their setup scripts
+# in benchmarks/peers/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REPORT="${1:-benchmarks/leaderboard}"
@@ -26,4 +28,16 @@ if command -v chromium >/dev/null 2>&1; then
   chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1366,7000 \
     --screenshot="$REPORT/screenshot.png" "file://$(realpath "$REPORT")/leaderboard.html" >/dev/null 2>&1 || true
   echo "screenshot: $REPORT/screenshot.png"
+fi
+if [ "${PERF:-0}" = 1 ]; then
+  PY="$BIN/python"
+  {
+    for b in render_speed sampler_sweep cold_start metrics_speed simulate_speed eval_speed edit_speed engine_speed; do
+      echo "## benchmarks/$b.py"; "$PY" "benchmarks/$b.py" 2>&1 | grep -v WARN || echo "(failed: $b)"; echo
+    done
+    if [ -x benchmarks/.venv-torch/bin/python ]; then
+      echo "## benchmarks/dataset_speed.py"; benchmarks/.venv-torch/bin/python benchmarks/dataset_speed.py 2>&1 || true
+    fi
+  } > "$REPORT/performance.txt"
+  echo "performance: $REPORT/performance.txt"
 fi
