@@ -88,18 +88,12 @@ def _task_processes() -> list[int]:
     return pids
 
 
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the worker through /proc")
-def test_a_killed_worker_is_retried_and_nothing_is_lost_or_duplicated(local_ray, samples, tmp_path):
-    from gcdata.layout import read_json
-    from gcdata.render import load_render_config, render_dataset
+def _render_killing_one_worker(samples, out, cfg):
+    """Render in a thread while SIGKILLing the first Ray task process seen; (summary, killed pid or None)."""
+    from gcdata.render import render_dataset
 
-    over = {"resolution": 160, "spp": 8, "random_views": 1}
-    ref = render_dataset([samples], tmp_path / "ref", load_render_config(None, over), show_progress=False)
-    assert ref.ok
     result = {}
-    cfg = load_render_config(None, {**over, "engine": "ray", "workers": 2, "retries": 2})
-    t = threading.Thread(target=lambda: result.update(s=render_dataset([samples], tmp_path / "ray", cfg,
-                                                                          show_progress=False)))
+    t = threading.Thread(target=lambda: result.update(s=render_dataset([samples], out, cfg, show_progress=False)))
     t.start()
     killed = None
     deadline = time.monotonic() + 120
@@ -114,8 +108,34 @@ def test_a_killed_worker_is_retried_and_nothing_is_lost_or_duplicated(local_ray,
                 pass
         time.sleep(0.05)
     t.join(timeout=300)
+    return result["s"], killed
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the worker through /proc")
+def test_without_retries_the_asset_of_a_dead_worker_fails_alone_and_a_rerun_completes_it(local_ray, samples,
+                                                                                         tmp_path):
+    from gcdata.render import load_render_config, render_dataset
+
+    over = {"resolution": 160, "spp": 8, "random_views": 1, "engine": "ray", "workers": 2}
+    s, killed = _render_killing_one_worker(samples, tmp_path / "ray", load_render_config(None, {**over, "retries": 0}))
     assert killed is not None, "no Ray task process seen to kill"
-    s = result["s"]
+    assert len(s.failed) == 1 and len(s.done) == 3, s.text()
+    assert "Ray worker died" in next(iter(s.failed.values()))
+    again = render_dataset([samples], tmp_path / "ray", load_render_config(None, over), show_progress=False)
+    assert again.ok and again.done == list(s.failed) and sorted(again.skipped) == sorted(s.done), again.text()
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the worker through /proc")
+def test_a_killed_worker_is_retried_and_nothing_is_lost_or_duplicated(local_ray, samples, tmp_path):
+    from gcdata.layout import read_json
+    from gcdata.render import load_render_config, render_dataset
+
+    over = {"resolution": 160, "spp": 8, "random_views": 1}
+    ref = render_dataset([samples], tmp_path / "ref", load_render_config(None, over), show_progress=False)
+    assert ref.ok
+    cfg = load_render_config(None, {**over, "engine": "ray", "workers": 2, "retries": 2})
+    s, killed = _render_killing_one_worker(samples, tmp_path / "ray", cfg)
+    assert killed is not None, "no Ray task process seen to kill"
     assert s.ok and sorted(s.done) == sorted(ref.done), s.text()  # the killed asset ran again elsewhere
     index = read_json(tmp_path / "ray" / "index.json")["assets"]
     assert sorted(index) == sorted(ref.done) and all(e["status"] == "complete" for e in index.values())
