@@ -441,15 +441,14 @@ def _png_data_uri(image: np.ndarray) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
-def method_strip(run: Run, gt_root: Path, asset: str, tile: int = 128) -> np.ndarray | None:
+def method_strip(run: Run, gt_root: Path, asset: str) -> np.ndarray | None:
     """input | the method's novel views beside the ground truth's | its mesh rendered at two views (uint8 RGB)."""
-    from PIL import Image
-
-    from gcdata.imageio import composite_over, read_png
+    from gcdata.imageio import read_png
     from gcdata.layout.render import AssetDir
 
     from .evaluate import protocol_views
     from .results import RunDir
+    from .sheet import TILE, _tile
 
     gt = AssetDir(Path(gt_root) / asset)
     if not gt.meta_path.is_file():
@@ -459,21 +458,16 @@ def method_strip(run: Run, gt_root: Path, asset: str, tile: int = 128) -> np.nda
     n = run.summary["assets"][asset].get("nvs") or {}
     nvs_src = res.nvs_path if n.get("source") == "synthesized" else res.render_path
 
-    def t(path_or_rgba) -> np.ndarray:
-        a = read_png(path_or_rgba) if isinstance(path_or_rgba, Path) else path_or_rgba
-        a = a.astype(np.float64) / 255.0 if a.dtype == np.uint8 else a
-        if a.ndim == 3 and a.shape[2] == 3:
-            a = np.concatenate([a, np.ones(a.shape[:2] + (1,))], -1)
-        im = Image.fromarray(np.clip(np.rint(composite_over(a, "white") * 255), 0, 255).astype(np.uint8))
-        return np.asarray(im.resize((tile, tile), Image.LANCZOS))
+    def t(path: Path) -> np.ndarray:
+        return np.asarray(_tile(read_png(path)))  # the run sheets' tile: composited over white, TILE px
 
     tiles = [t(gt.root / inp.files.rgb)]
     for v in e6[::2]:
-        tiles += [t(nvs_src(v.name)) if nvs_src(v.name).is_file() else np.full((tile, tile, 3), 255, np.uint8),
+        tiles += [t(nvs_src(v.name)) if nvs_src(v.name).is_file() else np.full((TILE, TILE, 3), 255, np.uint8),
                   t(gt.root / v.files.rgb)]
     for v in e12[3::6]:
         p = res.render_path(v.name)
-        tiles.append(t(p) if p.is_file() else np.full((tile, tile, 3), 255, np.uint8))
+        tiles.append(t(p) if p.is_file() else np.full((TILE, TILE, 3), 255, np.uint8))
     return np.concatenate(tiles, axis=1)
 
 
@@ -608,12 +602,11 @@ def html_page(board: dict, runs: list[Run], strips: list, plots: dict, gt_root: 
 
 def _asset_table(board: dict, runs: list[Run], gt_root: Path | None) -> str:
     """Per asset: a thumbnail of its input view and each run's reconstruction PSNR / Chamfer."""
-    from PIL import Image
-
-    from gcdata.imageio import composite_over, read_png
+    from gcdata.imageio import read_png
     from gcdata.layout.render import AssetDir
 
     from .evaluate import protocol_views
+    from .sheet import _tile
 
     assets = sorted(set().union(*(r.assets for r in runs)))
     h = ["<h2>Per asset (reconstruction PSNR / Chamfer)</h2><div class='wrap'><table><tr><th>asset</th><th></th>"]
@@ -623,8 +616,7 @@ def _asset_table(board: dict, runs: list[Run], gt_root: Path | None) -> str:
         thumb = ""
         if gt_root is not None and (Path(gt_root) / a / "meta.json").is_file():
             inp = protocol_views(AssetDir(Path(gt_root) / a))[0]
-            rgba = read_png(Path(gt_root) / a / inp.files.rgb).astype(np.float64) / 255.0
-            im = Image.fromarray(np.clip(np.rint(composite_over(rgba, "white") * 255), 0, 255).astype(np.uint8))
+            im = _tile(read_png(Path(gt_root) / a / inp.files.rgb))
             im.thumbnail((64, 64))
             thumb = f"<img class='thumb' alt='{html.escape(a)}' src='{_png_data_uri(np.asarray(im))}'>"
         mark = "" if a in board["common_assets"] else " <span class='p'>(not in every run)</span>"

@@ -4,7 +4,6 @@ model, and write per step the image pair ((I'_i, I_0, R_i, T_i) -> I_i) and the 
 from __future__ import annotations
 
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -12,7 +11,7 @@ from .. import __version__
 from ..config import fingerprint
 from ..errors import GcdataError, LayoutError
 from ..geometry import surface_distances
-from ..imageio import sweep_temp_files
+from ..imageio import WriteBehind, sweep_temp_files
 from ..layout.pairs import PairsDir
 from ..layout.render import AssetDir
 from ..progressive import CONSISTENCY_CONVENTION, Completion, ProgressiveEngine, StepInput, consistency
@@ -120,14 +119,14 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
     tasks = cfg.tasks()
     report, warnings = None, []
     if "recon" in tasks:
-        # PNG/EXR encoding and scoring release the GIL: one writer thread overlaps them with the next step's warp
-        with ThreadPoolExecutor(max_workers=1) as writer:
+        # PNG/EXR encoding and scoring release the GIL: the writer thread overlaps them with the next step's warp
+        with WriteBehind() as writer:
             futures = [writer.submit(record, rec)
                        for rec in engine.run(anchor, anchor_gt.rgb, anchor_gt.depth, anchor_gt.mask, steps)]
-            for f in futures:
-                step_stats, line = f.result()
-                stats.append(step_stats)
-                lines.append(line)
+        for f in futures:
+            step_stats, line = f.result()
+            stats.append(step_stats)
+            lines.append(line)
         cloud = engine.cloud
         out.write_cloud(cloud.xyz, cloud.rgb, cloud.normal, cloud.step)
     edits = None
