@@ -46,7 +46,7 @@ PHASES = [
     ("  meshing (Screened Poisson)", "gceval/meshing.py", "poisson_mesh"),
     ("method: synthesize (novel views)", "gceval/methods/", "synthesize"),
     ("scoring: unlit renders", "gcdata/render/scene.py", "render_albedo"),
-    ("scoring: image metrics", "gceval/metrics/image.py", "image_metrics"),
+    ("scoring: image metrics", "gceval/metrics/__init__.py", "image_metrics"),
     ("  LPIPS", "gceval/metrics/lpips.py", "__call__"),
     ("  SSIM", "gceval/metrics/image.py", "ssim"),
     ("scoring: CVCS", "gceval/evaluate.py", "cvcs_or_none"),
