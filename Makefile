@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps demo test wheel-check bench clean
+.PHONY: setup system-deps demo test test-blas wheel-check bench clean
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -33,6 +33,18 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# The metric tests under two OpenBLAS kernels (numpy's OpenBLAS picks its kernels per CPU, so CI's CPU decides which
+# one the plain run gets): the exact contracts (LPIPS of an image with itself 0, PSNR inf) must hold on each, and the
+# tolerances must absorb the rest. Any x86-64 with AVX2 runs both; elsewhere the target says so and does nothing.
+METRIC_TESTS := tests/test_metrics_image.py tests/test_cli_metrics.py tests/test_metrics_chamfer.py tests/test_cvcs.py
+BLAS_KERNELS := Haswell Sandybridge
+test-blas: setup
+	@if [ "$$(uname -m)" != x86_64 ]; then echo "test-blas: not an x86-64 machine, skipped"; exit 0; fi; \
+	for k in $(BLAS_KERNELS); do \
+	  OPENBLAS_CORETYPE=$$k $(BIN)/python .ci/blas_kernel.py $$k \
+	    && OPENBLAS_CORETYPE=$$k $(BIN)/python -m pytest -q $(METRIC_TESTS) || exit 1; \
+	done
 
 # The package as a user installs it: the wheel with its declared dependencies in a fresh venv, run from elsewhere.
 wheel-check: setup

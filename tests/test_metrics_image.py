@@ -27,7 +27,7 @@ def test_psnr_identical_is_inf_and_known_value():
     assert psnr(a, a) == float("inf")
     b = np.clip(a + 0.1, 0, 1)
     mse = np.mean((a - b) ** 2)
-    assert psnr(a, b) == pytest.approx(10 * np.log10(1 / mse), abs=1e-12)
+    assert psnr(a, b) == pytest.approx(10 * np.log10(1 / mse), rel=1e-12)
 
 
 def test_psnr_mask_uses_only_masked_pixels():
@@ -47,8 +47,8 @@ def test_ssim_matches_skimage_paper_settings(shape, seed):
                                 data_range=1.0, channel_axis=-1)
     assert abs(ssim(a, b) - ref) < 1e-6
     assert ssim(a, a) == pytest.approx(1.0, abs=1e-12)
-    # an all-ones mask gives the full-frame value
-    assert abs(ssim(a, b, np.ones(shape[:2], bool)) - ref) < 1e-12
+    # an all-ones mask gives the full-frame value (up to the summation order)
+    assert abs(ssim(a, b, np.ones(shape[:2], bool)) - ref) < 1e-9
 
 
 def test_ssim_mask_is_mean_of_map_over_mask():
@@ -91,6 +91,49 @@ def test_lpips_identical_zero_and_ordering(lp):
     batch = lp.batch(np.stack([a, a]), np.stack([b, c]))
     assert np.allclose(batch, [lp(a, b), lp(a, c)], atol=1e-6)
     assert lp(a, b) == pytest.approx(lp(b, a), abs=1e-6)
+
+
+@pytest.mark.parametrize("shape", [(64, 64, 3), (33, 47, 3), (97, 130, 3)])
+def test_identical_images_are_exact_on_every_kernel(lp, shape):
+    """The exactness contracts (LPIPS 0, PSNR inf) hold by construction: alone, in a batch, with a mask, on every
+    OpenBLAS kernel (``make test-blas`` runs this file under two)."""
+    a, b = _pair(shape, 12, noise=0.2)
+    m = np.zeros(shape[:2], bool)
+    m[5:25, 7:30] = True
+    assert lp(a, a) == 0.0 and lp(b, b) == 0.0 and lp(a, a, m) == 0.0
+    assert psnr(a, a) == float("inf") and psnr(a, a, m) == float("inf")
+    got = lp.batch(np.stack([a, b, a, b, a]), np.stack([a, b, b, a, a]))
+    assert got[0] == got[1] == got[4] == 0.0 and got[2] > 0.0
+    assert got[2] == got[3]  # symmetric to the bit: the same features whichever side an image is on
+    assert lp.batch(a[None].astype(np.float32), a[None].astype(np.float32))[0] == 0.0
+
+
+def test_lpips_features_do_not_depend_on_the_batch(lp):
+    """An image's features are the same bits alone, first or last in a batch (each image its own same-shaped GEMMs)."""
+    a, b = _pair((97, 130, 3), 13, noise=0.3)
+    alone = lp.features(a[None])
+    first = lp.features(np.stack([a, b]))
+    last = lp.features(np.stack([b, b, a]))
+    for f0, f1, f2 in zip(alone, first, last):
+        assert np.array_equal(f0[0], f1[0]) and np.array_equal(f0[0], f2[2])
+
+
+def test_metrics_same_bits_whatever_the_thread_count(lp):
+    """Same inputs, same bits: the work is split by the data's shape, never by the number of threads."""
+    from threadpoolctl import threadpool_limits
+
+    from gceval.metrics.parallel import BLAS
+
+    a, b = _pair((150, 170, 3), 14, noise=0.2)
+    m = np.zeros((150, 170), bool)
+    m[20:120, 30:90] = True
+    runs = []
+    for threads in (1, 2, 3):
+        with threadpool_limits(threads, user_api="blas"):
+            assert BLAS._blas_threads() == threads  # the pool gets this many workers
+            runs.append((lp(a, b), lp(a, b, m), ssim(a, b), ssim(a, b, m), lp.batch(np.stack([a, b]), np.stack([b, a]))))
+    for r in runs[1:]:
+        assert r[:4] == runs[0][:4] and np.array_equal(r[4], runs[0][4])
 
 
 def test_lpips_mask_all_ones_close_to_full_and_local(lp):

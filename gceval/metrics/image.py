@@ -21,7 +21,7 @@ import threading
 
 import numpy as np
 
-from ._blas import BLAS
+from .parallel import BLAS
 
 SSIM_SIGMA = 1.5
 SSIM_TRUNCATE = 3.5
@@ -147,7 +147,7 @@ def _filtered_moments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     def wjob(j, nb):
         return lambda: np.matmul(cols[:, j:j + nb + 2 * r], _TOEPLITZ[:nb + 2 * r, :nb], out=out[:, j:j + nb])
 
-    with BLAS.single_threaded():  # the blocks as single-threaded GEMMs on a thread pool (see gceval.metrics._blas)
+    with BLAS():  # the blocks as single-threaded GEMMs on a thread pool, split by size alone (gceval.metrics.parallel)
         BLAS.run([hjob(i, min(_BLOCK, h - i)) for i in range(0, h, _BLOCK)])
         BLAS.run([wjob(j, min(_BLOCK, w - j)) for j in range(0, w, _BLOCK)])
     return out.reshape(h, 5 * c, w)
