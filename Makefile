@@ -23,7 +23,6 @@ $(BIN)/python:
 
 setup: system-deps $(BIN)/python
 	$(BIN)/pip install -q -e '.[test]'
-	$(BIN)/pip install -q -r requirements-nodeps.txt --no-deps
 
 demo: setup
 	$(BIN)/gcdata render --samples $(OUT)/assets $(OUT)/render
@@ -52,7 +51,7 @@ wheel-check: setup
 	$(BIN)/pip wheel -q --no-deps --no-build-isolation -w build/wheel-check/dist .
 	$(PY) -m venv build/wheel-check/venv
 	build/wheel-check/venv/bin/pip install -q build/wheel-check/dist/*.whl
-	build/wheel-check/venv/bin/pip install -q --no-deps -r requirements-nodeps.txt
+	build/wheel-check/venv/bin/pip check
 	cd build/wheel-check && venv/bin/gcdata render --samples assets render --resolution 64 --spp 4 --quiet \
 	  && venv/bin/gcdata simulate render pairs --quiet \
 	  && venv/bin/gceval image-metrics render/tshirt/rgb/zigzag_000.png render/tshirt_glb/rgb/zigzag_000.png \

@@ -195,3 +195,34 @@ def test_ssim_on_a_garment_over_a_background_equals_skimage(where):
                                 channel_axis=-1)
     assert ssim(a, b) == pytest.approx(ref, abs=1e-12)
     assert ssim(a, a) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_lpips_weights_ship_in_the_package_with_their_sha256(tmp_path):
+    """The packaged npz is what WEIGHTS.md and the loader say (sha256), the converter rewrites it byte for byte, and
+    a missing or altered file is refused, naming it."""
+    import hashlib
+    import importlib.util
+
+    from gceval.metrics.lpips import WEIGHTS_SHA256, LPIPSWeightsError, find_weights, load_weights
+
+    path = find_weights()
+    assert path.parent.name == "weights" and path.parent.parent.name == "metrics"
+    data = path.read_bytes()
+    assert hashlib.sha256(data).hexdigest() == WEIGHTS_SHA256
+    assert WEIGHTS_SHA256 in (path.parent / "WEIGHTS.md").read_text()
+    w = load_weights()
+    assert [k.shape for k, _ in w["convs"]] == [(11, 11, 3, 64), (5, 5, 64, 192), (3, 3, 192, 384), (3, 3, 384, 256),
+                                                (3, 3, 256, 256)]
+    assert all(a.dtype == np.float32 for a in w["lins"]) and [len(a) for a in w["lins"]] == [64, 192, 384, 256, 256]
+    script = Path(__file__).parents[1] / "benchmarks" / "convert_lpips_weights.py"
+    spec = importlib.util.spec_from_file_location("convert_lpips_weights", script)
+    convert = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(convert)
+    with np.load(path) as z:
+        assert convert.npz_bytes({k: z[k] for k in z.files}) == data  # same arrays -> same bytes
+    altered = tmp_path / "altered.npz"
+    altered.write_bytes(data[:-1] + bytes([data[-1] ^ 1]))
+    with pytest.raises(LPIPSWeightsError, match="altered.npz.*sha256"):
+        load_weights(altered)
+    with pytest.raises(LPIPSWeightsError, match="nothere.npz"):
+        load_weights(tmp_path / "nothere.npz")

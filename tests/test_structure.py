@@ -110,6 +110,10 @@ def test_wheel_installs_and_runs_from_an_unrelated_directory(tmp_path):
     where = subprocess.run([str(py), "-c", "import gcdata, gceval; print(gcdata.__file__); print(gceval.__file__)"],
                            cwd=work, env=env, capture_output=True, text=True, check=True).stdout.split()
     assert all(w.startswith(str(venv)) for w in where), where
+    code = "from gceval.metrics.lpips import load_weights; print(load_weights()['path'])"
+    weights = subprocess.run([str(py), "-c", code], cwd=work, env=env, capture_output=True, text=True,
+                             check=True).stdout.strip()
+    assert weights.startswith(str(venv)), weights  # the LPIPS weights come from the wheel itself
     r = run("gcdata", "render", "--samples", "assets", "render", "--resolution", "48", "--spp", "2",
             "--trajectories", "zigzag", "random", "--random-views", "1", "--quiet")
     assert r.returncode == 0, r.stdout + r.stderr
