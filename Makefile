@@ -46,6 +46,7 @@ test-blas: setup
 	done
 
 # The package as a user installs it: the wheel with its declared dependencies in a fresh venv, run from elsewhere.
+WHEEL_CHECK_USDZ ?= $(CURDIR)/../shared/assets/garments_usd/male_casualsuit03.usdz
 wheel-check: setup
 	rm -rf build/wheel-check && mkdir -p build/wheel-check
 	$(BIN)/pip wheel -q --no-deps --no-build-isolation -w build/wheel-check/dist .
@@ -56,6 +57,12 @@ wheel-check: setup
 	  && venv/bin/gcdata simulate render pairs --quiet \
 	  && venv/bin/gceval image-metrics render/tshirt/rgb/zigzag_000.png render/tshirt_glb/rgb/zigzag_000.png \
 	  && venv/bin/gceval run --method ours --resolution 64 --spp 4 --poisson-depth 6 --random-views 1 --quiet
+	@# usd-core is the `usd` extra, not installed here: a USDZ asset fails alone, in one line naming the extra
+	@if [ -f "$(WHEEL_CHECK_USDZ)" ]; then \
+	  cd build/wheel-check && ! venv/bin/gcdata render "$(WHEEL_CHECK_USDZ)" usd-render --quiet >usd.log 2>&1 \
+	    && ! grep -q Traceback usd.log && grep "FAILED.*garmentcrafter-toolkit\[usd\]" usd.log \
+	    || { cat usd.log; echo "wheel-check: a USDZ asset without usd-core did not fail naming the extra"; exit 1; }; \
+	else echo "wheel-check: $(WHEEL_CHECK_USDZ) missing; USD-without-usd-core check skipped"; fi
 	@echo "wheel-check: OK"
 
 bench: setup

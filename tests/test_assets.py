@@ -131,3 +131,39 @@ def test_point_cloud_loader(tmp_path):
     np.save(tmp_path / "bad.npy", bad)
     with pytest.raises(AssetError, match="bad.npy: .*NaN"):
         load_point_cloud(tmp_path / "bad.npy")
+
+
+_USDA_QUAD = """#usda 1.0
+def Mesh "quad"
+{
+    int[] faceVertexCounts = [3, 3]
+    int[] faceVertexIndices = [0, 1, 2, 0, 2, 3]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+}
+"""
+
+
+def test_usd_without_usd_core_fails_that_asset_naming_the_extra(tmp_path):
+    """usd-core is the optional `usd` extra: without it (here: its import made to fail in a child process) a USD file
+    fails alone, in one line naming the file and the extra, and the other assets of the batch render."""
+    import subprocess
+    import sys
+
+    from gcdata.samples import write_samples
+
+    (tmp_path / "in").mkdir()
+    (tmp_path / "in" / "quad.usda").write_text(_USDA_QUAD)
+    assert load_asset(tmp_path / "in" / "quad.usda").face_count == 2  # with usd-core (the test extra) it loads
+    write_samples(tmp_path / "samples", names=["tshirt"])
+    for f in (tmp_path / "samples" / "tshirt").iterdir():
+        (tmp_path / "in" / f.name).write_bytes(f.read_bytes())
+    code = ("import sys; sys.modules['pxr'] = None; from gcdata.cli import main; sys.exit(main(sys.argv[1:]))")
+    r = subprocess.run([sys.executable, "-c", code, "render", str(tmp_path / "in"), str(tmp_path / "out"),
+                        "--resolution", "32", "--spp", "1", "--trajectories", "zigzag", "--quiet"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "1 rendered" in r.stdout and "1 failed" in r.stdout
+    line = [x for x in r.stdout.splitlines() if "FAILED" in x]
+    assert len(line) == 1 and "quad.usda" in line[0] and "pip install 'garmentcrafter-toolkit[usd]'" in line[0]
+    assert "Traceback" not in r.stdout + r.stderr
+    assert (tmp_path / "out" / "tshirt" / "meta.json").is_file()

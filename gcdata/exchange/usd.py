@@ -1,4 +1,4 @@
-"""USD / USDA / USDC / USDZ through usd-core -> :class:`gcdata.asset.GarmentAsset`.
+"""USD / USDA / USDC / USDZ through usd-core (the ``usd`` extra) -> :class:`gcdata.asset.GarmentAsset`.
 
 Every visible ``UsdGeom.Mesh`` becomes one part (polygons fan-triangulated, world transform applied, face-varying
 ``st`` kept exact by splitting vertices at seams); UsdPreviewSurface ``diffuseColor`` (or its UsdUVTexture, read
@@ -18,8 +18,16 @@ from ..errors import AssetError
 from .textures import TextureError, TexturePolicy, decode_texture
 
 
+USD_EXTRA_HINT = "pip install 'garmentcrafter-toolkit[usd]'"
+
+
 def load_usd(path: Path, asset_id: str, policy: TexturePolicy) -> GarmentAsset:
-    from pxr import Usd, UsdGeom
+    # usd-core (~160 MB) is an optional extra, imported only when a USD file is given: without it that asset fails
+    # alone, in one line naming the extra (the other formats need nothing of it)
+    try:
+        from pxr import Usd, UsdGeom
+    except ImportError:
+        raise AssetError(f"{path}: reading USD needs usd-core, an optional extra: {USD_EXTRA_HINT}") from None
 
     stage = Usd.Stage.Open(str(path))
     if stage is None:
