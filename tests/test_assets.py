@@ -159,7 +159,7 @@ def test_usd_without_usd_core_fails_that_asset_naming_the_extra(tmp_path):
         (tmp_path / "in" / f.name).write_bytes(f.read_bytes())
     code = ("import sys; sys.modules['pxr'] = None; from gcdata.cli import main; sys.exit(main(sys.argv[1:]))")
     r = subprocess.run([sys.executable, "-c", code, "render", str(tmp_path / "in"), str(tmp_path / "out"),
-                        "--resolution", "32", "--spp", "1", "--trajectories", "zigzag", "--quiet"],
+                        "--resolution", "32", "--spp", "1", "--trajectories", "zigzag"],
                        capture_output=True, text=True)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "1 rendered" in r.stdout and "1 failed" in r.stdout
@@ -167,3 +167,5 @@ def test_usd_without_usd_core_fails_that_asset_naming_the_extra(tmp_path):
     assert len(line) == 1 and "quad.usda" in line[0] and "pip install 'garmentcrafter-toolkit[usd]'" in line[0]
     assert "Traceback" not in r.stdout + r.stderr
     assert (tmp_path / "out" / "tshirt" / "meta.json").is_file()
+    # stderr is a pipe here: progress as plain lines, no tqdm carriage returns or cursor moves
+    assert "\r" not in r.stderr and "\x1b" not in r.stderr and "assets 2/2, units " in r.stderr, repr(r.stderr)

@@ -106,3 +106,42 @@ def test_workers_die_with_the_driver(tmp_path):
         alive = [w for w in alive if os.path.exists(f"/proc/{w}") and "Z" not in open(f"/proc/{w}/stat").read().split()[2]]
         time.sleep(0.1)
     assert not alive, f"workers {alive} outlived the driver"
+
+
+def test_progress_off_a_terminal_is_plain_lines(tmp_path, capsys):
+    """stderr not a terminal (a log, a pipe, CI): no carriage returns or escape sequences, plain lines instead;
+    on a terminal the tqdm bars."""
+    import io
+
+    from gcdata.engine.progress import Progress
+
+    jobs = [Job(f"a{i}", f"in/a{i}.obj", ("warn" if i == 1 else "ok",)) for i in range(3)]
+    s = run_batch(jobs, ToyTask(tmp_path), EngineOptions(workers=1), tmp_path, show_progress=True)
+    assert s.ok
+    err = capsys.readouterr().err
+    assert "\r" not in err and "\x1b" not in err, repr(err)
+    assert err.splitlines()[-1].startswith("assets 3/3, units 6/6, ") and "warning: a warning" in err
+    log = io.StringIO()
+    p = Progress(4, 1, 10, stream=log, interval_s=0.0)
+    p.units_done(4)
+    p.job_done()
+    p.write("FAILED x: y")
+    p.close()
+    assert log.getvalue().splitlines() == ["assets 1/4, units 4/10, 0 s", "assets 2/4, units 4/10, 0 s",
+                                           "FAILED x: y", "assets 2/4, units 4/10, 0 s"]
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    p = Progress(2, 0, 4, stream=term)
+    p.units_done(2)
+    p.close()
+    assert "\r" in term.getvalue() and "units" in term.getvalue()  # tqdm's bars
+    quiet = io.StringIO()
+    p = Progress(2, 0, 4, enabled=False, stream=quiet, interval_s=0.0)
+    p.units_done(2)
+    p.write("warning: w")
+    p.close()
+    assert quiet.getvalue() == "warning: w\n"

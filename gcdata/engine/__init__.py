@@ -110,9 +110,8 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
               summary: BatchSummary | None = None) -> BatchSummary:
     """Run ``jobs`` with ``task`` under ``options``; never raises for a job's failure (KeyboardInterrupt stops the
     batch, finished work is kept)."""
-    from tqdm import tqdm
-
     from ..render.variant import use_kernel_cache
+    from .progress import Progress
 
     t0 = time.perf_counter()
     use_kernel_cache(options.kernel_cache)  # before any Dr.Jit import here; workers inherit GCDATA_KERNEL_CACHE
@@ -130,10 +129,7 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
         else:
             todo.append(job)
     units = sum(task.units(j) for j in todo)
-    bar_jobs = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="assets", unit="asset",
-                    disable=not show_progress, position=0, file=sys.stderr, dynamic_ncols=True)
-    bar_units = tqdm(total=units, desc="units ", unit="unit", disable=not show_progress or units == 0, position=1,
-                     file=sys.stderr, dynamic_ncols=True)
+    progress = Progress(len(jobs), len(jobs) - len(todo), units, enabled=show_progress, stream=sys.stderr)
 
     def finish(job: Job, result: dict | None, failure: str | None, trace: str | None = None) -> None:
         if failure is None:
@@ -143,14 +139,14 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
             if warns:
                 summary.warnings[job.key] = warns
                 for w in warns:
-                    tqdm.write(f"warning: {w}", file=sys.stderr)
+                    progress.write(f"warning: {w}")
         else:
             summary.failed[job.key] = failure
             if trace:
-                tqdm.write(trace.rstrip(), file=sys.stderr)
-            tqdm.write(f"FAILED {job.key}: {failure}", file=sys.stderr)
+                progress.write(trace.rstrip())
+            progress.write(f"FAILED {job.key}: {failure}")
         task.finished(job, result, failure)
-        bar_jobs.update(1)
+        progress.job_done()
 
     try:
         if getattr(options, "engine", "local") == "ray" and todo:
@@ -158,11 +154,11 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
 
             threads = max(1, (os.cpu_count() or 1) // max(1, options.workers))
             summary.engine = run_on_ray(todo, task, options.workers, options.worker_max_jobs, threads, options.retries,
-                                        options.address, bar_units.update, finish)
+                                        options.address, progress.units_done, finish)
         elif options.workers <= 1 or len(todo) <= 1:
             for job in todo:
                 try:
-                    result = task.run(job, bar_units.update)
+                    result = task.run(job, progress.units_done)
                 except Exception as e:  # any failure stays with its job
                     trace = None if isinstance(e, GcdataError) else traceback.format_exc()
                     finish(job, None, describe_failure(e, job), trace)
@@ -172,9 +168,8 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
             from .local import run_in_workers
 
             threads = max(1, (os.cpu_count() or 1) // options.workers)
-            run_in_workers(todo, task, options.workers, options.worker_max_jobs, threads, bar_units.update, finish)
+            run_in_workers(todo, task, options.workers, options.worker_max_jobs, threads, progress.units_done, finish)
     finally:
-        bar_units.close()
-        bar_jobs.close()
+        progress.close()
         summary.seconds = time.perf_counter() - t0
     return summary
