@@ -2,7 +2,7 @@
 workers: 1                    # parallel worker processes (1: in this process)
 worker_max_jobs: 20           # jobs a worker process does before it is replaced (0: never)
 kernel_cache: null            # folder whose .drjit keeps Dr.Jit's compiled kernels, shared by workers (null: $GCDATA_KERNEL_CACHE, else home)
-engine: local                 # local (processes on this machine) or ray (a Ray cluster: pip install 'gcdata[ray]')
+engine: local                 # local (processes on this machine) or ray (a Ray cluster: pip install 'garmentcrafter-toolkit[ray]')
 address: null                 # ray: the cluster to join (auto, HEAD:6379); null: a Ray instance started for the run
 retries: 2                    # ray: times a task whose worker died runs again on another worker
 method: ours                  # method name (`gceval methods` lists them) or module:Class

@@ -19,6 +19,19 @@ from .config import add_config_flags, default_config_path, load_config, override
 from .errors import ConfigError, GcdataError
 
 
+DISTRIBUTION = "garmentcrafter-toolkit"  # the name pip knows both packages by
+
+
+def package_version() -> str:
+    """The installed distribution's version (importlib.metadata), for ``--version``."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(DISTRIBUTION)
+    except PackageNotFoundError:
+        return "(not installed: run from a source tree)"
+
+
 @dataclass
 class Command:
     name: str
@@ -45,6 +58,7 @@ class CommandLine:
 
     def parser(self) -> argparse.ArgumentParser:
         parser = argparse.ArgumentParser(prog=self.prog, description=self.description)
+        parser.add_argument("--version", action="version", version=f"{self.prog} ({DISTRIBUTION}) {package_version()}")
         sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
         for c in self.commands.values():
             p = sub.add_parser(c.name, help=c.help, description=c.help)
@@ -52,9 +66,9 @@ class CommandLine:
                 c.arguments(p)
             if c.config is not None:
                 default = default_config_path(c.config)
-                p.add_argument("--config", type=Path, default=None,
-                               help=f"YAML config; default: the package's {default.name if default else 'defaults'} "
-                                    f"(`{self.prog} config {default.stem if default else ''}` prints it)")
+                shown = (f"the package's {default.name} (`{self.prog} config {default.stem}` prints it)" if default
+                         else "none, the built-in defaults apply")
+                p.add_argument("--config", type=Path, default=None, help=f"YAML config; default: {shown}")
                 add_config_flags(p, c.config)
             if c.progress:
                 p.add_argument("--quiet", action="store_true", help="no progress bars")

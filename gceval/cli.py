@@ -31,19 +31,22 @@ def _jsonable(x):
 
 # -- image-metrics ---------------------------------------------------------------------------------------------
 def _image_metrics_args(p) -> None:
-    p.add_argument("a", help="predicted image (PNG/JPEG, or .npy float (H,W,3) in [0,1])")
-    p.add_argument("b", help="reference image")
-    p.add_argument("--mask", help="PNG mask (white = evaluated; alpha channel if RGBA)")
+    p.add_argument("a", help="predicted image (PNG/JPEG, or .npy float (H,W,3) in [0,1]), or a folder of them")
+    p.add_argument("b", help="reference image, or a folder of images named as in A (same relative paths)")
+    p.add_argument("--mask", help="PNG mask (white = evaluated; alpha channel if RGBA); with folders: one mask for "
+                                  "all, or a folder of same-named PNG masks")
     p.add_argument("--background", choices=["white", "black"], default="white",
                    help="colour transparent pixels are composited over (default white)")
     p.add_argument("--json", action="store_true", help="print a JSON object")
 
 
-@cli.command("image-metrics", "PSNR, SSIM and LPIPS of two images (PNG, or .npy float (H,W,3) in [0,1])",
-             arguments=_image_metrics_args)
+@cli.command("image-metrics", "PSNR, SSIM and LPIPS of two images (PNG, or .npy float (H,W,3) in [0,1]), or of "
+             "two folders of same-named images (a line each and the mean)", arguments=_image_metrics_args)
 def cmd_image_metrics(args, cfg) -> int:
     from gceval.metrics import image_metrics
 
+    if Path(args.a).is_dir() or Path(args.b).is_dir():
+        return _image_metrics_folders(args)
     try:
         res = image_metrics(args.a, args.b, mask=args.mask, background=args.background)
     except ValueError as e:
@@ -57,6 +60,29 @@ def cmd_image_metrics(args, cfg) -> int:
     else:
         print(f"PSNR  {res['psnr']:.4f} dB\nSSIM  {res['ssim']:.6f}\nLPIPS {res['lpips']:.6f}")
     return 0
+
+
+def _image_metrics_folders(args) -> int:
+    from gceval.metrics import image_metrics_folders
+
+    for d in (args.a, args.b):
+        if not Path(d).is_dir():
+            raise CLIError(f"{d}: not a folder (give two images or two folders)")
+    res = image_metrics_folders(args.a, args.b, mask=args.mask, background=args.background)
+    if args.json:
+        print(json.dumps(_jsonable(res), indent=2))
+    else:
+        rows = [*res["images"].items()] + ([(f"mean of {res['count']}", res["mean"])] if res["count"] else [])
+        width = max(len(name) for name, _ in rows) if rows else 0
+        for name, r in rows:
+            print(f"{name:<{width}}  PSNR {r['psnr']:8.4f} dB  SSIM {r['ssim']:.6f}  LPIPS {r['lpips']:.6f}")
+    for name, why in res["failed"].items():
+        print(f"FAILED {name}: {why}", file=sys.stderr)
+    for side, folder, names in (("b", args.b, res["missing_in_b"]), ("a", args.a, res["missing_in_a"])):
+        for name in names:
+            print(f"missing: {Path(folder) / name} (no counterpart of "
+                  f"{Path(args.a if side == 'b' else args.b) / name})", file=sys.stderr)
+    return 0 if not (res["failed"] or res["missing_in_a"] or res["missing_in_b"]) else 1
 
 
 # -- chamfer ---------------------------------------------------------------------------------------------------

@@ -128,3 +128,41 @@ def test_library_calls_take_paths(imgs, geo):
     half = np.load(geo / "pts.npy")
     np.save(geo / "half.npy", half[half[:, 2] > 0])
     assert chamfer(geo / "half.npy", geo / "gt.obj", samples=1000)["pred_to_gt"] == pytest.approx(0.01, abs=1e-9)
+
+
+def test_image_metrics_of_two_folders(tmp_path, capsys):
+    """Same-named images of two folders: a line each and the mean; images without a counterpart and images that
+    cannot be scored are named (exit 1), the rest is scored."""
+    r = np.random.default_rng(1)
+    for d in ("pred/sub", "gt/sub"):
+        (tmp_path / d).mkdir(parents=True)
+    for name in ("v0.png", "v1.png", "sub/v2.png"):
+        g = r.random((40, 40, 3))
+        write_png(tmp_path / "gt" / name, g)
+        write_png(tmp_path / "pred" / name, np.clip(g + 0.05 * r.standard_normal(g.shape), 0, 1))
+    assert main(["image-metrics", str(tmp_path / "pred"), str(tmp_path / "gt")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [x.split()[0] for x in lines] == ["sub/v2.png", "v0.png", "v1.png", "mean"]
+    assert main(["image-metrics", str(tmp_path / "pred"), str(tmp_path / "gt"), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["count"] == 3 and not res["failed"] and not res["missing_in_a"] and not res["missing_in_b"]
+    for k in ("psnr", "ssim", "lpips"):  # the mean of the single-pair values
+        singles = []
+        for name in res["images"]:
+            assert main(["image-metrics", str(tmp_path / "pred" / name), str(tmp_path / "gt" / name), "--json"]) == 0
+            singles.append(json.loads(capsys.readouterr().out)[k])
+        assert [res["images"][n][k] for n in res["images"]] == singles
+        assert res["mean"][k] == pytest.approx(np.mean(singles), rel=1e-12)
+    write_png(tmp_path / "pred" / "extra.png", r.random((40, 40, 3)))
+    write_png(tmp_path / "pred" / "v1.png", r.random((30, 40, 3)))  # another size: fails alone
+    (tmp_path / "gt" / "v0.png").unlink()
+    assert main(["image-metrics", str(tmp_path / "pred"), str(tmp_path / "gt")]) == 1
+    cap = capsys.readouterr()
+    assert [x.split()[0] for x in cap.out.splitlines()] == ["sub/v2.png", "mean"]
+    err = cap.err.splitlines()
+    assert len(err) == 3 and "Traceback" not in cap.err
+    assert any("FAILED v1.png" in e and "shape" in e for e in err)
+    assert any(e.startswith("missing: ") and str(tmp_path / "gt" / "v0.png") in e for e in err)
+    assert any(e.startswith("missing: ") and str(tmp_path / "gt" / "extra.png") in e for e in err)
+    assert main(["image-metrics", str(tmp_path / "pred"), str(tmp_path / "gt" / "sub" / "v2.png")]) == 2
+    assert "not a folder" in _err(capsys)

@@ -11,7 +11,7 @@ force: false             # redo assets whose pairs are complete
 workers: 1               # parallel worker processes (1 = in this process)
 worker_max_jobs: 20      # assets a worker process simulates before it is replaced (0 = never)
 kernel_cache: null       # folder whose .drjit keeps Dr.Jit's compiled kernels, shared by workers (null: $GCDATA_KERNEL_CACHE, else home)
-engine: local            # local (processes on this machine) or ray (a Ray cluster: pip install 'gcdata[ray]')
+engine: local            # local (processes on this machine) or ray (a Ray cluster: pip install 'garmentcrafter-toolkit[ray]')
 address: null            # ray: the cluster to join (auto, HEAD:6379); null: a Ray instance started for the run
 retries: 2               # ray: times a task whose worker died runs again on another worker
 report_samples: 50000    # surface samples for the final report (0 = no report)

@@ -54,7 +54,7 @@ class EngineOptions:
     kernel_cache: str | None = key(None, help="folder whose .drjit holds Dr.Jit's compiled kernels, shared by the "
                                               "workers (default: $GCDATA_KERNEL_CACHE, else your home)")
     engine: str = key("local", help="where the per-asset work runs: local (processes on this machine) or ray (a Ray "
-                                    "cluster: pip install 'gcdata[ray]')")
+                                    "cluster: pip install 'garmentcrafter-toolkit[ray]')")
     address: str | None = key(None, help="ray: the cluster to join (e.g. auto, or HEAD:6379); default: a Ray instance "
                                          "started on this machine for the run")
     retries: int = key(2, help="ray: times a task whose worker died (crash, out of memory) runs again elsewhere")

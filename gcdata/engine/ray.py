@@ -31,8 +31,8 @@ def _import_ray():
     try:
         import ray
     except ImportError:
-        raise ConfigError("key 'engine': 'ray' needs the ray package: pip install 'gcdata[ray]' (or pip install "
-                          "ray)") from None
+        raise ConfigError("key 'engine': 'ray' needs the ray package: pip install 'garmentcrafter-toolkit[ray]' "
+                          "(or pip install ray)") from None
     return ray
 
 

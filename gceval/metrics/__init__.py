@@ -54,8 +54,10 @@ def image_metrics(a, b, mask=None, background: str = "white", metrics=("psnr", "
     return out
 
 
+from .folders import image_metrics_folders  # noqa: E402  (uses image_metrics above)
+
 __all__ = [
-    "psnr", "ssim", "LPIPS", "LPIPSWeightsError", "default_lpips", "image_metrics", "chamfer",
+    "psnr", "ssim", "LPIPS", "LPIPSWeightsError", "default_lpips", "image_metrics", "image_metrics_folders", "chamfer",
     "point_to_mesh_distance", "sample_surface", "MeshDistance", "BACKGROUNDS", "CHAMFER_CONVENTION",
     "cvcs", "cross_view_consistency", "CVCS_CONVENTION", "FrameMismatch",
 ]
