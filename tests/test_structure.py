@@ -128,3 +128,58 @@ def test_wheel_installs_and_runs_from_an_unrelated_directory(tmp_path):
             "--quiet")
     assert r.returncode == 0 and "mirror over 4 assets" in r.stdout, r.stdout + r.stderr
     assert (work / "results" / "mirror" / "summary.json").is_file()
+
+
+def test_top_level_exports_are_lazy_and_versions_agree():
+    """``from gcdata import render_dataset, simulate_dataset, PairDataset`` and ``from gceval import run_eval,
+    image_metrics, chamfer`` work, while a bare ``import gcdata, gceval`` loads none of them (no Mitsuba); the
+    versions (``__version__``, the installed metadata, pyproject, ``--version``) agree."""
+    import tomllib
+
+    code = """
+import sys
+import gcdata, gceval
+heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("mitsuba", "drjit", "trimesh", "numpy")
+               or m.startswith(("gcdata.", "gceval.")))
+print(heavy)
+from gcdata import render_dataset, simulate_dataset, PairDataset
+from gceval import run_eval, image_metrics, chamfer
+import gcdata.render.job, gcdata.simulate.job, gcdata.dataset, gceval.run, gceval.metrics
+assert render_dataset is gcdata.render.job.render_dataset and simulate_dataset is gcdata.simulate.job.simulate_dataset
+assert PairDataset is gcdata.dataset.PairDataset and run_eval is gceval.run.run_eval
+assert image_metrics is gceval.metrics.image_metrics and chamfer is gceval.metrics.chamfer
+assert {"render_dataset", "PairDataset"} <= set(dir(gcdata)) and "run_eval" in dir(gceval)
+try:
+    gcdata.no_such_thing
+except AttributeError as e:
+    print(e)
+"""
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == ["[]", "module 'gcdata' has no attribute 'no_such_thing'"]
+    from importlib.metadata import version
+
+    import gcdata
+    import gceval
+
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert gcdata.__version__ == gceval.__version__ == version("garmentcrafter-toolkit") == declared
+    for prog in ("gcdata", "gceval"):
+        r = subprocess.run([sys.executable, "-m", f"{prog}.cli", "--version"], capture_output=True, text=True)
+        assert r.returncode == 0 and r.stdout.strip() == f"{prog} (garmentcrafter-toolkit) {declared}", r.stdout
+
+
+def test_license_and_citation():
+    import tomllib
+
+    import yaml
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["license"] == {"text": "MIT"}
+    text = (ROOT / "LICENSE").read_text()
+    assert text.startswith("MIT License") and "GarmentCrafter toolkit authors" in text
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text(encoding="utf-8"))
+    assert cff["cff-version"] == "1.2.0" and cff["version"] == project["version"] and cff["license"] == "MIT"
+    paper = cff["preferred-citation"]
+    assert paper["title"].startswith("GarmentCrafter: Progressive Novel View Synthesis") and paper["year"] == 2025
+    assert [a["family-names"] for a in paper["authors"]][:3] == ["Wang", "Zhang", "Frazão"]
