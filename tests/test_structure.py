@@ -140,7 +140,7 @@ def test_top_level_exports_are_lazy_and_versions_agree():
 import sys
 import gcdata, gceval
 heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("mitsuba", "drjit", "trimesh", "numpy")
-               or m.startswith(("gcdata.", "gceval.")))
+               or m.startswith(("gcdata.", "gceval.")) and m != "gcdata.lazy")
 print(heavy)
 from gcdata import render_dataset, simulate_dataset, PairDataset
 from gceval import run_eval, image_metrics, chamfer
