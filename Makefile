@@ -46,7 +46,7 @@ test-blas: setup
 	done
 
 # The package as a user installs it: the wheel with its declared dependencies in a fresh venv, run from elsewhere.
-WHEEL_CHECK_USDZ ?= $(CURDIR)/../shared/assets/garments_usd/male_casualsuit03.usdz
+WHEEL_CHECK_USDZ ?= $(abspath $(CURDIR)/../shared/assets/garments_usd/male_casualsuit03.usdz)
 wheel-check: setup
 	rm -rf build/wheel-check && mkdir -p build/wheel-check
 	$(BIN)/pip wheel -q --no-deps --no-build-isolation -w build/wheel-check/dist .
