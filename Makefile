@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps demo test wheel-check bench clean
+.PHONY: setup system-deps demo test test-blas wheel-check bench clean
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -23,7 +23,6 @@ $(BIN)/python:
 
 setup: system-deps $(BIN)/python
 	$(BIN)/pip install -q -e '.[test]'
-	$(BIN)/pip install -q -r requirements-nodeps.txt --no-deps
 
 demo: setup
 	$(BIN)/gcdata render --samples $(OUT)/assets $(OUT)/render
@@ -34,17 +33,36 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
+# The metric tests under two OpenBLAS kernels (numpy's OpenBLAS picks its kernels per CPU, so CI's CPU decides which
+# one the plain run gets): the exact contracts (LPIPS of an image with itself 0, PSNR inf) must hold on each, and the
+# tolerances must absorb the rest. Any x86-64 with AVX2 runs both; elsewhere the target says so and does nothing.
+METRIC_TESTS := tests/test_metrics_image.py tests/test_cli_metrics.py tests/test_metrics_chamfer.py tests/test_cvcs.py
+BLAS_KERNELS := Haswell Sandybridge
+test-blas: setup
+	@if [ "$$(uname -m)" != x86_64 ]; then echo "test-blas: not an x86-64 machine, skipped"; exit 0; fi; \
+	for k in $(BLAS_KERNELS); do \
+	  OPENBLAS_CORETYPE=$$k $(BIN)/python .ci/blas_kernel.py $$k \
+	    && OPENBLAS_CORETYPE=$$k $(BIN)/python -m pytest -q $(METRIC_TESTS) || exit 1; \
+	done
+
 # The package as a user installs it: the wheel with its declared dependencies in a fresh venv, run from elsewhere.
+WHEEL_CHECK_USDZ ?= $(abspath $(CURDIR)/../shared/assets/garments_usd/male_casualsuit03.usdz)
 wheel-check: setup
 	rm -rf build/wheel-check && mkdir -p build/wheel-check
 	$(BIN)/pip wheel -q --no-deps --no-build-isolation -w build/wheel-check/dist .
 	$(PY) -m venv build/wheel-check/venv
 	build/wheel-check/venv/bin/pip install -q build/wheel-check/dist/*.whl
-	build/wheel-check/venv/bin/pip install -q --no-deps -r requirements-nodeps.txt
+	build/wheel-check/venv/bin/pip check
 	cd build/wheel-check && venv/bin/gcdata render --samples assets render --resolution 64 --spp 4 --quiet \
 	  && venv/bin/gcdata simulate render pairs --quiet \
 	  && venv/bin/gceval image-metrics render/tshirt/rgb/zigzag_000.png render/tshirt_glb/rgb/zigzag_000.png \
 	  && venv/bin/gceval run --method ours --resolution 64 --spp 4 --poisson-depth 6 --random-views 1 --quiet
+	@# usd-core is the `usd` extra, not installed here: a USDZ asset fails alone, in one line naming the extra
+	@if [ -f "$(WHEEL_CHECK_USDZ)" ]; then \
+	  cd build/wheel-check && ! venv/bin/gcdata render "$(WHEEL_CHECK_USDZ)" usd-render --quiet >usd.log 2>&1 \
+	    && ! grep -q Traceback usd.log && grep "FAILED.*garmentcrafter-toolkit\[usd\]" usd.log \
+	    || { cat usd.log; echo "wheel-check: a USDZ asset without usd-core did not fail naming the extra"; exit 1; }; \
+	else echo "wheel-check: $(WHEEL_CHECK_USDZ) missing; USD-without-usd-core check skipped"; fi
 	@echo "wheel-check: OK"
 
 bench: setup
