@@ -127,22 +127,25 @@ def _leaderboard_args(p) -> None:
     p.add_argument("results", nargs="+", type=Path, help="`gceval run` results folders (RESULTS, or RESULTS/NAME)")
 
 
-@cli.command("leaderboard", "benchmark report of any number of runs: Markdown, HTML, CSV, JSON",
+@cli.command("leaderboard", "benchmark report of any number of runs: Markdown, HTML, LaTeX, CSV, JSON and figures",
              config=LeaderboardConfig, arguments=_leaderboard_args)
 def cmd_leaderboard(args, cfg: LeaderboardConfig) -> int:
-    from gceval.leaderboard import build_leaderboard, find_runs, write_reports
+    from gceval.report import build_leaderboard, find_runs, write_reports
 
     runs = find_runs(args.results)
     board = build_leaderboard(runs, cfg.seed, cfg.bootstrap)
-    paths = write_reports(board, runs, cfg.out, cfg.ground_truth)
+    paths = write_reports(board, runs, cfg.out, cfg.ground_truth, views=cfg.views, ci=cfg.latex_ci,
+                          viewer_asset=cfg.viewer_asset)
     rec = board["tables"]["reconstruction"]
     print(f"{len(runs)} runs, ranked on {len(board['common_assets'])} common assets"
           + ("" if board["protocols_agree"] else "; WARNING: the runs' protocols differ"))
     for row in rec["rows"]:
         m = row["metrics"]
         f = lambda k, d: "-" if m[k]["mean"] is None else f"{m[k]['mean']:.{d}f}"
-        print(f"  {row['run']:<28} PSNR {f('psnr', 2)}  LPIPS {f('lpips', 4)}  Chamfer {f('chamfer', 4)}"
-              + ("  (upper bound)" if row["upper_bound"] else ""))
+        print(f"  {row['rank'] or '-':>2} {row['run']:<28} PSNR {f('psnr', 2)}  LPIPS {f('lpips', 4)}  Chamfer "
+              f"{f('chamfer', 4)}" + ("  (upper bound)" if row["upper_bound"] else ""))
+    for line in board["nonfinite_values"]:
+        print(f"  WARNING: non-finite value, not ranked: {line}")
     for kind, path in paths.items():
         print(f"-> {path}")
     return 0

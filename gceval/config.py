@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 from gcdata.config import key, load_config, to_dict
 from gcdata.engine import EngineOptions
@@ -154,7 +154,14 @@ class LeaderboardConfig:
     bootstrap: int = key(2000, help="bootstrap resamples of the confidence intervals (paired tests use 5x)")
     ground_truth: str | None = key(None, help="the protocol render the pictures are drawn from (default: the one the "
                                               "first run's summary names)")
+    views: list[str] = key(help="views of the comparison figures and error maps (protocol view names)",
+                           factory=lambda: ["eval6_001", "eval6_003", "eval6_005"])
+    latex_ci: Literal["pm", "brackets"] = key("pm", help="confidence intervals in leaderboard.tex: pm (± the larger "
+                                                          "half-width) or brackets ([low, high])")
+    viewer_asset: str | None = key(None, help="asset shown in the page's 3D viewer (default: the first common one)")
 
     def validate(self) -> None:
         if self.bootstrap < 100:
             raise ValueError(f"key 'bootstrap': at least 100 resamples, got {self.bootstrap}")
+        if not self.views:
+            raise ValueError("key 'views': at least one view")

@@ -236,6 +236,9 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
         mesh_asset = load_asset(mesh_file, gt.asset_id)
     except GcdataError as e:
         raise MethodError(f"the method's mesh cannot be scored: {e}") from None
+    from gcdata.exchange.gltf import write_glb
+
+    write_glb(mesh_asset.parts, out.glb_path)  # the same mesh as GLB, for viewers (the leaderboard page embeds it)
     renderer = SceneRenderer(mesh_asset)
     lpips = default_lpips()
     bg = proto.background

@@ -10,6 +10,7 @@
         ASSET/
           points.ply             the method's point cloud, as scored
           mesh.ply               its mesh (per-vertex colours), as rendered
+          mesh.glb               the same mesh as binary glTF (for viewers: the leaderboard's 3D view)
           nvs/eval6_NNN.png      the novel views it synthesized (only if it synthesizes)
           renders/VIEW.png       the mesh rendered unlit at the protocol's views (eval12_*, eval6_*)
           method.json            what the method reported about itself
@@ -38,6 +39,10 @@ class ResultAssetDir(AssetFolder):
     @property
     def mesh_path(self) -> Path:
         return self.root / "mesh.ply"
+
+    @property
+    def glb_path(self) -> Path:
+        return self.root / "mesh.glb"
 
     def nvs_path(self, view_name: str) -> Path:
         return self.root / "nvs" / f"{view_name}.png"

@@ -1,5 +1,8 @@
-"""Contact sheets of a run: per asset the input view, the 12 reconstruction views beside the ground truth, the
-novel views beside theirs, and the method's mesh (normal-shaded, so geometry shows without its colours)."""
+"""Contact sheets of a run (``RESULTS/NAME/sheet.png``): per asset, at the 12 reconstruction views and then the 6
+novel views, the ground truth, the method's image and their per-pixel colour error (with a colour bar), each column
+labelled with its view and angles and each method tile with that view's metrics; then the input view and the
+method's mesh shaded by its normals (so geometry shows without its colours). Every tile of an asset is cropped to the
+garment with one crop (the union of the ground truth's silhouettes), and tiles are framed and spaced apart."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from gcdata.drawing import GAP, colour_bar, colormap, crop, crop_box, text, tile
 from gcdata.imageio import read_png, write_png
 from gcdata.layout.render import AssetDir
 
@@ -14,26 +18,118 @@ from .evaluate import composite, protocol_views
 from .results import RunDir
 
 TILE = 128
+LABEL_W = 150  # the row-label column
+HEAD_H = 36  # a column header: view name and angles
+CAPTION_H = 50  # under a method tile: its metrics, a line each
 
 
-def _tile(rgba: np.ndarray, background: str = "white") -> Image.Image:
-    a = rgba.astype(np.float64) / 255.0 if rgba.dtype == np.uint8 else rgba
-    if a.ndim == 3 and a.shape[2] == 3:
-        a = np.concatenate([a, np.ones(a.shape[:2] + (1,))], -1)
-    im = Image.fromarray(np.clip(np.rint(composite(a, background) * 255), 0, 255).astype(np.uint8))
-    return im.resize((TILE, TILE), Image.LANCZOS)
-
-
-def _geometry_tile(mesh_path: Path, camera) -> Image.Image:
-    """The mesh shaded by its normals (facing ratio), from ``camera``."""
+def _geometry(mesh_path: Path, camera) -> np.ndarray:
+    """The mesh shaded by its normals (facing ratio), from ``camera``: float RGBA."""
     from gcdata.exchange import load_asset
     from gcdata.render.scene import SceneRenderer
 
     _, mask, normals, _ = SceneRenderer(load_asset(mesh_path)).render_geometry(camera)
     view = camera.c2w[:3, 2]
     shade = np.clip(-(normals @ view), 0, 1) * 0.8 + 0.2
-    rgba = np.concatenate([np.repeat(shade[..., None], 3, -1) * np.array([0.75, 0.8, 0.9]), mask[..., None]], -1)
-    return _tile(rgba)
+    return np.concatenate([np.repeat(shade[..., None], 3, -1) * np.array([0.75, 0.8, 0.9]), mask[..., None]], -1)
+
+
+def _fmt(v, spec: str, none: str = "–") -> str:
+    return none if v is None else format(v, spec)
+
+
+def _section(title: str, views, truth: list, method: list, scores: list[str], box, bg: str) -> Image.Image:
+    """Three labelled rows (ground truth | method | colour error) over the given views, with a colour bar."""
+    n = len(views)
+    bar = colour_bar(TILE, 0.0, 1.0, "colour error", cmap="magma", fmt="{:.1f}")
+    width = LABEL_W + n * (TILE + GAP) + bar.width + GAP
+    row_h = [TILE + GAP, TILE + CAPTION_H, TILE + GAP]
+    im = Image.new("RGB", (width, 24 + HEAD_H + sum(row_h)), "white")
+    d = ImageDraw.Draw(im)
+    text(d, (4, 2), title, 15, bold=True)
+    for j, v in enumerate(views):
+        x = LABEL_W + j * (TILE + GAP)
+        text(d, (x + 2, 24), v.name, 12)
+        text(d, (x + 2, 24 + 16), f"az {v.azimuth_deg:g}°  el {v.elevation_deg:g}°", 12)
+    y = 24 + HEAD_H
+    labels = ["ground truth", "method", "|colour error|"]
+    for i, label in enumerate(labels):
+        text(d, (4, y + TILE // 2 - 9), label, 14)
+        for j in range(n):
+            x = LABEL_W + j * (TILE + GAP)
+            t, m = truth[j], method[j]
+            if i == 0:
+                img = composite(t, bg)
+            elif m is None:
+                continue
+            elif i == 1:
+                img = composite(m, bg)
+            else:
+                err = np.linalg.norm(composite(m, bg) - composite(t, bg), axis=-1) / np.sqrt(3.0)
+                img = colormap(err, 0.0, 1.0, cmap="magma")
+            im.paste(tile(crop(img, box), TILE), (x, y))
+            if i == 1:
+                for k, line in enumerate(scores[j].split("\n")):
+                    text(d, (x + 2, y + TILE + 2 + 15 * k), line, 12)
+        if i == 2:
+            im.paste(bar, (LABEL_W + n * (TILE + GAP), y))
+        y += row_h[i]
+    return im
+
+
+def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Image:
+    """One asset's part of the sheet."""
+    gt = AssetDir(Path(gt_root) / aid)
+    res = run.asset(aid)
+    inp, e12, e6 = protocol_views(gt)
+    bg = (summary.get("protocol") or {}).get("background", "white")
+    m = summary["assets"][aid]
+    rec, nvs = m["reconstruction"], m["nvs"]
+    f = lambda x: read_png(x).astype(np.float64) / 255.0 if x.is_file() else None
+    truth = {v.name: gt.read_rgba(v.files).astype(np.float64) for v in e12 + e6}
+    inp_rgba = gt.read_rgba(inp.files).astype(np.float64)
+    box = crop_box([t[..., 3] for t in truth.values()] + [inp_rgba[..., 3]])
+    psnr = lambda s: "∞" if s and s.get("psnr") is None else _fmt(s.get("psnr"), ".2f")
+
+    def scores(table: dict, v, cvcs: bool = False) -> str:
+        s = (table.get("per_view") or {}).get(v.name) or {}
+        line = f"PSNR {psnr(s)} dB\nLPIPS {_fmt(s.get('lpips'), '.3f')}"
+        return line + (f"\nCVCS {_fmt(s.get('cvcs'), '.3f', '– (unseen)')}" if cvcs else f"\nSSIM {_fmt(s.get('ssim'), '.3f')}")
+
+    nvs_src = res.nvs_path if nvs.get("source") == "synthesized" else res.render_path
+    parts = [
+        _section("Reconstruction: the method's mesh rendered unlit at the 12 reconstruction views", e12,
+                 [truth[v.name] for v in e12], [f(res.render_path(v.name)) for v in e12],
+                 [scores(rec, v) for v in e12], box, bg),
+        _section(f"Novel views ({nvs.get('source', '?')}) at the 6 novel views", e6, [truth[v.name] for v in e6],
+                 [f(nvs_src(v.name)) for v in e6], [scores(nvs, v, cvcs=True) for v in e6], box, bg),
+    ]
+    geo = Image.new("RGB", (LABEL_W + 5 * (TILE + GAP), 24 + HEAD_H + TILE + GAP), "white")
+    d = ImageDraw.Draw(geo)
+    text(d, (4, 2), "The input, and the method's mesh shaded by its normals", 15, bold=True)
+    cols = [("input", inp, inp_rgba)]
+    if res.mesh_path.is_file():
+        cols += [(f"mesh at {v.name}", v, _geometry(res.mesh_path, v.camera)) for v in e12[::3]]
+    for j, (label, v, img) in enumerate(cols):
+        x = LABEL_W + j * (TILE + GAP)
+        text(d, (x + 2, 24), label, 12)
+        text(d, (x + 2, 24 + 16), f"az {v.azimuth_deg:g}°  el {v.elevation_deg:g}°", 12)
+        geo.paste(tile(crop(composite(img, bg), box), TILE), (x, 24 + HEAD_H))
+    parts.append(geo)
+    head_h = 46
+    width = max(p.width for p in parts)
+    block = Image.new("RGB", (width, head_h + sum(p.height + GAP for p in parts)), "white")
+    d = ImageDraw.Draw(block)
+    text(d, (4, 4), f"{summary['method']['name']} / {aid}", 18, bold=True)
+    text(d, (4, 26), f"reconstruction: PSNR {_fmt(rec.get('psnr'), '.2f')}  SSIM {_fmt(rec.get('ssim'), '.3f')}  "
+                     f"LPIPS {_fmt(rec.get('lpips'), '.3f')}  Chamfer {_fmt(rec.get('chamfer'), '.4f')}  "
+                     f"F {_fmt(rec.get('fscore'), '.3f')}   |   novel views: PSNR {_fmt(nvs.get('psnr'), '.2f')}  "
+                     f"LPIPS {_fmt(nvs.get('lpips'), '.3f')}  CVCS {_fmt(nvs.get('cvcs'), '.4f')}", 13)
+    y = head_h
+    for p in parts:
+        block.paste(p, (0, y))
+        y += p.height + GAP
+    return block
 
 
 def contact_sheet(run_dir: str | Path, gt_root: str | Path, out: str | Path | None = None,
@@ -44,37 +140,15 @@ def contact_sheet(run_dir: str | Path, gt_root: str | Path, out: str | Path | No
     choose_variant()
     run = RunDir(run_dir)
     summary = run.summary()
-    ids = assets or sorted(summary["assets"])
-    head = 16
-    block_h = head + 4 * (TILE + head)
-    sheet = Image.new("RGB", (TILE * 13, max(1, len(ids)) * block_h), "white")
-    draw = ImageDraw.Draw(sheet)
-    for b, aid in enumerate(ids):
-        gt = AssetDir(Path(gt_root) / aid)
-        res = run.asset(aid)
-        inp, e12, e6 = protocol_views(gt)
-        m = summary["assets"][aid]
-        y = b * block_h
-        r, n = m["reconstruction"], m["nvs"]
-        draw.text((4, y + 2), f"{summary['method']['name']} / {aid}: recon PSNR {r['psnr']:.2f} SSIM {r['ssim']:.3f} "
-                              f"LPIPS {r['lpips']:.3f} Chamfer {r['chamfer']:.4f} | NVS ({n['source']}) PSNR "
-                              f"{n['psnr']:.2f} CVCS {(n['cvcs'] or 0):.4f}", fill="black")
-        rows = [("ground truth", [gt.read_rgba(v.files) for v in e12]),
-                ("reconstruction", [read_png(res.render_path(v.name)) for v in e12])]
-        nvs_src = res.nvs_path if n["source"] == "synthesized" else res.render_path
-        rows.append(("NVS truth | method", [gt.read_rgba(v.files) for v in e6] + [read_png(nvs_src(v.name)) for v in e6]))
-        for i, (label, tiles) in enumerate(rows):
-            yy = y + head + i * (TILE + head)
-            draw.text((4, yy + 2), label, fill="black")
-            for j, t in enumerate(tiles):
-                sheet.paste(_tile(t), (TILE * (j + 1), yy + head))
-        yy = y + head + 3 * (TILE + head)
-        draw.text((4, yy + 2), "input | mesh (shaded by normals) at eval12 views 0, 3, 6, 9", fill="black")
-        sheet.paste(_tile(gt.read_rgba(inp.files)), (0, yy + head))
-        mesh = res.mesh_path if res.mesh_path.is_file() else None
-        if mesh is not None:
-            for j, v in enumerate(e12[::3]):
-                sheet.paste(_geometry_tile(mesh, v.camera), (TILE * (j + 1), yy + head))
+    blocks = [asset_block(summary, run, Path(gt_root), aid) for aid in (assets or sorted(summary["assets"]))]
+    sep = 3 * GAP
+    sheet = Image.new("RGB", (max(b.width for b in blocks), sum(b.height for b in blocks) + sep * len(blocks)), "white")
+    d = ImageDraw.Draw(sheet)
+    y = 0
+    for b in blocks:
+        sheet.paste(b, (0, y))
+        y += b.height + sep
+        d.line((0, y - sep // 2, sheet.width, y - sep // 2), fill=(120, 120, 120), width=2)  # between assets
     out = Path(out) if out is not None else run.root / "sheet.png"
     write_png(out, np.asarray(sheet))
     return out

@@ -124,3 +124,5 @@ def test_wheel_installs_and_runs_from_an_unrelated_directory(tmp_path):
             "--quiet")
     assert r.returncode == 0 and "mirror over 4 assets" in r.stdout, r.stdout + r.stderr
     assert (work / "results" / "mirror" / "summary.json").is_file()
+    r = run("gceval", "leaderboard", "results", "--out", "rep")  # the report's package data: schema, template, three.js
+    assert r.returncode == 0 and 'type="importmap"' in (work / "rep" / "leaderboard.html").read_text(), r.stdout + r.stderr

@@ -394,3 +394,21 @@ class LPIPS:
             raise ValueError(f"LPIPS: expected two images of the same shape (H, W, 3), got {a.shape} and {b.shape}")
         m = None if mask is None else np.asarray(mask, dtype=bool)[None]
         return float(self.batch(a[None], b[None], m)[0])
+
+
+def spatial_map(a, b, model: LPIPS | None = None) -> np.ndarray:
+    """LPIPS as a per-pixel map (H, W), float64: each layer's map upsampled bilinearly (align_corners=False) to the
+    input size and summed over layers, as ``lpips.LPIPS(spatial=True)`` returns it -- where two images differ
+    perceptually. Its mean over a mask is the masked LPIPS value of :meth:`LPIPS.batch`; its plain mean is close to,
+    not equal to, the full-frame value (that one averages each layer at its own resolution). ``a``, ``b``: float
+    (H, W, 3) in [0, 1]; ``model``: a loaded :class:`LPIPS` (default: a new one)."""
+    a = np.asarray(a, dtype=np.float32)
+    b = np.asarray(b, dtype=np.float32)
+    if a.ndim != 3 or a.shape != b.shape or a.shape[2] != 3:
+        raise ValueError(f"LPIPS: expected two images of the same shape (H, W, 3), got {a.shape} and {b.shape}")
+    model = model if model is not None else LPIPS()
+    h, w = a.shape[:2]
+    out = np.zeros((h, w))
+    for m in model.layer_maps(a[None], b[None]):
+        out += _upsample_matrix(h, m.shape[1]) @ m[0] @ _upsample_matrix(w, m.shape[2]).T
+    return out

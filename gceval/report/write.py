@@ -1,0 +1,116 @@
+"""Writing the reports of a leaderboard into one folder (nothing outside it: file names are built from run and asset
+names through :func:`.runs.safe_stem`, and every path is checked to lie inside the folder)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .figures import azimuth_figure, comparison_figure, error_map_figure, save, thumbnail
+from .page import data_uri, html_page
+from .runs import Run, inside, safe_stem
+from .stats import azimuth_series, strict_json
+from .tables import csv_text, fmt, latex, markdown
+from .viewer import VIEWER_JS, import_map, three_version, viewer_meshes
+
+from ..config import LeaderboardConfig
+
+#: the comparison figures' default views (the config's: the novel views at azimuth 60, 180 -- the back -- and 300)
+DEFAULT_VIEWS = tuple(LeaderboardConfig().views)
+AZIMUTH_METRICS = (("psnr", "PSNR (dB)"), ("ssim", "SSIM"), ("lpips", "LPIPS"))
+
+
+def _gt_root(runs: list[Run], gt_root) -> Path | None:
+    if gt_root:
+        return Path(gt_root)
+    gi = (runs[0].summary.get("inputs") or {}).get("ground_truth")
+    return Path(gi) if isinstance(gi, str) and gi else None
+
+
+def _check_views(runs: list[Run], views) -> list[str]:
+    from gcdata.errors import ConfigError
+
+    known = {v.get("name") for kind in ("reconstruction", "nvs")
+             for v in ((runs[0].summary.get("protocol") or {}).get("views") or {}).get(kind) or []}
+    bad = [v for v in views if v not in known]
+    if bad and known:
+        raise ConfigError(f"key 'views': {', '.join(bad)} not among the protocol's views ({', '.join(sorted(known))})")
+    return list(views)
+
+
+def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: str | Path | None = None,
+                  views=DEFAULT_VIEWS, ci: str = "pm", viewer_asset: str | None = None,
+                  figure_assets: int | None = None) -> dict:
+    """leaderboard.{json,csv,md,tex,html} in ``out_dir`` and the figures (PNG and PDF) in ``out_dir/figures``;
+    returns {kind: path}. ``views``: the comparison figures' views; ``ci``: LaTeX CI style (pm or brackets);
+    ``viewer_asset``: the asset of the 3D viewer (default the first common one); ``figure_assets``: at most this many
+    comparison figures (default: one per common asset)."""
+    from gcdata.imageio import ensure_dir, write_text_atomic
+
+    out = ensure_dir(out_dir)
+    figs = ensure_dir(inside(out, out / "figures"))
+    common = board["common_assets"]
+    gt = _gt_root(runs, gt_root)
+    have_gt = gt is not None and gt.is_dir()
+    views = _check_views(runs, views) if have_gt else []  # (figures are drawn only from a ground truth)
+    bg = (board["protocol"] or {}).get("background", "white")
+    order = [row["run"] for row in board["tables"]["reconstruction"]["rows"]]
+    by_name = {r.name: r for r in runs}
+    main_runs = [by_name[n] for n in order if n in by_name]
+    files: dict = {}
+    figures = {"comparisons": [], "azimuth": []}
+    md_images = {}
+    if have_gt and common and views:
+        for asset in common[:figure_assets] if figure_assets else common:
+            if not (gt / asset / "meta.json").is_file():
+                continue
+            stem = safe_stem(asset)
+            c = save(comparison_figure(main_runs, gt, asset, views, bg), inside(out, figs / f"compare_{stem}"))
+            e_fig = error_map_figure(main_runs, gt, asset, views, bg)
+            e = save(e_fig, inside(out, figs / f"errors_{stem}")) if e_fig is not None else None
+            figures["comparisons"].append({"asset": asset, "png": data_uri(c["png_bytes"]),
+                                           "errors": data_uri(e["png_bytes"]) if e else None})
+            md_images[f"{asset}: input, ground truth, each method"] = f"figures/compare_{stem}.png"
+            if e:
+                md_images[f"{asset}: error maps"] = f"figures/errors_{stem}.png"
+    for metric, label in AZIMUTH_METRICS:
+        series = azimuth_series(main_runs, "reconstruction", metric, common)
+        fig = azimuth_figure(series, label, f"Reconstruction {label} against azimuth (mean over {len(common)} "
+                                            "assets, 95% band)", "0 = the input view, ±180 = the back",
+                             {r.name: f"{r.name} (upper bound)" for r in main_runs if r.upper_bound})
+        if fig is not None:
+            a = save(fig, inside(out, figs / f"azimuth_{metric}"))
+            figures["azimuth"].append({"metric": metric, "png": data_uri(a["png_bytes"])})
+            md_images[f"reconstruction {metric} against azimuth"] = f"figures/azimuth_{metric}.png"
+    viewer = None
+    v_asset = viewer_asset or (common[0] if common else None)
+    if v_asset is not None:
+        items, note = viewer_meshes(main_runs, gt if have_gt else None, v_asset)
+        viewer = None if not items and not note else {"asset": v_asset, "meshes": items, "note": note, "importmap": import_map() if items else "",
+                  "script": VIEWER_JS, "three": three_version()}
+    assets = []
+    for a in sorted(set().union(*(r.assets for r in runs))):
+        thumb = data_uri(_png(thumbnail(gt, a, background=bg))) if have_gt and (gt / a / "meta.json").is_file() \
+            else None
+        cells = []
+        for r in runs:
+            p, c = r.values["reconstruction"]["psnr"].get(a), r.values["reconstruction"]["chamfer"].get(a)
+            cells.append({"text": f"{fmt(p, 2)} / {fmt(c, 4)}" if p is not None or c is not None else "–",
+                          "v": repr(p) if p is not None else ""})
+        assets.append({"name": a, "thumb": thumb, "cells": cells,
+                       "mark": "" if a in common else "not in every run"})
+    paths = {k: inside(out, out / f"leaderboard.{k}") for k in ("json", "csv", "md", "tex", "html")}
+    write_text_atomic(paths["json"], strict_json(board))
+    write_text_atomic(paths["csv"], csv_text(board))
+    write_text_atomic(paths["md"], markdown(board, md_images))
+    write_text_atomic(paths["tex"], latex(board, ci))
+    write_text_atomic(paths["html"], html_page(board, figures, viewer, assets))
+    return {**paths, **files}
+
+
+def _png(image) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(image).save(buf, format="PNG", compress_level=6)
+    return buf.getvalue()
