@@ -5,7 +5,8 @@
 #
 #   benchmarks/leaderboard.sh [REPORT] [ASSETS] [SPLIT]
 #
-# REPORT (default benchmarks/leaderboard) receives leaderboard.{md,html,csv,json}, figures/ and screenshot.png; the
+# REPORT (default benchmarks/leaderboard) receives leaderboard.{md,html,tex,csv,json}, figures/ (PNG and PDF), and
+# where Chromium / pdflatex are installed screenshot.png, page_check.json and leaderboard_tables.pdf; the
 # runs go to $RUNS (default benchmarks/results/leaderboard_runs; the ground truth is rendered once and cached there).
 # ASSETS defaults to ../shared/assets; SPLIT to none (every asset), or a splits.json whose test split is scored --
 # benchmarks/leaderboard_subset.json holds the three outfits of the committed leaderboard (the full set of 16 takes
@@ -25,9 +26,20 @@ run --method ours --trajectory circular
 for s in 30 90 120; do run --method ours --step-deg "$s"; done
 "$BIN/gceval" leaderboard "$RUNS" --out "$REPORT"
 if command -v chromium >/dev/null 2>&1; then
-  chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1366,7000 \
-    --screenshot="$REPORT/screenshot.png" "file://$(realpath "$REPORT")/leaderboard.html" >/dev/null 2>&1 || true
-  echo "screenshot: $REPORT/screenshot.png"
+  # the page as a reader opens it (3D viewer on SwiftShader): full-page screenshot, console errors, the viewer's pixels
+  "$BIN/python" scripts/page_check.py "$REPORT/leaderboard.html" "$REPORT/screenshot.png" > "$REPORT/page_check.json" \
+    && echo "screenshot: $REPORT/screenshot.png (checks: $REPORT/page_check.json)" || echo "(page check failed)"
+fi
+if command -v pdflatex >/dev/null 2>&1; then
+  # leaderboard.tex compiled as a paper would \input it: REPORT/leaderboard_tables.pdf
+  TEX="$(mktemp -d)"
+  cp "$REPORT/leaderboard.tex" "$TEX/"
+  printf '\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n\\input{leaderboard.tex}\n\\end{document}\n' \
+    > "$TEX/tables.tex"
+  (cd "$TEX" && pdflatex -interaction=nonstopmode -halt-on-error tables.tex >/dev/null) \
+    && cp "$TEX/tables.pdf" "$REPORT/leaderboard_tables.pdf" && echo "tables: $REPORT/leaderboard_tables.pdf" \
+    || echo "(pdflatex failed on $REPORT/leaderboard.tex)"
+  rm -rf "$TEX"
 fi
 if [ "${PERF:-0}" = 1 ]; then
   PY="$BIN/python"

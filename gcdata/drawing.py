@@ -75,7 +75,7 @@ def colour_bar(height: int, lo: float, hi: float, label: str, cmap: str = "virid
     """A vertical colour bar (high values on top) with its range and ``label``, as an RGB image."""
     f = font(12)
     bar = colormap(np.linspace(hi, lo, height)[:, None].repeat(width, 1), lo, hi, cmap=cmap)
-    text_w = int(max(f.getlength(fmt.format(hi)), f.getlength(fmt.format(lo)))) + 6
+    text_w = max(40, int(max(f.getlength(fmt.format(hi)), f.getlength(fmt.format(lo)))) + 6)  # one width for any range
     im = Image.new("RGB", (width + text_w + 18, height), "white")
     im.paste(Image.fromarray(bar), (0, 0))
     d = ImageDraw.Draw(im)

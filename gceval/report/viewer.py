@@ -63,23 +63,23 @@ def reconstruction_glb(run: Run, asset: str) -> bytes | None:
 
 
 def viewer_meshes(runs: list[Run], gt_root: Path | None, asset: str) -> tuple[list[dict], str]:
-    """[{label, glb (base64)}] for the ground truth and each run that has a mesh of ``asset``, and a note (what is
+    """[{label, glb (base64), unlit}] for the ground truth and each run that has a mesh of ``asset``, and a note (what is
     missing, or why nothing is embedded)."""
     items, missing = [], []
     gt = Path(gt_root) / asset / "mesh.glb" if gt_root is not None else None
     if gt is not None and gt.is_file():
-        items.append(("ground truth", gt.read_bytes()))
+        items.append(("ground truth", gt.read_bytes(), False))  # lit; the reconstructions unlit
     for r in runs:
         b = reconstruction_glb(r, asset)
         if b is None:
             missing.append(r.name)
         else:
-            items.append((r.name, b))
-    total = sum(len(b) for _, b in items)
+            items.append((r.name, b, True))
+    total = sum(len(b) for _, b, _ in items)
     if total > MAX_EMBED_BYTES:
         return [], f"the meshes of {asset} total {total / 2**20:.0f} MiB, more than the page embeds"
     note = f"no mesh for {', '.join(missing)}" if missing else ""
-    return [{"label": label, "glb": base64.b64encode(b).decode()} for label, b in items], note
+    return [{"label": label, "glb": base64.b64encode(b).decode(), "unlit": unlit} for label, b, unlit in items], note
 
 
 VIEWER_JS = r"""
@@ -123,8 +123,23 @@ const decode = (b64) => Uint8Array.from(atob(b64), (c) => c.charCodeAt(0)).buffe
 let loaded = 0;
 items.forEach((item, i) => {
   loader.parse(decode(item.glb), '', (gltf) => {
-    // glTF's default material is fully metallic; garments are not (and without an environment metal shows black)
-    gltf.scene.traverse((o) => { if (o.material && 'metalness' in o.material) o.material.metalness = 0; });
+    gltf.scene.traverse((o) => {
+      if (!o.isMesh) return;
+      const colors = o.geometry.getAttribute('color');
+      if (colors) {  // the toolkit stores sRGB vertex colours in COLOR_0, which glTF reads as linear
+        const c = new THREE.Color();
+        for (let k = 0; k < colors.count; k++) {
+          c.setRGB(colors.getX(k), colors.getY(k), colors.getZ(k), THREE.SRGBColorSpace);
+          colors.setXYZ(k, c.r, c.g, c.b);
+        }
+      }
+      if (item.unlit) {  // a reconstruction's colours carry the shading it saw: shown unlit, as the protocol scores it
+        o.material = new THREE.MeshBasicMaterial({vertexColors: !!colors, map: o.material.map || null,
+                                                  side: THREE.DoubleSide});
+      } else if ('metalness' in o.material) {
+        o.material.metalness = 0;  // glTF's default is fully metallic; without an environment metal shows black
+      }
+    });
     scenes[i].add(gltf.scene);
     loaded += 1;
     render();
