@@ -141,6 +141,15 @@ CANVAS_PIXELS = """(() => {
   }
   return counts;
 })()"""
+#: per viewport of the viewer's canvas: a hash of its pixels (to see that one drag turned every mesh)
+CANVAS_HASHES = CANVAS_PIXELS.replace("counts[Math.min(n - 1, Math.floor(x * n / c.width))] += 1;",
+                                      "{}").replace("return counts;", """
+  const h = new Array(n).fill(0);
+  for (let y = 0; y < c.height; y += 2) for (let x = 0; x < c.width; x += 2) {
+    const i = 4 * (y * c.width + x), k = Math.min(n - 1, Math.floor(x * n / c.width));
+    h[k] = (h[k] * 31 + d[i] + 7 * d[i + 1] + 13 * d[i + 2]) % 1000000007;
+  }
+  return h;""")
 #: a table's row labels, then the same after clicking header ``col`` ``clicks`` times, with the values clicked on
 SORT = """((col, clicks) => {
   const t = document.querySelector('table.sortable.lb');
@@ -153,10 +162,27 @@ SORT = """((col, clicks) => {
 })(%d, %d)"""
 
 
+def _drag_changes_every_viewport(b: Browser) -> list[bool]:
+    """Drag across the first viewport of the viewer (a mouse drag, as a reader turns the model); per viewport, did
+    its pixels change? (One camera for all: every one should.)"""
+    before = b.js(CANVAS_HASHES)
+    r = b.js("(() => { const c = document.querySelector('#viewer canvas'); c.scrollIntoView(); "
+             "const q = c.getBoundingClientRect(); return [q.left, q.top, q.width, q.height]; })()")
+    x0, y0 = r[0] + r[2] / (2 * len(before)), r[1] + r[3] / 2
+    mouse = lambda kind, x, y, **kw: b.call("Input.dispatchMouseEvent", {"type": kind, "x": x, "y": y,
+                                                                         "button": "left", **kw}, session=True)
+    mouse("mousePressed", x0, y0, buttons=1, clickCount=1)
+    for k in range(1, 11):
+        mouse("mouseMoved", x0 + 12 * k, y0, buttons=1)
+    mouse("mouseReleased", x0 + 120, y0, buttons=0, clickCount=1)
+    b.js("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    return [a != c for a, c in zip(before, b.js(CANVAS_HASHES))]
+
+
 def check_page(page: str | Path, screenshot: str | Path | None = None, sort_column: int = 3, clicks: int = 2,
                timeout: float = 90) -> dict:
-    """Load ``page``; returns {errors, viewer_meshes, canvas_pixels, sort, height} and writes the full-page
-    screenshot (PNG) if asked."""
+    """Load ``page``; returns {errors, viewer (loaded, failed), canvas_pixels (per viewport), drag_changed (per
+    viewport), sort, height} and writes the full-page screenshot (PNG) if asked."""
     b = Browser()
     try:
         b.call("Page.navigate", {"url": Path(page).resolve().as_uri()}, session=True)
@@ -170,15 +196,17 @@ def check_page(page: str | Path, screenshot: str | Path | None = None, sort_colu
                 break
             time.sleep(0.25)
         pixels = b.js(CANVAS_PIXELS) if loaded else None
-        sort = b.js(SORT % (sort_column, clicks))
         height = int(b.js("document.documentElement.scrollHeight"))
-        if screenshot is not None:
+        if screenshot is not None:  # the page as it opens, before the drag and the sort below
             b.call("Emulation.setDeviceMetricsOverride",
                    {"width": WIDTH, "height": height, "deviceScaleFactor": 1, "mobile": False}, session=True)
             shot = b.call("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True}, session=True,
                           timeout=timeout)
             Path(screenshot).write_bytes(base64.b64decode(shot["data"]))
-        return {"errors": b.errors(), "viewer": loaded, "canvas_pixels": pixels, "sort": sort, "height": height}
+        turned = _drag_changes_every_viewport(b) if loaded and loaded[0] else None
+        sort = b.js(SORT % (sort_column, clicks))
+        return {"errors": b.errors(), "viewer": loaded, "canvas_pixels": pixels, "drag_changed": turned, "sort": sort,
+                "height": height}
     finally:
         b.close()
 

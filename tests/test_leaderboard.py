@@ -273,7 +273,9 @@ def test_hostile_run_names_are_escaped_and_never_leave_the_report_folder(tmp_pat
 
     res = tmp_path / "deep" / "res"
     for i, name in enumerate(HOSTILE_NAMES):
-        _write_summary(res, _summary(name), f"r{i}")
+        doc = _summary(name)
+        doc["assets"]["../../../outside/g2"] = doc["assets"]["g1"]  # an asset name is no path either
+        _write_summary(res, doc, f"r{i}")
     before = {p for p in tmp_path.rglob("*")}
     out = tmp_path / "deep" / "rep"
     paths = leaderboard([res], out)
@@ -322,8 +324,8 @@ def test_leaderboard_tex_compiles_with_pdflatex(ci, runs, tmp_path):
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed (apt-get install "
                                                              "chromium): the page is not opened in a browser")
 def test_page_in_headless_chromium_sorts_draws_the_meshes_and_shows_the_figures(report, tmp_path):
-    """The page as a reader opens it: no console error, the 3D viewer drew each mesh (WebGL on SwiftShader), a click
-    on a header reorders the rows, and the full page (screenshot) holds the labelled comparison figure."""
+    """The page as a reader opens it: no console error, the 3D viewer drew each mesh (WebGL on SwiftShader) and a
+    drag on one turns them all, a click on a header reorders the rows, and the full page (screenshot) is drawn."""
     from conftest import ROOT
     from gcdata.imageio import read_png
 
@@ -335,6 +337,7 @@ def test_page_in_headless_chromium_sorts_draws_the_meshes_and_shows_the_figures(
     assert r["errors"] == [], r["errors"]
     assert r["viewer"] == ["4", None], r  # ground truth + 3 runs, all parsed
     assert len(r["canvas_pixels"]) == 4 and min(r["canvas_pixels"]) > 500, r["canvas_pixels"]  # each viewport drawn
+    assert r["drag_changed"] == [True] * 4  # one drag turns every mesh: the cameras are linked
     s = r["sort"]
     assert s["header"].startswith("PSNR") and s["dir"] == "desc" and s["after"][0] == "oracle" != s["before"][0]
     vals = [float(v) for v in s["values"]]

@@ -72,6 +72,14 @@ def inside(root: Path, path: Path) -> Path:
     return Path(path)
 
 
+def child(root: Path, name: str) -> Path | None:
+    """``root/name`` when ``name`` (an asset name from a summary) is one plain path component, else None: a report
+    reads nothing outside the run and ground-truth folders, whatever a summary says."""
+    if not name or name in (".", "..") or "/" in name or "\\" in name or "\0" in name:
+        return None
+    return Path(root) / name
+
+
 @dataclass
 class Run:
     """One `gceval run` result as the leaderboard reads it."""

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .metrics import TABLES
 from .figures import azimuth_figure, comparison_figure, error_map_figure, save, thumbnail
 from .page import data_uri, html_page
-from .runs import Run, inside, safe_stem
+from .runs import Run, child, inside, safe_stem
 from .stats import azimuth_series, strict_json
 from .tables import csv_text, fmt, latex, markdown
 from .viewer import VIEWER_JS, import_map, three_version, viewer_meshes
@@ -16,6 +17,7 @@ from ..config import LeaderboardConfig
 #: the comparison figures' default views (the config's: the novel views at azimuth 60, 180 -- the back -- and 300)
 DEFAULT_VIEWS = tuple(LeaderboardConfig().views)
 AZIMUTH_METRICS = (("psnr", "PSNR (dB)"), ("ssim", "SSIM"), ("lpips", "LPIPS"))
+_DIRECTION = {m.key: "higher is better" if m.direction > 0 else "lower is better" for m in TABLES["reconstruction"]}
 
 
 def _gt_root(runs: list[Run], gt_root) -> Path | None:
@@ -50,6 +52,7 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
     common = board["common_assets"]
     gt = _gt_root(runs, gt_root)
     have_gt = gt is not None and gt.is_dir()
+    has_truth = lambda a: have_gt and child(gt, a) is not None and (gt / a / "meta.json").is_file()
     views = _check_views(runs, views) if have_gt else []  # (figures are drawn only from a ground truth)
     bg = (board["protocol"] or {}).get("background", "white")
     order = [row["run"] for row in board["tables"]["reconstruction"]["rows"]]
@@ -60,7 +63,7 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
     md_images = {}
     if have_gt and common and views:
         for asset in common[:figure_assets] if figure_assets else common:
-            if not (gt / asset / "meta.json").is_file():
+            if not has_truth(asset):
                 continue
             stem = safe_stem(asset)
             c = save(comparison_figure(main_runs, gt, asset, views, bg), inside(out, figs / f"compare_{stem}"))
@@ -73,7 +76,7 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
                 md_images[f"{asset}: error maps"] = f"figures/errors_{stem}.png"
     for metric, label in AZIMUTH_METRICS:
         series = azimuth_series(main_runs, "reconstruction", metric, common)
-        fig = azimuth_figure(series, label, f"Reconstruction {label} against azimuth (mean over {len(common)} "
+        fig = azimuth_figure(series, f"{label}, {_DIRECTION[metric]}", f"Reconstruction {label} against azimuth (mean over {len(common)} "
                                             "assets, 95% band)", "0 = the input view, ±180 = the back",
                              {r.name: f"{r.name} (upper bound)" for r in main_runs if r.upper_bound})
         if fig is not None:
@@ -82,14 +85,13 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
             md_images[f"reconstruction {metric} against azimuth"] = f"figures/azimuth_{metric}.png"
     viewer = None
     v_asset = viewer_asset or (common[0] if common else None)
-    if v_asset is not None:
+    if v_asset is not None and child(gt or Path("."), v_asset) is not None:
         items, note = viewer_meshes(main_runs, gt if have_gt else None, v_asset)
         viewer = None if not items and not note else {"asset": v_asset, "meshes": items, "note": note, "importmap": import_map() if items else "",
                   "script": VIEWER_JS, "three": three_version()}
     assets = []
     for a in sorted(set().union(*(r.assets for r in runs))):
-        thumb = data_uri(_png(thumbnail(gt, a, background=bg))) if have_gt and (gt / a / "meta.json").is_file() \
-            else None
+        thumb = data_uri(_png(thumbnail(gt, a, background=bg))) if has_truth(a) else None
         cells = []
         for r in runs:
             p, c = r.values["reconstruction"]["psnr"].get(a), r.values["reconstruction"]["chamfer"].get(a)
