@@ -75,8 +75,14 @@ class AssetViews:
             res.render_path(view)
         return self.rgba(p) if p.is_file() else None
 
-    def box(self, view: str) -> tuple[int, int, int, int]:
-        return crop_box([self.truth(view)[..., 3], self.input()[..., 3]])
+    def box(self, view: str, runs: list[Run] = ()) -> tuple[int, int, int, int]:
+        """The crop of ``view``: around the ground truth's silhouette there and the runs' images of it."""
+        alphas = [self.truth(view)[..., 3]]
+        for r in runs:
+            m = self.method(r, view)
+            if m is not None and m.shape[2] == 4:
+                alphas.append(m[..., 3])
+        return crop_box(alphas)
 
 
 def view_scores(run: Run, asset: str, view: str) -> dict:
@@ -113,7 +119,7 @@ def comparison_figure(runs: list[Run], gt_root: Path, asset: str, views: list[st
     fig, axes = plt.subplots(len(views), cols, figsize=(TILE_IN * cols + 0.6, (TILE_IN + 0.5) * len(views) + 0.6),
                              squeeze=False, layout="constrained")
     for i, view in enumerate(views):
-        box = av.box(view)
+        box = av.box(view, runs)
         angles = view_angles(runs[0], view)
         tiles = [("input\naz 0°, el 0°" if i == 0 else "", av.input() if i == 0 else None, None),
                  ("ground truth" if i == 0 else "", av.truth(view), None)]
@@ -129,7 +135,8 @@ def comparison_figure(runs: list[Run], gt_root: Path, asset: str, views: list[st
                 if j == 0 and title:
                     ax.set_title(title, fontsize=9)
                 continue
-            ax.imshow(crop(av.on_background(img), box), interpolation="lanczos")
+            own = crop_box([img[..., 3]]) if j == 0 else box  # the input is another view: its own crop
+            ax.imshow(crop(av.on_background(img), own), interpolation="lanczos")
             if title:
                 ax.set_title(title, fontsize=9)
             if scores:
@@ -149,7 +156,7 @@ def error_maps(runs: list[Run], gt_root: Path, asset: str, views: list[str], bac
     model = default_lpips()
     out = {}
     for view in views:
-        box = av.box(view)
+        box = av.box(view, runs)
         truth = av.on_background(av.truth(view))
         for r in runs:
             img = av.method(r, view)

@@ -195,7 +195,8 @@ def latex_table(t: dict, board: dict, ci: str = "pm", title: str | None = None, 
     mets = t["metrics"]
     arrows = {"↑": r"$\uparrow$", "↓": r"$\downarrow$"}
     head = " & ".join([r"\#", "Method"] + [f"{tex_escape(m['label'])} {arrows[arrow(m)]}" for m in mets])
-    lines = [r"\begin{table}[t]", r"\centering", r"\small", r"\begin{tabular}{r l " + "r" * len(mets) + "}",
+    lines = [r"\begin{table}[t]", r"\centering", r"\small", r"\setlength{\tabcolsep}{3.5pt}",
+             r"\begin{tabular}{r l " + "r" * len(mets) + "}",
              r"\toprule", head + r" \\", r"\midrule"]
     upper = False
     for row in t["rows"]:
