@@ -344,3 +344,22 @@ def test_page_in_headless_chromium_sorts_draws_the_meshes_and_shows_the_figures(
     assert vals == sorted(vals, reverse=True)
     im = read_png(shot)
     assert im.shape[1] == 1366 and im.shape[0] == r["height"] > 3000 and im[..., :3].std() > 20
+
+
+def test_lpips_spatial_map_is_where_the_images_differ():
+    """The error maps' LPIPS map: zero for identical images, its mean over a mask is the masked LPIPS value, and it
+    is largest where the images were made to differ."""
+    from gceval.metrics import default_lpips
+    from gceval.metrics.lpips import spatial_map
+
+    rng = np.random.default_rng(3)
+    a = rng.uniform(0.2, 0.8, (64, 96, 3))
+    b = a.copy()
+    b[8:28, 60:90] = rng.uniform(0, 1, (20, 30, 3))  # a patch changed, top right
+    model = default_lpips()
+    assert spatial_map(a, a, model).max() < 1e-9  # (exactly 0 once identical inputs take one path: issue 24 item 21)
+    m = spatial_map(a, b, model)
+    assert m.shape == (64, 96) and m[8:28, 60:90].mean() > 3 * m[40:, :40].mean()
+    mask = np.zeros((64, 96), bool)
+    mask[4:40, 30:] = True
+    assert m[mask].mean() == pytest.approx(model(a, b, mask), rel=1e-6)

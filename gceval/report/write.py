@@ -58,7 +58,6 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
     order = [row["run"] for row in board["tables"]["reconstruction"]["rows"]]
     by_name = {r.name: r for r in runs}
     main_runs = [by_name[n] for n in order if n in by_name]
-    files: dict = {}
     figures = {"comparisons": [], "azimuth": []}
     md_images = {}
     if have_gt and common and views:
@@ -105,7 +104,7 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
     write_text_atomic(paths["md"], markdown(board, md_images))
     write_text_atomic(paths["tex"], latex(board, ci))
     write_text_atomic(paths["html"], html_page(board, figures, viewer, assets))
-    return {**paths, **files}
+    return paths
 
 
 def _png(image) -> bytes:
