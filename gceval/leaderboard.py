@@ -3,11 +3,17 @@
 working."""
 from __future__ import annotations
 
-from .report import *  # noqa: F401,F403  (the re-export is this module's purpose)
-from .report import __all__  # noqa: F401
-from .report.paper import paper_numbers as _paper_numbers
-from .report.stats import _protocol_key  # noqa: F401
-from .report.tables import CONVENTIONS  # noqa: F401
+from .report import (ABLATIONS, DEFAULT_VIEWS, TABLE_TITLES, TABLES, Metric, Run, azimuth_series, bootstrap_ci,
+                     build_leaderboard, build_table, caption, csv_text, find_runs, latex, latex_table, leaderboard,
+                     load_run, markdown, paired_test, paper_numbers, safe_stem, strict_json, validate_summary,
+                     write_reports)
+from .report.stats import _protocol_key
+from .report.tables import CONVENTIONS
 
 #: GarmentCrafter's published numbers (now in gceval/report/paper.json, with the citation)
-PAPER = _paper_numbers()
+PAPER = paper_numbers()
+
+__all__ = ["ABLATIONS", "DEFAULT_VIEWS", "TABLE_TITLES", "TABLES", "Metric", "Run", "azimuth_series", "bootstrap_ci",
+           "build_leaderboard", "build_table", "caption", "csv_text", "find_runs", "latex", "latex_table",
+           "leaderboard", "load_run", "markdown", "paired_test", "paper_numbers", "safe_stem", "strict_json",
+           "validate_summary", "write_reports", "PAPER", "CONVENTIONS", "_protocol_key"]

@@ -1,6 +1,5 @@
 """gceval leaderboard: the aggregation (confidence intervals, common subsets, ties, paired tests) and the reports."""
 import json
-import math
 import shutil
 import subprocess
 import sys
@@ -269,7 +268,7 @@ HOSTILE_NAMES = ["=HYPERLINK(\"http://x\",\"y\")", "+1+2", "-3", "@SUM(A1)", "a|
 
 
 def test_hostile_run_names_are_escaped_and_never_leave_the_report_folder(tmp_path):
-    from gceval.report import latex, leaderboard
+    from gceval.report import leaderboard
 
     res = tmp_path / "deep" / "res"
     for i, name in enumerate(HOSTILE_NAMES):
