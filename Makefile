@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps demo test test-blas wheel-check bench clean
+.PHONY: setup system-deps report-deps demo test test-blas wheel-check bench clean
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -16,6 +16,16 @@ system-deps:
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libllvm19; \
 	else echo "warning: install LLVM >= 16 (e.g. libllvm19) for Mitsuba's fast CPU backend" >&2; fi
+
+# Optional: what the report tests drive where installed (headless Chromium for the page, pdflatex for the tables);
+# without them those tests skip. CI installs them; a failed install only means the skips.
+report-deps:
+	@if command -v chromium >/dev/null 2>&1 && command -v pdflatex >/dev/null 2>&1; then echo "chromium and pdflatex present"; \
+	elif command -v apt-get >/dev/null 2>&1; then \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends \
+	    chromium texlive-latex-base texlive-latex-recommended || echo "warning: chromium/texlive not installed: the page and LaTeX tests will skip" >&2; \
+	else echo "warning: no apt-get: the page and LaTeX tests will skip" >&2; fi
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
