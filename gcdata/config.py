@@ -7,13 +7,21 @@ and edit (a test keeps them equal). :func:`load_config` reads a YAML file, rejec
 an error naming the file and the key, and applies overrides (dotted keys reach nested sections:
 ``progressive.outlier_removal``). :func:`add_config_flags` derives one flag per key (name, type, help) so every
 flag is a key and no flag is mapped by hand.
+
+Every config dataclass derives from :class:`Config`: an instance is checked when it is made -- from YAML, from
+flags or directly in Python (``RenderConfig(resolution=3)`` raises) -- against its fields' types (``Literal``
+included; numbers finite) and the constraints :func:`key` declares beside each field (``gt``/``ge``/``lt``/``le``
+bounds, ``choices``), then by the class's ``validate()`` for rules between keys. YAML aliases are refused (a config
+needs none, and their expansion is the "billion laughs" bomb), and values quoted in errors are cut short.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import json
+import math
 import types
 import typing
 from pathlib import Path
@@ -27,17 +35,49 @@ PACKAGE_CONFIGS = Path(__file__).resolve().parent / "configs"
 
 T = TypeVar("T")
 
-__all__ = ["ConfigError", "key", "load_config", "from_mapping", "to_dict", "fingerprint", "add_config_flags",
+__all__ = ["ConfigError", "Config", "key", "load_config", "from_mapping", "to_dict", "fingerprint", "add_config_flags",
            "overrides_from_args", "PACKAGE_CONFIGS"]
 
 
-def key(default: Any = dataclasses.MISSING, *, help: str, factory=None, flag: str | None = None, cli: bool = True):
-    """A config field: its default (or ``factory`` for a mutable one), a help line, and optionally the flag name
-    (default ``--the-key``) or ``cli=False`` for a key that is set only in YAML."""
-    md = {"help": help, "flag": flag, "cli": cli}
+def key(default: Any = dataclasses.MISSING, *, help: str, factory=None, flag: str | None = None, cli: bool = True,
+        gt: float | None = None, ge: float | None = None, lt: float | None = None, le: float | None = None,
+        choices: tuple | None = None):
+    """A config field: its default (or ``factory`` for a mutable one), a help line, optionally the flag name
+    (default ``--the-key``) or ``cli=False`` for a key that is set only in YAML, and its constraints, checked
+    whenever a config is made (:class:`Config`): bounds ``gt`` (>), ``ge`` (>=), ``lt`` (<), ``le`` (<=) for a
+    number, and ``choices`` for a string -- for a list or tuple key, of each entry; a None value (an optional key
+    left unset) is not checked."""
+    md = {"help": help, "flag": flag, "cli": cli, "choices": tuple(choices) if choices is not None else None,
+          "bounds": {k: v for k, v in (("gt", gt), ("ge", ge), ("lt", lt), ("le", le)) if v is not None}}
     if factory is not None:
         return dataclasses.field(default_factory=factory, metadata=md)
     return dataclasses.field(default=default, metadata=md)
+
+
+def _quote(value: Any) -> str:
+    from .paths import short
+
+    return short(value)
+
+
+_BOUND_TEXT = {"gt": ("> ", lambda v, b: v > b), "ge": (">= ", lambda v, b: v >= b),
+               "lt": ("< ", lambda v, b: v < b), "le": ("<= ", lambda v, b: v <= b)}
+
+
+def _check_constraints(value: Any, metadata, where: str) -> None:
+    """The ``key(...)`` constraints of a field (bounds, choices) on ``value``, checked after its type."""
+    bounds, choices = metadata.get("bounds") or {}, metadata.get("choices")
+    if value is None or not (bounds or choices):
+        return
+    items = list(value) if isinstance(value, (list, tuple)) else [value]
+    for i, v in enumerate(items):
+        at = f"{where}[{i}]" if isinstance(value, (list, tuple)) else where
+        if choices is not None and v not in choices:
+            raise ConfigError(f"{at}: must be one of {', '.join(map(str, choices))}, got {_quote(v)}")
+        if bounds and isinstance(v, (int, float)) and not isinstance(v, bool):
+            if not all(_BOUND_TEXT[k][1](v, b) for k, b in bounds.items()):
+                want = " and ".join(f"{_BOUND_TEXT[k][0]}{b:g}" for k, b in bounds.items())
+                raise ConfigError(f"{at}: must be {want}, got {_quote(v)}")
 
 
 def _check_type(value: Any, tp: Any, where: str) -> Any:
@@ -56,14 +96,14 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
                 return _check_type(value, a, where)
             except ConfigError as e:
                 errors.append(str(e))
-        raise ConfigError(errors[0] if errors else f"{where}: bad value {value!r}")
+        raise ConfigError(errors[0] if errors else f"{where}: bad value {_quote(value)}")
     if origin is typing.Literal:
         if value not in args:
-            raise ConfigError(f"{where}: must be one of {', '.join(map(repr, args))}, got {value!r}")
+            raise ConfigError(f"{where}: must be one of {', '.join(map(repr, args))}, got {_quote(value)}")
         return value
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}: must be a list, got {value!r}")
+            raise ConfigError(f"{where}: must be a list, got {_quote(value)}")
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
                 raise ConfigError(f"{where}: must have {len(args)} entries, got {len(value)}")
@@ -78,46 +118,86 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
         return from_mapping(tp, value, source, prefix=k.strip("'") + ".")
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{where}: must be true or false, got {value!r}")
+            raise ConfigError(f"{where}: must be true or false, got {_quote(value)}")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}: must be an integer, got {value!r}")
+            raise ConfigError(f"{where}: must be an integer, got {_quote(value)}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: must be a number, got {value!r}")
+            raise ConfigError(f"{where}: must be a number, got {_quote(value)}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: must be a finite number, got {_quote(value)}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{where}: must be a string, got {value!r}")
+            raise ConfigError(f"{where}: must be a string, got {_quote(value)}")
         return value
     return value
+
+
+def _check_field(value: Any, tp: Any, metadata, where: str) -> Any:
+    value = _check_type(value, tp, where)
+    _check_constraints(value, metadata, where)
+    return value
+
+
+@functools.lru_cache(maxsize=None)
+def _hints(cls) -> dict:
+    return typing.get_type_hints(cls)
+
+
+class Config:
+    """Base of every config dataclass: an instance is checked when it is made, however it is made -- each field
+    against its type and its :func:`key` constraints, then :meth:`validate` -- and a bad value raises
+    :class:`ConfigError` naming the key (and, from :func:`load_config`, the file)."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            where = f"{type(self).__name__}: key {f.name!r}"
+            object.__setattr__(self, f.name, _check_field(getattr(self, f.name), _hints(type(self))[f.name],
+                                                          f.metadata, where))
+        try:
+            self.validate()
+        except ConfigError:
+            raise
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+
+    def validate(self) -> None:
+        """Rules between keys (ValueError or ConfigError ``key 'x': ...``); single keys are checked from
+        their declarations before this runs."""
 
 
 def from_mapping(cls: type[T], data: dict, source: str = "config", prefix: str = "") -> T:
     """Build dataclass ``cls`` from a mapping, naming ``source`` and the key in every error (``prefix`` names the
     section of a nested one, e.g. ``progressive.``)."""
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}: key {prefix.rstrip('.')!r} must be a mapping of keys to values, got {data!r}"
-                          if prefix else f"{source}: must be a mapping of keys to values, got {data!r}")
-    hints = typing.get_type_hints(cls)
+        raise ConfigError(f"{source}: key {prefix.rstrip('.')!r} must be a mapping of keys to values, got {_quote(data)}"
+                          if prefix else f"{source}: must be a mapping of keys to values, got {_quote(data)}")
+    hints = _hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
+    odd = [k for k in data if not isinstance(k, str)]
+    if odd:
+        raise ConfigError(f"{source}: key {_quote(odd[0])} is not a name (keys are words such as {prefix}seed)")
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ConfigError(f"{source}: unknown key {prefix + unknown[0]!r}; known keys: "
+        raise ConfigError(f"{source}: unknown key {_quote(prefix + unknown[0])}; known keys: "
                           f"{', '.join(prefix + k for k in sorted(fields))}")
-    kwargs = {k: _check_type(v, hints[k], f"{source}: key {prefix + k!r}") for k, v in data.items()}
+    kwargs = {k: _check_field(v, hints[k], fields[k].metadata, f"{source}: key {prefix + k!r}")
+              for k, v in data.items()}
     try:
         obj = cls(**kwargs)
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{source}: {e}") from None
-    validate = getattr(obj, "validate", None)
-    if validate is not None:
-        try:
-            validate()
-        except ValueError as e:
-            raise ConfigError(f"{source}: {e}") from None
+    if not isinstance(obj, Config):  # a plain dataclass: its own validate(), if it has one
+        validate = getattr(obj, "validate", None)
+        if validate is not None:
+            try:
+                validate()
+            except ValueError as e:
+                raise ConfigError(f"{source}: {e}") from None
     return obj
 
 
@@ -136,14 +216,22 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: dict | 
         path = Path(path)
         source = str(path)
         try:
-            loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
+            loaded = yaml.load(path.read_text(encoding="utf-8"), Loader=_NoAliasLoader)
+        except _AliasRefused as e:
+            raise ConfigError(f"{path}: {e}") from None
         except FileNotFoundError:
             raise ConfigError(f"{path}: config file not found") from None
         except (OSError, UnicodeDecodeError) as e:
             raise ConfigError(f"{path}: cannot read the config file ({e})") from None
         except yaml.YAMLError as e:
             raise ConfigError(f"{path}: not valid YAML ({' '.join(str(e).split())})") from None
-        data.update(loaded or {})
+        if loaded is None:
+            loaded = {}
+        if not isinstance(loaded, dict):
+            kind = {list: "a list", str: "a string"}.get(type(loaded), f"a single value ({type(loaded).__name__})")
+            raise ConfigError(f"{path}: must be a mapping of keys to values (lines such as `seed: 0`), but the "
+                              f"document is {kind}: {_quote(loaded)}")
+        data.update(loaded)
     cfg = from_mapping(cls, data, source)
     if overrides:
         clean = {k: v for k, v in overrides.items() if v is not None}
@@ -156,6 +244,23 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: dict | 
                 merged[k] = v
         cfg = from_mapping(cls, merged, f"{source} + command-line flags")
     return cfg
+
+
+class _AliasRefused(Exception):
+    pass
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without aliases: a config never needs one, and expanding nested aliases (the "billion
+    laughs" document) takes minutes and gigabytes before any key can be checked. Refused at the first alias, before
+    anything is expanded (PyYAML has no switch for this; its composer's compose_node is where aliases resolve)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise _AliasRefused(f"line {event.start_mark.line + 1}: YAML aliases (*{str(event.anchor)[:40]}) are not "
+                                f"allowed in a config; write the value out")
+        return super().compose_node(parent, index)
 
 
 def to_dict(cfg) -> dict:
@@ -219,6 +324,9 @@ def add_config_flags(parser: argparse.ArgumentParser, cls) -> None:
             kw["type"] = tp
         else:
             kw["type"] = str
+        if md.get("choices") and kw.get("type") is str:
+            kw["choices"] = list(md["choices"])
+            kw.pop("metavar", None)
         parser.add_argument(flag, **kw)
 
 

@@ -78,11 +78,17 @@ class PairDataset:
         return {**self.__dict__, "_pool": None, "_anchor_key": None, "_anchor": None}
 
     # -- decoding --------------------------------------------------------------------------------------------------
-    def _read(self, rel: str):
-        p = self.root / rel
+    def _path(self, rel, key: str = "path") -> Path:
+        """A path of ``index.jsonl``, resolved inside the pairs folder (else OutsideRootError naming it)."""
+        from .paths import confine
+
+        return confine(self.root, rel, f"{self.root / 'index.jsonl'}: {key}")
+
+    def _read(self, key_rel: tuple[str, str]):
+        p = self._path(key_rel[1], key_rel[0])
         return read_png(p) if p.suffix == ".png" else read_exr_channel(p, DEPTH_CHANNEL)
 
-    def _read_all(self, rels: list[str]) -> list:
+    def _read_all(self, rels: list[tuple[str, str]]) -> list:
         # threads only in the process that made the dataset: DataLoader workers (forked or spawned) are the
         # parallelism there, and more threads per worker only compete for the same cores
         if self.threads == 1 or len(rels) == 1 or os.getpid() != self._pid:
@@ -133,7 +139,7 @@ class PairDataset:
     def _pose(self, l: dict) -> dict:
         if "K" in l:
             return l
-        return read_json(self.root / l["pose"])  # pairs written before the index carried the cameras
+        return read_json(self._path(l["pose"], "pose"))  # pairs written before the index carried the cameras
 
     def __getitem__(self, i: int) -> dict:
         if not (-len(self) <= i < len(self)):
@@ -145,7 +151,7 @@ class PairDataset:
         anchor_key = (l["asset"], l["anchor_rgb"])
         if anchor_key != self._anchor_key:
             names += ["anchor_rgb", "anchor_depth", "anchor_mask"]
-        raw = dict(zip(names, self._read_all([l[n] for n in names])))
+        raw = dict(zip(names, self._read_all([(n, l[n]) for n in names])))
         if anchor_key != self._anchor_key:
             self._anchor = {n: raw.pop(n) for n in ("anchor_rgb", "anchor_depth", "anchor_mask")}
             self._anchor_key = anchor_key

@@ -38,3 +38,11 @@ class CollisionError(LayoutError):
 
 class OutputError(GcdataError):
     """An output that cannot be written (read-only place, a path under a file, a full disk)."""
+
+
+class OutsideRootError(LayoutError):
+    """A path from a file or a name that would leave the root it must stay in (:mod:`gcdata.paths`)."""
+
+
+class LockedError(OutputError):
+    """An output folder another running command is writing to (:mod:`gcdata.locking`); the message names it."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .config import key
+from .config import Config, key
 from .errors import ConfigError, LayoutError
 from .seeding import named_rng
 
@@ -23,18 +23,14 @@ SCHEMA = "gcdata-splits/1"
 
 
 @dataclass
-class SplitConfig:
+class SplitConfig(Config):
     """``gcdata split``: the seeded split of a dataset's assets."""
     seed: int = key(0, help="seed of the split's permutation (recorded in splits.json)")
-    val: float = key(0.1, help="fraction of assets in the val split")
-    test: float = key(0.1, help="fraction of assets in the test split")
+    val: float = key(0.1, help="fraction of assets in the val split", ge=0, lt=1)
+    test: float = key(0.1, help="fraction of assets in the test split", ge=0, lt=1)
     force: bool = key(False, help="draw the split again although splits.json exists")
 
-    def __post_init__(self):
-        for name in ("val", "test"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and 0.0 <= v < 1.0):
-                raise ConfigError(f"key '{name}': a fraction in [0, 1), got {v!r}")
+    def validate(self) -> None:
         if self.val + self.test >= 1.0:
             raise ConfigError(f"keys 'val' + 'test': must leave assets for training, got {self.val} + {self.test}")
 

@@ -147,6 +147,9 @@ class EvalTask(Task):
         m = out.meta()
         return m if m.get("settings_fingerprint") == self.fingerprint(AssetDir(self.gt_root / job.key)) else None
 
+    def output(self, job: Job):
+        return self.run_dir.asset(job.key)
+
     def setup_worker(self, threads: int) -> None:
         import drjit as dr
 
@@ -242,12 +245,31 @@ def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary,
     """Evaluate ``cfg.method`` under the protocol; returns the batch summary and the written summary.json."""
     from gcdata.render.variant import choose_variant
 
+    from gcdata.locking import output_lock
+
     t0 = time.perf_counter()
+    run = RunDir(run_folder(cfg))  # a name that would leave --out fails here, before any work
     method = METHODS.build(cfg.method, cfg.options)  # a bad name, spec or option fails here, before any work
     choose_variant()
-    ensure_dir(cfg.out)
+    with output_lock(cfg.out):
+        return _run_locked(cfg, run, method, show_progress, t0)
+
+
+def run_folder(cfg: EvalConfig) -> Path:
+    """``OUT/NAME`` of the run: NAME one plain folder name (``..``, separators and the folders the results share
+    are refused, naming the key), the folder confined to ``OUT`` (:mod:`gcdata.paths`)."""
+    from gcdata.paths import confine, safe_component
+
+    name = safe_component(cfg.run_name(), "key 'name' (the run's results folder under --out)")
+    if name in (GT_FOLDER, SAMPLES_FOLDER):
+        raise ConfigError(f"key 'name': {name!r} is the folder of the shared {name.replace('_', ' ')} under --out; "
+                          f"give the run another name")
+    confine(cfg.out, name, "key 'name' (the run's results folder under --out)")  # a symbolic link out of it
+    return Path(cfg.out) / name
+
+
+def _run_locked(cfg: EvalConfig, run: RunDir, method, show_progress: bool, t0: float) -> tuple[BatchSummary, dict]:
     gt_root, ids, failed = prepare_ground_truth(cfg, show_progress)
-    run = RunDir(Path(cfg.out) / cfg.run_name())
     ensure_dir(run.root)
     task = EvalTask(cfg, gt_root, run)
     jobs = [Job(aid, str(Path(gt_root) / aid), ()) for aid in ids]

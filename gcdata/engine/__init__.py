@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from ..config import key
+from ..config import Config, key
 from ..errors import GcdataError
 from .summary import BatchSummary
 
@@ -46,28 +46,24 @@ class Job:
 
 
 @dataclass
-class EngineOptions:
+class EngineOptions(Config):
     """Engine keys shared by every batch command's config."""
 
-    workers: int = key(1, help="parallel worker processes (1: in this process)")
-    worker_max_jobs: int = key(20, help="jobs a worker process does before it is replaced (0: never)")
+    workers: int = key(1, help="parallel worker processes (1: in this process; ray: tasks in flight, 0 = as many as "
+                               "the cluster's CPUs allow)", ge=0)
+    worker_max_jobs: int = key(20, help="jobs a worker process does before it is replaced (0: never)", ge=0)
     kernel_cache: str | None = key(None, help="folder whose .drjit holds Dr.Jit's compiled kernels, shared by the "
                                               "workers (default: $GCDATA_KERNEL_CACHE, else your home)")
     engine: str = key("local", help="where the per-asset work runs: local (processes on this machine) or ray (a Ray "
-                                    "cluster: pip install 'gcdata[ray]')")
+                                    "cluster: pip install 'gcdata[ray]')", choices=ENGINES)
     address: str | None = key(None, help="ray: the cluster to join (e.g. auto, or HEAD:6379); default: a Ray instance "
                                          "started on this machine for the run")
-    retries: int = key(2, help="ray: times a task whose worker died (crash, out of memory) runs again elsewhere")
+    retries: int = key(2, help="ray: times a task whose worker died (crash, out of memory) runs again elsewhere",
+                       ge=0)
 
-    def validate_engine(self) -> None:
-        if self.workers < 1:
-            raise ValueError(f"key 'workers': must be >= 1, got {self.workers}")
-        if self.worker_max_jobs < 0:
-            raise ValueError(f"key 'worker_max_jobs': must be >= 0, got {self.worker_max_jobs}")
-        if self.engine not in ENGINES:
-            raise ValueError(f"key 'engine': must be one of {', '.join(ENGINES)}, got {self.engine!r}")
-        if self.retries < 0:
-            raise ValueError(f"key 'retries': must be >= 0, got {self.retries}")
+    def validate(self) -> None:
+        if self.workers < 1 and self.engine != "ray":
+            raise ValueError(f"key 'workers': must be >= 1 (0 only with engine ray), got {self.workers}")
 
 
 class Task(abc.ABC):
@@ -84,9 +80,22 @@ class Task(abc.ABC):
         May raise :class:`GcdataError` (e.g. a collision): the job then fails with that reason, untouched."""
         return None
 
+    def output(self, job: Job):
+        """The :class:`gcdata.layout.AssetFolder` the job writes (None: it writes no asset folder)."""
+        return None
+
     @abc.abstractmethod
     def run(self, job: Job, progress: Callable[[int], None]) -> dict:
         """Do the job; return its result (JSON-able; a ``warnings`` list is collected into the summary)."""
+
+    def execute(self, job: Job, progress: Callable[[int], None]) -> dict:
+        """What every backend calls: the job's output folder loses its marker and its old files
+        (:meth:`gcdata.layout.AssetFolder.begin_rewrite`), then :meth:`run` writes it. A job the engine runs was not
+        judged complete, so whatever the folder holds is stale: left by a killed run, or made under other settings."""
+        folder = self.output(job)
+        if folder is not None:
+            folder.begin_rewrite()
+        return self.run(job, progress)
 
     def setup_worker(self, threads: int) -> None:
         """Called once in each worker process (e.g. to size thread pools)."""
@@ -162,7 +171,7 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
         elif options.workers <= 1 or len(todo) <= 1:
             for job in todo:
                 try:
-                    result = task.run(job, bar_units.update)
+                    result = task.execute(job, bar_units.update)
                 except Exception as e:  # any failure stays with its job
                     trace = None if isinstance(e, GcdataError) else traceback.format_exc()
                     finish(job, None, describe_failure(e, job), trace)

@@ -51,7 +51,7 @@ def _worker_main(task, threads: int, inbox, outbox, max_jobs: int, wid: int, par
         if job is None:
             return
         try:
-            result = task.run(job, lambda n=1: outbox.put(("progress", wid, n)))
+            result = task.execute(job, lambda n=1: outbox.put(("progress", wid, n)))
         except Exception as e:
             trace = None if isinstance(e, GcdataError) else traceback.format_exc()
             outbox.put(("failed", wid, describe_failure(e, job), trace))

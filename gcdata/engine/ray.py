@@ -51,7 +51,7 @@ def _run_one(task, job, threads: int, kernel_cache: str | None):
         task.setup_worker(threads)
         _setup_done = True
     try:
-        return ("done", task.run(job, lambda n=1: None), None)
+        return ("done", task.execute(job, lambda n=1: None), None)
     except Exception as e:  # the asset's failure, reported, not retried
         trace = None if isinstance(e, GcdataError) else traceback.format_exc()
         return ("failed", describe_failure(e, job), trace)

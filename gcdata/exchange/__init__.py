@@ -24,15 +24,20 @@ POINT_SUFFIXES = (".ply", ".npy", ".xyz", ".txt")
 __all__ = ["SUPPORTED_SUFFIXES", "POINT_SUFFIXES", "find_assets", "load_asset", "load_point_cloud"]
 
 
-def find_assets(root: Path) -> list[Path]:
-    """Asset files under ``root`` (recursive, sorted, hidden files and folders skipped); a file may be given."""
+def find_assets(root: Path, exclude: tuple = ()) -> list[Path]:
+    """Asset files under ``root`` (recursive, sorted, hidden files and folders skipped); a file may be given.
+    ``exclude``: folders whose files are not inputs (an output folder inside the input: its own ``mesh.glb``)."""
+    import os
+
     root = Path(root)
     if root.is_file():
         return [root]
     if not root.is_dir():
         raise AssetError(f"{root}: no such file or folder")
+    skip = [os.path.realpath(e) + os.sep for e in exclude]
     return sorted(p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in SUPPORTED_SUFFIXES
-                  and not any(part.startswith(".") for part in p.relative_to(root).parts))
+                  and not any(part.startswith(".") for part in p.relative_to(root).parts)
+                  and not (skip and any(os.path.realpath(p).startswith(s) for s in skip)))
 
 
 def _check_file(path: Path, suffixes: tuple[str, ...], kind: str) -> str:

@@ -43,6 +43,9 @@ from .render import BACKGROUND_DEPTH, DEPTH_CHANNEL, AssetDir
 class PairAssetDir(AssetFolder):
     """One asset's folder of a pairs dataset (complete when meta.json says so and pairs.jsonl exists)."""
 
+    ENTRIES = ("meta.json", "pairs.jsonl", "pointcloud.ply", "anchor", "step_*", "edits", "preview.png")
+    KEEP_ON_REWRITE = ("edits",)  # each edit's edit.json says whether it can be reused (gcdata.simulate.edit)
+
     def __init__(self, pairs_root: Path, asset_id: str):
         self.pairs_root = Path(pairs_root)
         super().__init__(self.pairs_root / asset_id)

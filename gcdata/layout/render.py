@@ -61,6 +61,8 @@ def encode_rgba(rgba_linear_premult: np.ndarray) -> np.ndarray:
 class AssetDir(AssetFolder):
     """Reads and writes one asset's folder of a rendered dataset."""
 
+    ENTRIES = ("meta.json", "cameras.json", "transforms.json", MESH_FILE, "rgb", "rgb_linear", "depth", "mask", "normal")
+
     @property
     def cameras_path(self) -> Path:
         return self.root / "cameras.json"
@@ -98,12 +100,19 @@ class AssetDir(AssetFolder):
 
     # -- reading -------------------------------------------------------------------------------------------------
     def views(self) -> list[View]:
-        """The view records of ``cameras.json``, as written."""
+        """The view records of ``cameras.json``, as written; a file path that leaves the asset folder (``..``, an
+        absolute path, a symbolic link out of it) is refused, naming it (:func:`gcdata.paths.confine`)."""
+        from ..paths import confine
+
         data = read_json(self.cameras_path)
         raw = data.get("views") if isinstance(data, dict) else None
         if not raw:
             raise LayoutError(f"{self.cameras_path}: no views")
-        return [View.from_dict(v, str(self.cameras_path)) for v in raw]
+        views = [View.from_dict(v, str(self.cameras_path)) for v in raw]
+        for v in views:
+            for kind, rel in (v.files.to_dict().items() if v.files is not None else ()):
+                confine(self.root, rel, f"{self.cameras_path}: view {v.name!r} file {kind!r}")
+        return views
 
     def view(self, name: str) -> View:
         for v in self.views():

@@ -21,7 +21,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..camera import relative_pose
-from ..config import key
+from ..config import Config, key
 from ..views import View
 from .measures import fit_scale_shift, open_holes, unseen_occlusion
 from .splat import SplatResult, SplatSettings, splat
@@ -29,29 +29,32 @@ from .surfels import PointCloud, depth_normals, from_view, statistical_outliers
 
 
 @dataclass
-class ProgressiveConfig:
+class ProgressiveConfig(Config):
     """Keys of the ``progressive`` section of ``configs/simulate.yaml`` (lengths in normalised units)."""
 
-    splat_radius_scale: float = key(1.0, help="surfel radius multiplier; 0 = nearest-pixel splat (no gap closing)")
-    grazing_cos_min: float = key(0.5, help="surfel radius grows as 1/cos(view angle) down to this cosine")
-    depth_tolerance: float = key(0.004, help="surfels this close behind the front one blend")
+    splat_radius_scale: float = key(1.0, help="surfel radius multiplier; 0 = nearest-pixel splat (no gap closing)",
+                                    ge=0)
+    grazing_cos_min: float = key(0.5, help="surfel radius grows as 1/cos(view angle) down to this cosine", gt=0, le=1)
+    depth_tolerance: float = key(0.004, help="surfels this close behind the front one blend", ge=0)
     cull_backfaces: bool = key(True, help="points facing away from the camera are not drawn (they still occlude)")
     coverage_test: bool = key(True, help="known only where surfels surround the pixel centre (no silhouette growth)")
-    merge_border_px: int = key(3, help="known region eroded by this many pixels before merging (overlap)")
+    merge_border_px: int = key(3, help="known region eroded by this many pixels before merging (overlap)", ge=0)
     align_depth: bool = key(True, help="scale/shift fit of new depth to the warped depth on the overlap")
-    min_overlap_px: int = key(200, help="fewest overlap pixels for the depth fit")
+    min_overlap_px: int = key(200, help="fewest overlap pixels for the depth fit", ge=1)
     outlier_removal: bool = key(True, help="statistical outlier removal of new points")
-    outlier_k: int = key(20, help="neighbours of the outlier statistic")
-    outlier_std_ratio: float = key(1.5, help="outlier threshold: mean + this many standard deviations")
+    outlier_k: int = key(20, help="neighbours of the outlier statistic", ge=1)
+    outlier_std_ratio: float = key(1.5, help="outlier threshold: mean + this many standard deviations", gt=0)
     open_hole_detection: bool = key(True, help="regions seen through openings are not merged")
-    open_hole_epsilon: float = key(0.85, help="fraction of boundary pixels nearer than the region's mean depth")
-    depth_edge_threshold: float = key(0.03, help="depth jump between neighbours that makes an edge")
-    min_hole_px: int = key(20, help="smallest open hole, pixels")
+    open_hole_epsilon: float = key(0.85, help="fraction of boundary pixels nearer than the region's mean depth",
+                                   ge=0, le=1)
+    depth_edge_threshold: float = key(0.03, help="depth jump between neighbours that makes an edge", gt=0)
+    min_hole_px: int = key(20, help="smallest open hole, pixels", ge=0)
     free_space_check: bool = key(True, help="known only where the pixel's ray crosses space earlier views saw empty")
-    free_space_samples: int = key(16, help="samples along each ray of the free-space check")
-    free_space_margin: float = key(0.02, help="distance in front of the surface left unchecked")
-    free_space_reach: float = key(0.6, help="how far in front of the surface the ray is checked")
-    free_space_tolerance: float = key(0.005, help="a sample is seen empty this far in front of an observed depth")
+    free_space_samples: int = key(16, help="samples along each ray of the free-space check", ge=1)
+    free_space_margin: float = key(0.02, help="distance in front of the surface left unchecked", ge=0)
+    free_space_reach: float = key(0.6, help="how far in front of the surface the ray is checked", gt=0)
+    free_space_tolerance: float = key(0.005, help="a sample is seen empty this far in front of an observed depth",
+                                      ge=0)
     clip_far_depth: bool = key(True, help="at the steps below, merge only depth nearer than the origin")
     clip_far_azimuths_deg: list[float] = key(help="azimuths (degrees) of the far-depth clipping",
                                              factory=lambda: [120.0, -120.0])

@@ -39,29 +39,35 @@ class RenderConfig(EngineOptions):
 
     DEFAULTS: ClassVar[Path] = PACKAGE_CONFIGS / "render.yaml"
 
-    resolution: int = key(512, help="image width and height, pixels")
+    resolution: int = key(512, help="image width and height, pixels", ge=16, le=8192)
     spp: int = key(16, help="samples per pixel of the RGB pass (some samplers round it up; meta.json records the "
-                            "count rendered)")
+                            "count rendered)", ge=1)
     sampler: str = key("multijitter", help=f"Mitsuba sample generator, one of {', '.join(SAMPLERS)} (multijitter at "
-                                           "16 spp is cleaner than independent at 32: benchmarks/render_speed.py)")
+                                           "16 spp is cleaner than independent at 32: benchmarks/render_speed.py)",
+                          choices=SAMPLERS)
     seed: int = key(0, help="global seed: rotations, random views and render noise derive from it and each asset's "
                             "content")
     force: bool = key(False, help="re-render assets that are already complete")
-    fov_deg: float = key(40.0, help="horizontal field of view, degrees")
-    camera_distance: float = key(2.0, help="camera distance from the origin, normalised units")
-    trajectories: list[str] = key(help=f"any of {', '.join(TRAJECTORIES)}", factory=lambda: ["zigzag", "random"])
-    zigzag_step_deg: float = key(60.0, help="zigzag step (0, +s, -s, +2s, ...; also the circular step), degrees")
-    random_views: int = key(4, help="number of random views")
-    random_elevation_deg: tuple[float, float] = key((-30.0, 60.0), help="elevation range of random views, degrees")
-    max_rotation_deg: float = key(5.0, help="bound of the random object rotation on each axis, degrees")
-    target_extent: float = key(1.0, help="largest bounding-box extent after normalisation")
-    front_axis: str = key("+z", help="the asset file's garment-front direction (turned to +Z): +z, -z, +x, -x")
-    integrator: str = key("direct", help="'direct' (one bounce, fast) or 'path'")
-    max_depth: int = key(3, help="path integrator only: longest path")
+    fov_deg: float = key(40.0, help="horizontal field of view, degrees", gt=0, lt=180)
+    camera_distance: float = key(2.0, help="camera distance from the origin, normalised units", gt=0)
+    trajectories: list[str] = key(help=f"any of {', '.join(TRAJECTORIES)}", factory=lambda: ["zigzag", "random"],
+                                  choices=TRAJECTORIES)
+    zigzag_step_deg: float = key(60.0, help="zigzag step (0, +s, -s, +2s, ...; also the circular step), degrees",
+                                 gt=0, le=180)
+    random_views: int = key(4, help="number of random views", ge=0)
+    random_elevation_deg: tuple[float, float] = key((-30.0, 60.0), help="elevation range of random views, degrees",
+                                                    ge=-90, le=90)
+    max_rotation_deg: float = key(5.0, help="bound of the random object rotation on each axis, degrees", ge=0, le=45)
+    target_extent: float = key(1.0, help="largest bounding-box extent after normalisation", gt=0)
+    front_axis: str = key("+z", help="the asset file's garment-front direction (turned to +Z): +z, -z, +x, -x",
+                          choices=("+z", "-z", "+x", "-x"))
+    integrator: str = key("direct", help="'direct' (one bounce, fast) or 'path'", choices=("direct", "path"))
+    max_depth: int = key(3, help="path integrator only: longest path", ge=1)
     lighting: str = key("sky", help="sky (brighter from above, broad key light: shows shape), uniform (flat white "
-                                    "environment) or envmap (the file of key envmap); fixed in the world frame")
+                                    "environment) or envmap (the file of key envmap); fixed in the world frame",
+                          choices=LIGHTINGS)
     env_radiance: float = key(1.0, help="brightness: the uniform environment's radiance; the sky's brightest "
-                                        "irradiance equals it; the envmap's scale")
+                                        "irradiance equals it; the envmap's scale", gt=0)
     envmap: str | None = key(None, help="lighting envmap: an HDR environment map (EXR/HDR, latitude-longitude, +Y up)")
     envmap_rotation_deg: float = key(0.0, help="lighting envmap: turn of the map about +Y, degrees")
     random_lighting: bool = key(False, help="per-asset seeded lighting changes (key direction, brightness; a map's "
@@ -70,33 +76,15 @@ class RenderConfig(EngineOptions):
     variant: str = key("auto", help="Mitsuba variant; 'auto' probes cuda_ad_rgb > llvm_ad_rgb > scalar_rgb")
     samples: bool = key(False, help="first write the embedded sample garments into the (single) input folder")
     texture_policy: str = key("lenient", help="a texture that cannot be used: 'lenient' (the material's colour, a "
-                                              "warning) or 'strict' (the asset fails)")
+                                              "warning) or 'strict' (the asset fails)", choices=("lenient", "strict"))
 
     def validate(self) -> None:
-        self.validate_engine()
-        if not (16 <= self.resolution <= 8192):
-            raise ValueError(f"key 'resolution': must be in [16, 8192], got {self.resolution}")
-        if self.spp < 1:
-            raise ValueError(f"key 'spp': must be >= 1, got {self.spp}")
-        if self.sampler not in SAMPLERS:
-            raise ValueError(f"key 'sampler': must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
-        for t in self.trajectories:
-            if t not in TRAJECTORIES:
-                raise ValueError(f"key 'trajectories': unknown trajectory {t!r}; known: {', '.join(TRAJECTORIES)}")
-        if self.integrator not in ("direct", "path"):
-            raise ValueError(f"key 'integrator': must be 'direct' or 'path', got {self.integrator!r}")
-        if self.front_axis not in ("+z", "-z", "+x", "-x"):
-            raise ValueError(f"key 'front_axis': must be one of +z, -z, +x, -x, got {self.front_axis!r}")
-        if self.texture_policy not in ("lenient", "strict"):
-            raise ValueError(f"key 'texture_policy': must be 'lenient' or 'strict', got {self.texture_policy!r}")
-        if self.lighting not in LIGHTINGS:
-            raise ValueError(f"key 'lighting': must be one of {', '.join(LIGHTINGS)}, got {self.lighting!r}")
+        super().validate()
+        lo, hi = self.random_elevation_deg
+        if lo > hi:
+            raise ValueError(f"key 'random_elevation_deg': the low end {lo:g} is above the high end {hi:g}")
         if self.lighting == "envmap":
             check_envmap(self.envmap)
-        if not (self.env_radiance > 0):
-            raise ValueError(f"key 'env_radiance': must be positive, got {self.env_radiance}")
-        if not (0.0 <= self.max_rotation_deg <= 45.0):
-            raise ValueError(f"key 'max_rotation_deg': must be in [0, 45], got {self.max_rotation_deg}")
 
     def output_settings(self) -> dict:
         """The keys that change the rendered bytes (workers/force/samples/variant do not)."""
@@ -210,9 +198,10 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
 
 
 # -- batch ---------------------------------------------------------------------------------------------------------
-def collect_jobs(inputs: list[Path]) -> tuple[list[Job], dict[str, str]]:
+def collect_jobs(inputs: list[Path], exclude: tuple = ()) -> tuple[list[Job], dict[str, str]]:
     """Every asset file under ``inputs`` as a job with a readable, distinct id (:func:`gcdata.identity.assign_ids`),
-    and the inputs or assets that cannot be jobs ({name: reason}): a missing input, ids that stay equal."""
+    and the inputs or assets that cannot be jobs ({name: reason}): a missing input, ids that stay equal.
+    ``exclude``: folders not scanned (the output folder, when it lies inside an input)."""
     failed: dict[str, str] = {}
     found: list[Path] = []
     roots: dict[Path, Path] = {}
@@ -220,7 +209,7 @@ def collect_jobs(inputs: list[Path]) -> tuple[list[Job], dict[str, str]]:
     for root in inputs:
         root = Path(root)
         try:
-            paths = find_assets(root)
+            paths = find_assets(root, exclude)
         except AssetError as e:
             failed[str(root)] = str(e)
             continue
@@ -309,6 +298,9 @@ class RenderTask(Task):
         return {"status": "complete", "source": recorded, "views": meta.get("views", []),
                 "warnings": meta.get("warnings", []), "settings_fingerprint": meta.get("settings_fingerprint")}
 
+    def output(self, job: Job) -> AssetDir:
+        return AssetDir(self.out_dir / job.key)
+
     def setup_worker(self, threads: int) -> None:
         import drjit as dr
 
@@ -331,12 +323,14 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
     """Render every asset under ``inputs`` (or those whose id is in ``only``) into ``out_dir``; failures are
     collected, never raised (a variant that does not work here, or an output folder that cannot be made, is a
     GcdataError before any asset is touched)."""
-    from ..imageio import ensure_dir
+    from ..locking import output_lock
+    from ..paths import check_separate
     from .variant import choose_variant, probed_state
 
     out_dir = Path(out_dir)
+    check_separate(inputs, out_dir)
     summary = BatchSummary(out_dir, "rendered")
-    jobs, failed = collect_jobs(list(inputs))
+    jobs, failed = collect_jobs(list(inputs), exclude=(out_dir,))
     if only is not None:
         jobs = [j for j in jobs if j.key in only]  # input errors (an unreadable folder) stay reported
     summary.failed.update(failed)
@@ -345,12 +339,12 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
             summary.failed["(inputs)"] = (f"no assets ({', '.join(SUPPORTED_SUFFIXES)}) under "
                                           f"{', '.join(map(str, inputs))}")
         return summary
-    ensure_dir(out_dir)
-    sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
-    choose_variant(cfg.variant)
-    render_dir = RenderDir(out_dir)
-    task = RenderTask(out_dir, cfg, probed_state())
-    task.index = _Index(render_dir)
-    summary = run_batch(jobs, task, cfg, out_dir, show_progress, summary)
-    task.index.flush()
+    with output_lock(out_dir):
+        sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
+        choose_variant(cfg.variant)
+        render_dir = RenderDir(out_dir)
+        task = RenderTask(out_dir, cfg, probed_state())
+        task.index = _Index(render_dir)
+        summary = run_batch(jobs, task, cfg, out_dir, show_progress, summary)
+        task.index.flush()
     return summary

@@ -8,12 +8,13 @@ from typing import ClassVar
 from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
 from ..engine import RUNTIME_KEYS, BatchSummary, EngineOptions, Job, Task, run_batch
 from ..errors import LayoutError
-from ..imageio import ensure_dir, sweep_temp_files, write_bytes_atomic
+from ..imageio import sweep_temp_files, write_bytes_atomic
 from ..layout import read_json
 from ..layout.pairs import PairsDir
 from ..layout.render import AssetDir, RenderDir
 from ..progressive import ProgressiveConfig
 from ..splits import SPLITS_FILE, read_splits
+from .edit import EDIT_KINDS
 from .recon import render_identity, simulate_asset
 
 TASKS = ("recon", "edit")
@@ -28,46 +29,36 @@ class SimulateConfig(EngineOptions):
     task: str = key("recon", help="pair types, comma-separated: recon (progressive reconstruction pairs), edit "
                                   "(editing pairs); recon,edit makes the joint dataset")
     edits: int = key(2, help="edit: edits per asset (each a region removed; without edit_share, edit pairs make up "
-                             "edits / (1 + edits) of a joint index)")
+                             "edits / (1 + edits) of a joint index)", ge=0)
     edit_kinds: list[str] = key(help="edit: kinds drawn in turn, part (a whole component or material) and local (a "
-                                     "region cut through the cloth)", factory=lambda: ["part", "local"])
+                                     "region cut through the cloth)", factory=lambda: ["part", "local"],
+                                 choices=EDIT_KINDS)
     edit_share: float | None = key(None, help="joint dataset: index.jsonl thins the more plentiful kind so that edit "
                                               "pairs are about this share (null: every pair; each asset's "
-                                              "pairs.jsonl keeps all)")
+                                              "pairs.jsonl keeps all)", gt=0, lt=1)
     edit_thickness: float = key(0.02, help="edit: a local cut removes the surfaces this far behind the first one "
-                                           "(normalised units)")
-    trajectory: str = key("zigzag", help="which rendered trajectory the loop follows: zigzag or circular")
-    random_views: int = key(4, help="rendered random views processed after the trajectory")
+                                           "(normalised units)", ge=0)
+    trajectory: str = key("zigzag", help="which rendered trajectory the loop follows: zigzag or circular",
+                          choices=("zigzag", "circular"))
+    random_views: int = key(4, help="rendered random views processed after the trajectory", ge=0)
     seed: int = key(0, help="seeds the surface samples of the final Chamfer / coverage report")
     force: bool = key(False, help="redo assets whose pairs are complete")
-    report_samples: int = key(50_000, help="surface samples for the final Chamfer / coverage report (0: no report)")
+    report_samples: int = key(50_000, help="surface samples for the final Chamfer / coverage report (0: no report)",
+                              ge=0)
     coverage_threshold: float = key(0.01, help="coverage: fraction of surface samples within this distance of a "
-                                               "point (normalised units)")
+                                               "point (normalised units)", gt=0)
     progressive: ProgressiveConfig = key(help="the progressive engine's measures", factory=ProgressiveConfig)
 
     def validate(self) -> None:
-        self.validate_engine()
+        super().validate()
         for t in self.tasks():
             if t not in TASKS:
                 raise ValueError(f"key 'task': each of its comma-separated names must be one of {', '.join(TASKS)}, "
                                  f"got {t!r}")
         if not self.tasks():
             raise ValueError("key 'task': names no pair type")
-        from .edit import EDIT_KINDS
-
-        for k in self.edit_kinds:
-            if k not in EDIT_KINDS:
-                raise ValueError(f"key 'edit_kinds': must be among {', '.join(EDIT_KINDS)}, got {k!r}")
-        if self.edits < 0 or ("edit" in self.tasks() and (self.edits == 0 or not self.edit_kinds)):
+        if "edit" in self.tasks() and (self.edits == 0 or not self.edit_kinds):
             raise ValueError(f"key 'edits': the edit task needs at least one edit and one kind, got {self.edits}")
-        if self.edit_share is not None and not (0.0 < self.edit_share < 1.0):
-            raise ValueError(f"key 'edit_share': must be in (0, 1) or null, got {self.edit_share}")
-        if not (self.edit_thickness >= 0):
-            raise ValueError(f"key 'edit_thickness': must be >= 0, got {self.edit_thickness}")
-        if self.trajectory not in ("zigzag", "circular"):
-            raise ValueError(f"key 'trajectory': must be 'zigzag' or 'circular', got {self.trajectory!r}")
-        if self.random_views < 0:
-            raise ValueError(f"key 'random_views': must be >= 0, got {self.random_views}")
 
     def tasks(self) -> list[str]:
         """The pair types ``task`` names, in the order written."""
@@ -109,6 +100,9 @@ class SimulateTask(Task):
             return None
         return meta
 
+    def output(self, job: Job):
+        return self.pairs.asset(job.key)
+
     def run(self, job: Job, progress) -> dict:
         return simulate_asset(AssetDir(job.args[0]), self.pairs, self.cfg)
 
@@ -130,9 +124,18 @@ class SimulateTask(Task):
 def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_progress: bool = True) -> BatchSummary:
     """Simulate every complete asset of a rendered dataset; failures are reported, never raised (a folder that is
     not a rendered dataset is a LayoutError)."""
+    from ..locking import output_lock
+    from ..paths import check_separate
+
     render = RenderDir(render_dir)
     render.check()
-    ensure_dir(out_dir)
+    check_separate([render_dir], out_dir, output_inside_input="refused")
+    with output_lock(out_dir):
+        return _simulate_locked(render, Path(render_dir), Path(out_dir), cfg, show_progress)
+
+
+def _simulate_locked(render: RenderDir, render_dir: Path, out_dir: Path, cfg: SimulateConfig,
+                     show_progress: bool) -> BatchSummary:
     sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
     task = SimulateTask(Path(out_dir), cfg)
     summary = BatchSummary(Path(out_dir), task.verb, detail=task.detail)

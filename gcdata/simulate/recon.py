@@ -130,6 +130,10 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
         cloud = engine.cloud
         out.write_cloud(cloud.xyz, cloud.rgb, cloud.normal, cloud.step)
     edits = None
+    if "edit" not in tasks and (out.root / "edits").is_dir():  # edits of an earlier run that made them
+        import shutil
+
+        shutil.rmtree(out.root / "edits")
     if "edit" in tasks:
         from .edit import simulate_edits
 
