@@ -61,7 +61,9 @@ def confine(root: str | os.PathLike, path: str | os.PathLike, what: str) -> Path
     r = os.path.realpath(root)
     p = os.path.realpath(os.path.join(r, path))
     if not p.startswith(r.rstrip(os.sep) + os.sep):
-        raise OutsideRootError(f"{what}: {short(os.fspath(path))} leaves {root} (paths must stay inside it)")
+        lexical = os.path.normpath(os.path.join(r, path))
+        via = f" (through a symbolic link, to {p})" if lexical.startswith(r.rstrip(os.sep) + os.sep) else ""
+        raise OutsideRootError(f"{what}: {short(os.fspath(path))} leaves {root}{via} (paths must stay inside it)")
     return Path(p)
 
 

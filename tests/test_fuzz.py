@@ -616,3 +616,216 @@ def test_files_follow_the_umask(tmp_path):
         for f in ("a.png", "b.exr"):
             assert (d / f).stat().st_mode & 0o777 == mode, (umask, f, oct((d / f).stat().st_mode))
     print("[fuzz] umask 022/002/077 -> files 644/664/600")
+
+
+# -- confinement: paths from dataset files, run names --------------------------------------------------------------
+def _cameras_rgb(a: Path, rel: str, view: int = 1) -> Path:
+    p = a / "cameras.json"
+    doc = json.loads(p.read_text())
+    doc["views"][view]["files"]["rgb"] = rel
+    p.write_text(json.dumps(doc))
+    return p
+
+
+def _outside_png(a: Path) -> Path:
+    out = a.parents[1] / "outside.png"
+    shutil.copy(a / "rgb/zigzag_001.png", out)
+    return out
+
+
+def _symlinked_rgb(a: Path) -> Path:
+    target = _outside_png(a)
+    (a / "rgb/zigzag_001.png").unlink()
+    (a / "rgb/zigzag_001.png").symlink_to(target)
+    return a / "cameras.json"
+
+
+CAMERAS_OUTSIDE = {
+    "dotdot": lambda a: (_outside_png(a), _cameras_rgb(a, "../../outside.png"))[1],
+    "absolute": lambda a: _cameras_rgb(a, str(_outside_png(a))),
+    "symlink_out": _symlinked_rgb,
+}
+
+
+@pytest.mark.parametrize("name", sorted(CAMERAS_OUTSIDE))
+def test_cameras_paths_stay_in_the_asset(tiny, tmp_path, name):
+    """A cameras.json file path that leaves the asset folder: simulate fails that asset naming the file and the
+    path, and links nothing from outside into the pairs."""
+    s, cams = _damaged_render(tiny, tmp_path, CAMERAS_OUTSIDE[name])
+    assert not s.ok and str(cams) in s.failed["sheet"] and "leaves" in s.failed["sheet"], s.text()
+    assert not list((tmp_path / "pairs").rglob("*.png"))
+    print(f"[fuzz] cameras.json path {name}: {s.failed['sheet']}")
+
+
+def test_index_paths_stay_in_the_pairs_folder(tiny, tmp_path):
+    """index.jsonl paths (``..``, absolute, a pose.json outside) are refused by PairDataset, naming the file and key."""
+    from gcdata.dataset import PairDataset
+    from gcdata.errors import OutsideRootError
+
+    shutil.copytree(tiny / "pairs", tmp_path / "pairs")
+    secret = tmp_path / "secret.png"
+    shutil.copy(tmp_path / "pairs" / PairDataset(tmp_path / "pairs").lines[0]["warped_rgb"], secret)
+    lines = [json.loads(l) for l in (tmp_path / "pairs/index.jsonl").read_text().splitlines()]
+    cases = {"warped_rgb": "../secret.png", "target_depth": str(secret), "anchor_rgb": "../../" * 8 + "etc/passwd"}
+    for key, bad in cases.items():
+        changed = [dict(l) for l in lines]
+        changed[0][key] = bad
+        (tmp_path / "pairs/index.jsonl").write_text("".join(json.dumps(l) + "\n" for l in changed))
+        with pytest.raises(OutsideRootError, match=f"index.jsonl: {key}: .*leaves") as e:
+            PairDataset(tmp_path / "pairs")[0]
+        print(f"[fuzz] index.jsonl {key} = {bad[:30]}: {e.value}")
+    old = [{k: v for k, v in l.items() if k != "K"} for l in lines]  # a pre-camera index: the pose from pose.json
+    old[0]["pose"] = "../secret.json"
+    (tmp_path / "secret.json").write_text(json.dumps({"R": [[1, 0, 0]] * 3}))
+    (tmp_path / "pairs/index.jsonl").write_text("".join(json.dumps(l) + "\n" for l in old))
+    with pytest.raises(OutsideRootError, match="index.jsonl: pose: '../secret.json' leaves"):
+        PairDataset(tmp_path / "pairs")[0]
+    print("[fuzz] index.jsonl pose = ../secret.json: refused")
+
+
+def test_eval_data_with_cameras_outside(tmp_path):
+    """`gceval run --data`: a protocol render whose cameras.json names a file outside the asset fails by name."""
+    from gceval.config import ProtocolConfig, load_eval_config
+    from gceval.run import run_eval
+    from gcdata.render import load_render_config, render_dataset
+
+    write_obj(tmp_path / "in" / "sheet")
+    proto = {"resolution": 16, "spp": 1}
+    rcfg = load_render_config(None, ProtocolConfig(**proto).render_settings())
+    assert render_dataset([tmp_path / "in"], tmp_path / "gt", rcfg, False).ok
+    shutil.copy(tmp_path / "gt/sheet/rgb/eval12_000.png", tmp_path / "outside.png")
+    cams = _cameras_rgb(tmp_path / "gt" / "sheet", "../../outside.png", view=0)
+    cfg = load_eval_config(None, {"method": "mirror", "data": str(tmp_path / "gt"), "out": str(tmp_path / "res"),
+                                  **{f"protocol.{k}": v for k, v in proto.items()}})
+    s, doc = run_eval(cfg, show_progress=False)
+    assert not s.ok and str(cams) in s.failed["sheet"] and "leaves" in s.failed["sheet"], s.text()
+    assert not (tmp_path / "res/mirror/sheet/points.ply").exists()
+    print(f"[fuzz] gceval --data, cameras.json outside: {s.failed['sheet']}")
+
+
+RUN_NAMES = ["../../x", "..", ".", "a/b", "/tmp/abs", ".hidden", "ground_truth", "samples"]
+
+
+@pytest.mark.parametrize("name", RUN_NAMES)
+def test_run_name_stays_in_out(tmp_path, capsys, name):
+    """`gceval run --name NAME`: one line naming the key, exit 2, nothing written anywhere."""
+    from gceval.cli import main
+
+    out = tmp_path / "a" / "b" / "out"
+    rc = main(["run", "--method", "mirror", "--name", name, "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "key 'name'" in err and len(err.strip().splitlines()) == 1, err
+    assert [p for p in tmp_path.rglob("*")] == [], "something was written"
+    print(f"[fuzz] gceval run --name {name!r}: {err.strip()}")
+
+
+def test_derived_run_name_stays_in_out(tmp_path):
+    """A run name derived from the options (a completer spec holding ``/``) is checked the same way."""
+    from gcdata.errors import OutsideRootError
+    from gceval.config import load_eval_config
+    from gceval.run import run_eval
+
+    cfg = load_eval_config(None, {"method": "ours", "options.image_completer": "../../../x", "out": str(tmp_path / "o")})
+    with pytest.raises(OutsideRootError, match="key 'name'.*path separator"):
+        run_eval(cfg, show_progress=False)
+    assert not (tmp_path / "o").exists()
+    print("[fuzz] derived run name with ../: refused")
+
+
+def test_render_into_a_folder_inside_the_input(tmp_path):
+    """The output inside the input is left out of the input scan: a second run finds the same assets (not its own
+    mesh.glb); the output equal to the input, or the input inside the output, is refused by name."""
+    from gcdata.errors import OutputError
+    from gcdata.render import load_render_config, render_dataset
+
+    write_obj(tmp_path / "assets" / "sheet")
+    cfg = load_render_config(None, {"resolution": 16, "spp": 1, "random_views": 0, "trajectories": ["zigzag"],
+                                    "zigzag_step_deg": 180})
+    for run in range(2):
+        s = render_dataset([tmp_path / "assets"], tmp_path / "assets" / "out", cfg, False)
+        assert s.ok and sorted(s.done + s.skipped) == ["sheet"], s.text()
+    for out, inp in ((tmp_path / "assets", tmp_path / "assets"), (tmp_path, tmp_path / "assets")):
+        with pytest.raises(OutputError, match="write into another folder") as e:
+            render_dataset([inp], out, cfg, False)
+        print(f"[fuzz] render {inp.name} -> {out.name}: {e.value}")
+    print("[fuzz] render into assets/out twice: the same one asset both times")
+
+
+# -- configs: hostile YAML and values ------------------------------------------------------------------------------
+BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 9)}]\n" for i in range(8)) + "seed: *i\n"
+
+YAML_CASES = {
+    "alias_bomb": (BOMB, "aliases"),
+    "document_list": ("- 1\n- 2\n", "the document is a list"),
+    "document_scalar": ("42\n", "the document is a single value"),
+    "document_string": ("just words\n", "the document is a string"),
+    "integer_key": ("1: 2\n", "is not a name"),
+    "chamfer_samples_zero": ("protocol:\n  chamfer_samples: 0\n", "key 'protocol.chamfer_samples': must be >= 1"),
+    "fscore_threshold_nan": ("protocol:\n  fscore_threshold: .nan\n", "'protocol.fscore_threshold': must be a finite"),
+    "fscore_threshold_negative": ("protocol:\n  fscore_threshold: -0.1\n", "'protocol.fscore_threshold': must be > 0"),
+    "method_timeout_inf": ("method_timeout_s: .inf\n", "key 'method_timeout_s': must be a finite"),
+    "method_timeout_zero": ("method_timeout_s: 0\n", "key 'method_timeout_s': must be > 0"),
+    "fov_zero": ("protocol:\n  fov_deg: 0\n", "key 'protocol.fov_deg': must be > 0"),
+    "fov_180": ("protocol:\n  fov_deg: 180\n", "key 'protocol.fov_deg': must be > 0 and < 180"),
+    "camera_distance_negative": ("protocol:\n  camera_distance: -2\n", "key 'protocol.camera_distance': must be > 0"),
+    "resolution_zero": ("protocol:\n  resolution: 0\n", "key 'protocol.resolution'"),
+    "workers_negative": ("workers: -3\n", "key 'workers': must be >= 0"),
+    "long_value_quoted_short": ("method: " + "x" * 100_000 + "\nworkers: -1\n", "key 'workers'"),
+    "huge_bad_value": ("protocol:\n  background: " + "y" * 100_000 + "\n", "key 'protocol.background'"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(YAML_CASES))
+def test_hostile_eval_config(tmp_path, capsys, name):
+    """Each bad config: one line naming the file and the key (values quoted short), exit 2, at load time."""
+    import time
+
+    from gceval.cli import main
+
+    text, reason = YAML_CASES[name]
+    p = tmp_path / "c.yaml"
+    p.write_text(text)
+    t = time.perf_counter()
+    rc = main(["run", "--config", str(p), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and str(p) in err and reason in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1 and len(err) < 600, err[:1000]
+    assert time.perf_counter() - t < 5 and not (tmp_path / "out").exists()
+    print(f"[fuzz] config {name}: {err.strip()}")
+
+
+RENDER_FLAGS = {"spp_zero": ["--spp", "0"], "workers_zero": ["--workers", "0"], "fov_inf": ["--fov-deg", "inf"],
+                "sampler_unknown": ["--sampler", "nope"], "resolution_small": ["--resolution", "3"]}
+
+
+@pytest.mark.parametrize("name", sorted(RENDER_FLAGS))
+def test_hostile_render_flags(tmp_path, capsys, name):
+    """Bad flag values: exit 2 with the key (or, for a choice, argparse's usage line and error), nothing written."""
+    from gcdata.cli import main
+
+    try:
+        rc = main(["render", str(tmp_path), str(tmp_path / "out"), *RENDER_FLAGS[name]])
+    except SystemExit as e:  # argparse: a value outside the flag's choices
+        rc = e.code
+    err = capsys.readouterr().err
+    assert rc == 2 and "Traceback" not in err and err.strip(), err
+    assert not (tmp_path / "out").exists()
+    print(f"[fuzz] render {' '.join(RENDER_FLAGS[name])}: {err.strip().splitlines()[-1]}")
+
+
+def test_configs_built_in_python_are_checked():
+    from gcdata.config import ConfigError
+    from gcdata.render import RenderConfig
+    from gceval.config import EvalConfig, ProtocolConfig
+
+    for cls, kw, reason in [(RenderConfig, {"resolution": 3, "engine": "nope"}, "RenderConfig: key 'engine'"),
+                            (RenderConfig, {"resolution": 3}, "RenderConfig: key 'resolution': must be >= 16"),
+                            (RenderConfig, {"engine": "nope"}, "key 'engine': must be one of local, ray"),
+                            (RenderConfig, {"spp": float("nan")}, "key 'spp': must be an integer"),
+                            (ProtocolConfig, {"chamfer_samples": -5}, "key 'chamfer_samples'"),
+                            (EvalConfig, {"name": "../x"}, "key 'name'"),
+                            (EvalConfig, {"method_timeout_s": float("inf")}, "key 'method_timeout_s'")]:
+        with pytest.raises(ConfigError, match=reason) as e:
+            cls(**kw)
+        print(f"[fuzz] {cls.__name__}({', '.join(f'{k}={v!r}' for k, v in kw.items())}): {e.value}")
