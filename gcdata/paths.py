@@ -13,6 +13,7 @@ from) and the path as given. The rule is stated in ``docs/conventions.md`` (Conf
 """
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -53,12 +54,19 @@ def is_inside(path: str | os.PathLike, root: str | os.PathLike) -> bool:
     return p == r or p.startswith(r.rstrip(os.sep) + os.sep)
 
 
+@functools.lru_cache(maxsize=1024)
+def _resolved_root(root: str) -> str:
+    """A root resolved once per process (a dataset reader confines every file it opens to the same root)."""
+    return os.path.realpath(root)
+
+
 def confine(root: str | os.PathLike, path: str | os.PathLike, what: str) -> Path:
     """``path`` (relative paths are taken from ``root``) resolved, if it lies inside ``root`` (resolved too), else
     :class:`OutsideRootError`: ``WHAT: PATH leaves ROOT``. The root itself is not a place inside it."""
     if not isinstance(path, (str, os.PathLike)) or "\x00" in os.fspath(path):
         raise OutsideRootError(f"{what}: {short(path)} is not a path")
-    r = os.path.realpath(root)
+    root_s = os.fspath(root)
+    r = _resolved_root(root_s) if os.path.isabs(root_s) else os.path.realpath(root_s)  # relative: depends on the cwd
     p = os.path.realpath(os.path.join(r, path))
     if not p.startswith(r.rstrip(os.sep) + os.sep):
         lexical = os.path.normpath(os.path.join(r, path))

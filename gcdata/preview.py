@@ -54,6 +54,13 @@ def _overlay(rgba: np.ndarray, region: np.ndarray) -> np.ndarray:
     return im.astype(np.uint8)
 
 
+def _view_file(adir: PairAssetDir, sub: str, view) -> Path:
+    """``ASSET/SUB/VIEW.png`` for a view name read from pairs.jsonl, confined to the asset's folder."""
+    from .paths import confine
+
+    return confine(adir.root, f"{sub}/{view}.png", f"{adir.pairs_path}: view")
+
+
 def contact_sheet(pair_asset_dir: str | Path, out: str | Path | None = None, edit: str | None = None) -> Path:
     """Write a PNG contact sheet of every reconstruction step of one simulated asset, or of one ``edit`` (its id,
     ``e0``...); returns its path."""
@@ -61,7 +68,6 @@ def contact_sheet(pair_asset_dir: str | Path, out: str | Path | None = None, edi
 
     d = Path(pair_asset_dir)
     adir = PairAssetDir(d.parent, d.name)
-    root = d.parent
     if edit is None:
         lines = [l for l in adir.pairs() if l.get("task", "recon") == "recon"]
         cols = ["warped", "known mask", "warped depth", "anchor", "ground truth", "gt depth"]
@@ -79,17 +85,17 @@ def contact_sheet(pair_asset_dir: str | Path, out: str | Path | None = None, edi
     if edit is not None:
         edir = d / "edits" / edit
         rec = read_json(edir / "edit.json")["summary"]
-        anchor = read_png(root / lines[0]["anchor_rgb"])
-        region = read_png(edir / "region" / f"{lines[0]['anchor_view']}.png") > 127
-        known = edir / "known" / "rgb"
+        anchor = read_png(adir.line_path(lines[0], "anchor_rgb"))
+        region = read_png(_view_file(adir, f"edits/{edit}/region", lines[0]["anchor_view"])) > 127
         back = _farthest_from_front(lines)
         where = rec["region"].get("source", rec["region"].get("shape"))
         draw.text((4, 3), f"edit {edit}: {rec['kind']} ({where} {rec['region'].get('label', '')}), "
                           f"{rec['removed_faces']} faces, {100 * rec['visible_fraction']:.0f}% of the front view",
                   fill="black")
         tops = [("full garment", _on_white(anchor)), ("removed region", _overlay(anchor, region)),
-                ("G' front", _on_white(read_png(known / f"{lines[0]['anchor_view']}.png"))),
-                (f"G' {back['view']}", _on_white(read_png(known / f"{back['view']}.png")))]
+                ("G' front", _on_white(read_png(_view_file(adir, f"edits/{edit}/known/rgb", lines[0]["anchor_view"])))),
+                (f"G' {back['view']}",
+                 _on_white(read_png(_view_file(adir, f"edits/{edit}/known/rgb", back["view"]))))]
         for j, (name, t) in enumerate(tops):
             draw.text((j * TILE + 4, head), name, fill="black")
             sheet.paste(_tile(t), (j * TILE, 2 * head))
@@ -100,15 +106,15 @@ def contact_sheet(pair_asset_dir: str | Path, out: str | Path | None = None, edi
         cv = l.get("cvcs")
         draw.text((4, y + 2), f"step {l['step']}  {l['view']}  known {l.get('known_pixels', 0)} px"
                                + (f"  CVCS {cv:.4f}" if cv is not None else ""), fill="black")
-        target = read_png(root / l["target_rgb"])
+        target = read_png(adir.line_path(l, "target_rgb"))
         tiles = [
-            _on_white(read_png(root / l["warped_rgb"])),
-            read_png(root / l["known_mask"]),
-            _depth_vis(read_exr_channel(root / l["warped_depth"], DEPTH_CHANNEL)),
-            _on_white(read_png(root / l["anchor_rgb"])) if edit is None else
-            _overlay(target, read_png(root / l["edit_mask"]) > 127),
+            _on_white(read_png(adir.line_path(l, "warped_rgb"))),
+            read_png(adir.line_path(l, "known_mask")),
+            _depth_vis(read_exr_channel(adir.line_path(l, "warped_depth"), DEPTH_CHANNEL)),
+            _on_white(read_png(adir.line_path(l, "anchor_rgb"))) if edit is None else
+            _overlay(target, read_png(adir.line_path(l, "edit_mask")) > 127),
             _on_white(target),
-            _depth_vis(read_exr_channel(root / l["target_depth"], DEPTH_CHANNEL)),
+            _depth_vis(read_exr_channel(adir.line_path(l, "target_depth"), DEPTH_CHANNEL)),
         ]
         for j, t in enumerate(tiles):
             sheet.paste(_tile(t), (j * TILE, y + head))
@@ -140,12 +146,13 @@ def edits_overview(pair_asset_dirs: list[str | Path], out: str | Path) -> Path:
         where = rec["region"].get("source", rec["region"].get("shape"))
         draw.text((4, y + 2), f"{d.name} {eid}: {rec['kind']} ({where} {rec['region'].get('label', '')}), "
                               f"{100 * rec['visible_fraction']:.0f}% of the front", fill="black")
-        anchor = read_png(d.parent / lines[0]["anchor_rgb"])
-        known = d / "edits" / eid / "known" / "rgb"
-        region = read_png(d / "edits" / eid / "region" / f"{lines[0]['anchor_view']}.png") > 127
+        adir = PairAssetDir(d.parent, d.name)
+        anchor = read_png(adir.line_path(lines[0], "anchor_rgb"))
+        region = read_png(_view_file(adir, f"edits/{eid}/region", lines[0]["anchor_view"])) > 127
         back = _farthest_from_front(lines)
-        tiles = [_on_white(anchor), _overlay(anchor, region), _on_white(read_png(known / f"{lines[0]['anchor_view']}.png")),
-                 _on_white(read_png(known / f"{back['view']}.png"))]
+        tiles = [_on_white(anchor), _overlay(anchor, region),
+                 _on_white(read_png(_view_file(adir, f"edits/{eid}/known/rgb", lines[0]["anchor_view"]))),
+                 _on_white(read_png(_view_file(adir, f"edits/{eid}/known/rgb", back["view"])))]
         for j, t in enumerate(tiles):
             sheet.paste(_tile(t), (j * TILE, y + head))
     write_png(out, np.asarray(sheet))

@@ -100,6 +100,13 @@ class PairAssetDir(AssetFolder):
     def pairs(self) -> list[dict]:
         return read_jsonl(self.pairs_path)
 
+    def line_path(self, line: dict, key: str) -> Path:
+        """The file a ``pairs.jsonl`` line names under ``key``, confined to the pairs folder (else OutsideRootError
+        naming pairs.jsonl, the key and the path)."""
+        from ..paths import confine
+
+        return confine(self.pairs_root, line[key], f"{self.pairs_path}: {key}")
+
 
 class PairsDir:
     """The root of a pairs dataset."""
