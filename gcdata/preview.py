@@ -61,6 +61,13 @@ def _overlay(rgba: np.ndarray, region: np.ndarray) -> np.ndarray:
     return im.astype(np.uint8)
 
 
+def _view_file(adir: PairAssetDir, sub: str, view) -> Path:
+    """``ASSET/SUB/VIEW.png`` for a view name read from pairs.jsonl, confined to the asset's folder."""
+    from .paths import confine
+
+    return confine(adir.root, f"{sub}/{view}.png", f"{adir.pairs_path}: view")
+
+
 def contact_sheet(pair_asset_dir: str | Path, out: str | Path | None = None, edit: str | None = None) -> Path:
     """Write a PNG contact sheet of every reconstruction step of one simulated asset, or of one ``edit`` (its id,
     ``e0``...); returns its path. Each row: its step, view and angles, then the tiles under their column headers,
@@ -69,7 +76,6 @@ def contact_sheet(pair_asset_dir: str | Path, out: str | Path | None = None, edi
 
     d = Path(pair_asset_dir)
     adir = PairAssetDir(d.parent, d.name)
-    root = d.parent
     if edit is None:
         lines = [l for l in adir.pairs() if l.get("task", "recon") == "recon"]
         cols = ["warped I'", "known mask", "warped depth", "anchor", "ground truth", "gt depth"]
@@ -89,16 +95,15 @@ def contact_sheet(pair_asset_dir: str | Path, out: str | Path | None = None, edi
     if edit is not None:
         edir = d / "edits" / edit
         rec = read_json(edir / "edit.json")["summary"]
-        anchor = read_png(root / lines[0]["anchor_rgb"])
-        region = read_png(edir / "region" / f"{lines[0]['anchor_view']}.png") > 127
-        known = edir / "known" / "rgb"
+        anchor = read_png(adir.line_path(lines[0], "anchor_rgb"))
+        region = read_png(_view_file(adir, f"edits/{edit}/region", lines[0]["anchor_view"])) > 127
         back = _farthest_from_front(lines)
         where = rec["region"].get("source", rec["region"].get("shape"))
         text(draw, (4, 2), f"edit {edit}: {rec['kind']} ({where} {rec['region'].get('label', '')}), "
                            f"{rec['removed_faces']} faces, {100 * rec['visible_fraction']:.0f}% of the front view",
              14, bold=True)
-        front = read_png(known / f"{lines[0]['anchor_view']}.png")
-        behind = read_png(known / f"{back['view']}.png")
+        front = read_png(_view_file(adir, f"edits/{edit}/known/rgb", lines[0]["anchor_view"]))
+        behind = read_png(_view_file(adir, f"edits/{edit}/known/rgb", back["view"]))
         box = crop_box([anchor[..., 3]])
         tops = [("full garment", _on_white(anchor)), ("removed region", _overlay(anchor, region)),
                 ("G' front", _on_white(front)), (f"G' {back['view']}", _on_white(behind))]
@@ -114,17 +119,17 @@ def contact_sheet(pair_asset_dir: str | Path, out: str | Path | None = None, edi
         text(draw, (4, y + 2), f"step {l['step']}: {l['view']} ({_angles(l['target_c2w_opencv'])}), from "
                                f"{l.get('anchor_view', '?')}; known {l.get('known_pixels', 0)} px"
                                + (f"; CVCS {cv:.4f}" if cv is not None else ""), 13)
-        target = read_png(root / l["target_rgb"])
-        anchor_rgba = read_png(root / l["anchor_rgb"])
-        warped_depth = read_exr_channel(root / l["warped_depth"], DEPTH_CHANNEL)
-        target_depth = read_exr_channel(root / l["target_depth"], DEPTH_CHANNEL)
+        target = read_png(adir.line_path(l, "target_rgb"))
+        anchor_rgba = read_png(adir.line_path(l, "anchor_rgb"))
+        warped_depth = read_exr_channel(adir.line_path(l, "warped_depth"), DEPTH_CHANNEL)
+        target_depth = read_exr_channel(adir.line_path(l, "target_depth"), DEPTH_CHANNEL)
         lo, hi = depth_range(warped_depth, target_depth)
         box = crop_box([target[..., 3], warped_depth])
         tiles = [
-            _on_white(read_png(root / l["warped_rgb"])),
-            read_png(root / l["known_mask"]),
+            _on_white(read_png(adir.line_path(l, "warped_rgb"))),
+            read_png(adir.line_path(l, "known_mask")),
             _depth_vis(warped_depth, lo, hi),
-            _on_white(anchor_rgba) if edit is None else _overlay(target, read_png(root / l["edit_mask"]) > 127),
+            _on_white(anchor_rgba) if edit is None else _overlay(target, read_png(adir.line_path(l, "edit_mask")) > 127),
             _on_white(target),
             _depth_vis(target_depth, lo, hi),
         ]
@@ -160,12 +165,13 @@ def edits_overview(pair_asset_dirs: list[str | Path], out: str | Path) -> Path:
         where = rec["region"].get("source", rec["region"].get("shape"))
         text(draw, (4, y + 2), f"{d.name} {eid}: {rec['kind']} ({where} {rec['region'].get('label', '')}), "
                                f"{100 * rec['visible_fraction']:.0f}% of the front", 13)
-        anchor = read_png(d.parent / lines[0]["anchor_rgb"])
-        known = d / "edits" / eid / "known" / "rgb"
-        region = read_png(d / "edits" / eid / "region" / f"{lines[0]['anchor_view']}.png") > 127
+        adir = PairAssetDir(d.parent, d.name)
+        anchor = read_png(adir.line_path(lines[0], "anchor_rgb"))
+        region = read_png(_view_file(adir, f"edits/{eid}/region", lines[0]["anchor_view"])) > 127
         back = _farthest_from_front(lines)
-        tiles = [_on_white(anchor), _overlay(anchor, region), _on_white(read_png(known / f"{lines[0]['anchor_view']}.png")),
-                 _on_white(read_png(known / f"{back['view']}.png"))]
+        tiles = [_on_white(anchor), _overlay(anchor, region),
+                 _on_white(read_png(_view_file(adir, f"edits/{eid}/known/rgb", lines[0]["anchor_view"]))),
+                 _on_white(read_png(_view_file(adir, f"edits/{eid}/known/rgb", back["view"])))]
         box = crop_box([anchor[..., 3]])
         for j, t in enumerate(tiles):
             sheet.paste(_tile(crop(t, box)), (j * (TILE + GAP), y + LABEL_H))

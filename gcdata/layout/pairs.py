@@ -43,6 +43,9 @@ from .render import BACKGROUND_DEPTH, DEPTH_CHANNEL, AssetDir
 class PairAssetDir(AssetFolder):
     """One asset's folder of a pairs dataset (complete when meta.json says so and pairs.jsonl exists)."""
 
+    ENTRIES = ("meta.json", "pairs.jsonl", "pointcloud.ply", "anchor", "step_*", "edits", "preview.png")
+    KEEP_ON_REWRITE = ("edits",)  # each edit's edit.json says whether it can be reused (gcdata.simulate.edit)
+
     def __init__(self, pairs_root: Path, asset_id: str):
         self.pairs_root = Path(pairs_root)
         super().__init__(self.pairs_root / asset_id)
@@ -96,6 +99,13 @@ class PairAssetDir(AssetFolder):
 
     def pairs(self) -> list[dict]:
         return read_jsonl(self.pairs_path)
+
+    def line_path(self, line: dict, key: str) -> Path:
+        """The file a ``pairs.jsonl`` line names under ``key``, confined to the pairs folder (else OutsideRootError
+        naming pairs.jsonl, the key and the path)."""
+        from ..paths import confine
+
+        return confine(self.pairs_root, line[key], f"{self.pairs_path}: {key}")
 
 
 class PairsDir:
