@@ -10,6 +10,7 @@ asset failed.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,6 +62,17 @@ class CommandLine:
         return parser
 
     def main(self, argv: list[str] | None = None) -> int:
+        """Run the command ``argv`` names; its exit status."""
+        try:
+            return self._main(argv)
+        except BrokenPipeError:
+            # the reader went away (`| head`): end quietly. The Python docs' recipe (library/signal.html, "Note on
+            # SIGPIPE"): point stdout at devnull so that the flush at exit does not raise again
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return 1
+
+    def _main(self, argv: list[str] | None) -> int:
         args = self.parser().parse_args(argv)
         c = self.commands[args.command]
         try:

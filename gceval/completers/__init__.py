@@ -34,13 +34,13 @@ from ..registry import Registry
 FAMILIES = ("classical", "oracle")
 IMAGE_COMPLETERS = Registry("image completer", "gceval.image_completers", {
     "classical": "gceval.completers.classical:ClassicalImageCompleter",
-    "oracle": "gceval.completers.oracle:GroundTruthImageCompleter"})
+    "oracle": "gceval.completers.oracle:GroundTruthImageCompleter"}, requires="complete_image")
 DEPTH_COMPLETERS = Registry("depth completer", "gceval.depth_completers", {
     "classical": "gceval.completers.classical:ClassicalDepthCompleter",
-    "oracle": "gceval.completers.oracle:GroundTruthDepthCompleter"})
+    "oracle": "gceval.completers.oracle:GroundTruthDepthCompleter"}, requires="complete_depth")
 DEPTH_ESTIMATORS = Registry("depth estimator", "gceval.depth_estimators", {
     "classical": "gceval.completers.classical:InflationDepthEstimator",
-    "oracle": "gceval.completers.oracle:GroundTruthDepthEstimator"})
+    "oracle": "gceval.completers.oracle:GroundTruthDepthEstimator"}, requires="estimate")
 
 
 @dataclass

@@ -34,7 +34,7 @@ BUILTINS = {
     "mirror": "gceval.methods.mirror:Mirror",
     "precomputed": "gceval.methods.precomputed:Precomputed",
 }
-METHODS = Registry("method", "gceval.methods", BUILTINS)
+METHODS = Registry("method", "gceval.methods", BUILTINS, requires="reconstruct")
 
 
 @dataclass
