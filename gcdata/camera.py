@@ -17,6 +17,7 @@ Renderer, simulator, pipeline and metrics all use this module, so their geometry
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,20 @@ class Intrinsics:
     cy: float
     width: int
     height: int
+
+    def __post_init__(self):
+        for name in ("fx", "fy"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"intrinsics {name} must be a positive finite number of pixels, got {v!r}")
+        for name in ("cx", "cy"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v)):
+                raise ValueError(f"intrinsics {name} must be a finite number of pixels, got {v!r}")
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, np.integer)) and v > 0):
+                raise ValueError(f"intrinsics {name} must be a positive whole number of pixels, got {v!r}")
 
     @classmethod
     def from_fov(cls, fov_x_deg: float, width: int, height: int | None = None) -> "Intrinsics":
@@ -78,7 +93,9 @@ class Camera:
     def __post_init__(self):
         c2w = np.asarray(self.c2w, dtype=np.float64)
         if c2w.shape != (4, 4) or not np.all(np.isfinite(c2w)):
-            raise ValueError("c2w must be a finite 4x4 matrix")
+            raise ValueError(f"c2w must be a finite 4x4 matrix, got shape {c2w.shape}" if c2w.shape != (4, 4)
+                             else "c2w must be a finite 4x4 matrix (it holds NaN or infinite values)")
+        check_rigid(c2w, "c2w")
         object.__setattr__(self, "c2w", c2w)
 
     @property
@@ -182,6 +199,24 @@ def transform_points(m: np.ndarray, points: np.ndarray) -> np.ndarray:
         if m.shape[0] == 4:
             out[..., i] += m[i, 3]
     return out
+
+
+RIGID_TOLERANCE = 1e-6  # |R^T R - I| and |det R - 1|: float64 poses written as JSON round-trip far closer
+
+
+def check_rigid(m: np.ndarray, name: str = "matrix") -> None:
+    """ValueError unless the 4x4 ``m`` is a rigid transform: a rotation (orthonormal, determinant +1: no scale,
+    shear or mirror) and a translation, bottom row (0, 0, 0, 1). Every camera is one (see :func:`invert_rigid`)."""
+    r = m[:3, :3]
+    if not np.allclose(m[3], (0.0, 0.0, 0.0, 1.0), rtol=0.0, atol=RIGID_TOLERANCE):
+        raise ValueError(f"{name} is not a rigid transform: bottom row {np.round(m[3], 6).tolist()}, not [0, 0, 0, 1]")
+    det = float(np.linalg.det(r))
+    if abs(det) < 1e-9:
+        raise ValueError(f"{name} is singular (its rotation block has determinant {det:.3g})")
+    err = float(np.abs(r.T @ r - np.eye(3)).max())
+    if err > RIGID_TOLERANCE or abs(det - 1.0) > RIGID_TOLERANCE:
+        raise ValueError(f"{name} is not a rigid transform: its 3x3 block is not a rotation (|R^T R - I| = {err:.3g}, "
+                         f"det = {det:.6g}; scale, shear or a mirror)")
 
 
 def invert_rigid(m: np.ndarray) -> np.ndarray:

@@ -64,7 +64,9 @@ class CommandLine:
     def main(self, argv: list[str] | None = None) -> int:
         """Run the command ``argv`` names; its exit status."""
         try:
-            return self._main(argv)
+            status = self._main(argv)
+            sys.stdout.flush()  # a reader that went away is noticed here, not in the flush at exit
+            return status
         except BrokenPipeError:
             # the reader went away (`| head`): end quietly. The Python docs' recipe (library/signal.html, "Note on
             # SIGPIPE"): point stdout at devnull so that the flush at exit does not raise again

@@ -245,11 +245,20 @@ def composite_over(rgba: np.ndarray, background: float | tuple | str = 1.0) -> n
     return a[..., :3] * a[..., 3:4] + bg * (1.0 - a[..., 3:4])
 
 
+def unit_float(a8: np.ndarray) -> np.ndarray:
+    """8-bit values -> float64 in [0, 1] (``a / 255``): the one decode of stored images for scoring, so that a
+    prediction and a ground truth holding the same bytes become the same floats (PSNR inf, LPIPS 0)."""
+    a8 = np.asarray(a8)
+    if a8.dtype != np.uint8:
+        raise ValueError(f"expected 8-bit image values, got dtype {a8.dtype}")
+    return a8.astype(np.float64) / 255.0
+
+
 def read_rgb_float(path: str | os.PathLike, background: float | tuple = 1.0, with_alpha: bool = False):
     """Read an 8-bit image as float RGB in [0, 1] (sRGB values as stored), alpha composited over ``background``.
 
     With ``with_alpha`` also return the alpha channel (ones where the file has none)."""
-    a = read_png(path).astype(np.float64) / 255.0
+    a = unit_float(read_png(path))
     if a.ndim == 2:
         a = np.repeat(a[..., None], 3, axis=2)
     alpha = np.ones(a.shape[:2])

@@ -57,18 +57,18 @@ def splits_document(asset_ids: list[str], cfg: SplitConfig) -> dict:
 
 def read_splits(path: str | Path) -> dict[str, list[str]]:
     """{split name: asset ids} from a splits.json (or the folder holding one), checked."""
-    from .layout import read_json
+    from .layout import check_fields, read_json
 
     path = Path(path)
     if path.is_dir():
         path = path / SPLITS_FILE
     if not path.is_file():
         raise LayoutError(f"{path}: file not found (write one with `gcdata split DATASET`)")
-    doc = read_json(path)
-    splits = doc.get("splits") if isinstance(doc, dict) else None
-    if doc.get("schema") != SCHEMA or not isinstance(splits, dict) or \
-            not all(isinstance(splits.get(n), list) for n in SPLIT_NAMES):
-        raise LayoutError(f"{path}: not a splits file ({SCHEMA} with train, val and test lists)")
+    doc = check_fields(read_json(path), {"schema": "string", **{f"splits.{n}": "list[string]" for n in SPLIT_NAMES}},
+                       f"{path} (a {SCHEMA} splits file)")
+    if doc["schema"] != SCHEMA:
+        raise LayoutError(f"{path}: key 'schema': expected {SCHEMA!r}, got {doc['schema']!r}")
+    splits = doc["splits"]
     seen: dict[str, str] = {}
     for name in SPLIT_NAMES:
         for aid in splits[name]:

@@ -21,7 +21,7 @@ class CLIError(GcdataError):
 
 def _jsonable(x):
     if isinstance(x, float) and not math.isfinite(x):
-        return str(x)  # 'inf' (identical images): JSON has no infinity
+        return None  # PSNR inf (identical images): JSON has no infinity; null, as in summary.json
     if isinstance(x, dict):
         return {k: _jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -36,7 +36,7 @@ def _image_metrics_args(p) -> None:
     p.add_argument("--mask", help="PNG mask (white = evaluated; alpha channel if RGBA)")
     p.add_argument("--background", choices=["white", "black"], default="white",
                    help="colour transparent pixels are composited over (default white)")
-    p.add_argument("--json", action="store_true", help="print a JSON object")
+    p.add_argument("--json", action="store_true", help="print a JSON object (PSNR of identical images: null)")
 
 
 @cli.command("image-metrics", "PSNR, SSIM and LPIPS of two images (PNG, or .npy float (H,W,3) in [0,1])",

@@ -27,7 +27,7 @@ from gcdata.errors import GcdataError, LayoutError
 from gcdata.exchange import load_asset, load_point_cloud
 from gcdata.exchange.ply import write_colored_mesh, write_point_cloud
 from gcdata.imageio import composite_over as composite  # the one compositing rule; sheet.py and tests use it here
-from gcdata.imageio import sweep_temp_files, to_uint8, write_png
+from gcdata.imageio import sweep_temp_files, to_uint8, unit_float, write_png
 from gcdata.layout import write_json
 from gcdata.layout.render import AssetDir, encode_rgba
 from gcdata.seeding import asset_rng, asset_seed
@@ -142,6 +142,14 @@ def check_images(images, cameras) -> list[np.ndarray]:
     return out
 
 
+def recorded_path(path: Path, root: Path) -> str:
+    """How a results file names ``path``: relative to ``root`` (the asset's results folder) when inside it, else
+    absolute, resolved -- never as spelled on the command line, so the bytes do not depend on the working
+    directory (docs/results.md)."""
+    path, root = Path(path).resolve(), Path(root).resolve()
+    return path.relative_to(root).as_posix() if path.is_relative_to(root) else path.as_posix()
+
+
 def _finite(x):
     return x if np.isfinite(x) else None  # PSNR of identical images is inf: JSON has none
 
@@ -190,7 +198,7 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
                 return fn(*args)
         except MethodError:
             raise
-        except Exception as e:  # whatever the method raised is this asset's failure
+        except (Exception, SystemExit) as e:  # whatever the method raised (or sys.exit) is this asset's failure
             (out.root / "method_error.txt").write_text(traceback.format_exc())
             raise MethodError(f"{gt.asset_id}: method {method_name!r} {what} raised {type(e).__name__}: "
                               f"{' '.join(str(e).split())[:300]} (traceback in {out.root / 'method_error.txt'})") from None
@@ -213,11 +221,14 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
     elif rec.mesh_file is not None:
         mesh_file = Path(rec.mesh_file)
     else:  # a point-only method: meshed here, the same way as the reference pipeline
-        from .meshing import poisson_mesh
+        from .meshing import MeshingError, poisson_mesh
 
         o = cfg.options
-        m = poisson_mesh(rec.points, rec.normals, rec.colors, o.poisson_depth, o.poisson_iters, o.trim_distance,
-                         o.density_trim, o.min_component_fraction)
+        try:
+            m = poisson_mesh(rec.points, rec.normals, rec.colors, o.poisson_depth, o.poisson_iters, o.trim_distance,
+                             o.density_trim, o.min_component_fraction)
+        except MeshingError as e:
+            raise MethodError(f"{gt.asset_id}: method {method_name!r}: its point cloud cannot be meshed: {e}") from None
         write_colored_mesh(out.mesh_path, m.vertices, m.faces, m.colors)
         mesh_file, meshed_by = out.mesh_path, "evaluator (Screened Poisson)"
     nvs8 = {}
@@ -227,7 +238,8 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
             write_png(out.nvs_path(v.name), nvs8[v.name])
     write_json(out.method_path, {"method": method_name, "info": rec.info, "describe": method.describe(),
                                  "uses_ground_truth": bool(getattr(method, "uses_ground_truth", False)),
-                                 "synthesizes": synthesized, "mesh": str(mesh_file), "meshed_by": meshed_by})
+                                 "synthesizes": synthesized, "mesh": recorded_path(mesh_file, out.root),
+                                 "meshed_by": meshed_by})
 
     # -- scoring, from the files ---------------------------------------------------------------------------------
     from gcdata.render.scene import SceneRenderer
@@ -241,8 +253,10 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
     bg = proto.background
 
     def score(pred_rgba8: np.ndarray, view) -> tuple[dict, np.ndarray]:
-        pred = composite(pred_rgba8.astype(np.float64) / 255.0, bg)
-        r = image_metrics(pred, composite(gt.read_rgba(view.files), bg), background=bg, lpips_model=lpips)
+        # both sides from their 8-bit values through one decode: the same bytes give the same floats (PSNR inf)
+        pred = composite(unit_float(pred_rgba8), bg)
+        r = image_metrics(pred, composite(unit_float(gt.read_rgba8(view.files)), bg), background=bg,
+                          lpips_model=lpips)
         return {k: _finite(float(r[k])) for k in IMAGE_METRICS}, pred
 
     # the renders are scored as the 8-bit images written (PNG is lossless: the same values as reading them back);

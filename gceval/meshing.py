@@ -12,7 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcdata.errors import GcdataError
+
 from .methods import ColoredMesh
+
+NORMAL_NEIGHBOURS = 10  # points whose plane fit gives a normal where none are given
+
+
+class MeshingError(GcdataError):
+    """A point cloud Screened Poisson cannot turn into a surface (too few points, no usable normals, nothing left)."""
 
 
 def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndarray | None, depth: int = 9,
@@ -21,11 +29,19 @@ def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndar
     """Screened Poisson (octree ``depth``, ``iters`` solver iterations per level) of oriented, coloured points;
     vertices farther than ``trim_distance`` median point spacings from every point removed (0: off), and the lowest
     ``density_trim`` fraction of Poisson's density; components with fewer faces than ``min_component_fraction`` of
-    the largest removed. Normals are estimated (10 neighbours) where not given."""
+    the largest removed. Normals are estimated (10 neighbours) where not given. MeshingError (one line) when no
+    surface can be made: fewer than 10 points, normals all zero, or nothing left after trimming."""
     import pymeshlab
     from scipy.spatial import cKDTree
 
     points = np.asarray(points, np.float64)
+    if len(points) < NORMAL_NEIGHBOURS:
+        raise MeshingError(f"{len(points)} point(s): Screened Poisson needs at least {NORMAL_NEIGHBOURS} to mesh")
+    if normals is not None:
+        length = np.linalg.norm(np.asarray(normals, np.float64), axis=1)
+        if not np.any(length > 1e-12):
+            raise MeshingError(f"every one of the {len(points)} point normals is zero (give unit normals, or none to "
+                               "have them estimated)")
     ms = pymeshlab.MeshSet()
     kw = {"vertex_matrix": points}
     if normals is not None:
@@ -57,6 +73,9 @@ def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndar
     if min_component_fraction > 0 and len(f):
         label, sizes = _components(f, len(v))
         f = f[sizes[label[f[:, 0]]] >= min_component_fraction * sizes.max()]
+    if not len(f):
+        raise MeshingError(f"Screened Poisson (depth {depth}) made no surface from the {len(points)} points"
+                           + (" that trimming kept" if len(v) else ""))
     used = np.unique(f)
     remap = np.full(len(v), -1, np.int64)
     remap[used] = np.arange(len(used))

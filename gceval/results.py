@@ -27,6 +27,8 @@ from gcdata.layout import AssetFolder, read_json, write_json
 class ResultAssetDir(AssetFolder):
     """One asset's results (finished when ``metrics.json`` says complete)."""
 
+    COMPLETE_FIELDS = {"reconstruction": "object", "nvs": "object", "settings_fingerprint": "string"}
+
     @property
     def meta_path(self) -> Path:
         return self.root / "metrics.json"

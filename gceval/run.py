@@ -86,11 +86,16 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
         render = RenderDir(root)
         render.check()
         ids = []
-        complete = render.complete_assets()
-        failed = {}
+        complete, failed = [], {}
+        for a in render.asset_dirs():  # a damaged marker is named, not skipped in silence
+            try:
+                if a.meta().get("status") == "complete":
+                    complete.append(a)
+            except LayoutError as e:
+                failed[a.asset_id] = f"ground truth damaged: {e}"
         if test is not None:
             have = {a.asset_id for a in complete}
-            failed = {aid: f"in the test split of {splits} but not a complete asset of {root}"
+            failed = {aid: failed.get(aid, f"in the test split of {splits} but not a complete asset of {root}")
                       for aid in sorted(test - have)}
             complete = [a for a in complete if a.asset_id in test]
         for a in complete:
@@ -101,7 +106,9 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
                                   f"--spp ... to match)")
             ids.append(a.asset_id)
         if not ids:
-            raise LayoutError(f"{root}: no complete asset to evaluate")
+            first = next(iter(failed.values()), None)
+            raise LayoutError(f"{root}: no complete asset to evaluate" + (f" (first of {len(failed)} failed: {first})"
+                                                                         if first else ""))
         return root, ids, failed
     if cfg.assets:
         assets = Path(cfg.assets)
@@ -121,6 +128,7 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
 
 class EvalTask(Task):
     verb = "evaluated"
+    isolated = True  # the method may be anyone's plug-in: its crash or os._exit fails its asset, not the run
 
     def __init__(self, cfg: EvalConfig, gt_root: Path, run: RunDir):
         self.cfg, self.gt_root, self.run_dir = cfg, Path(gt_root), run
@@ -238,11 +246,23 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
     }
 
 
+def with_resolved_paths(cfg: EvalConfig) -> EvalConfig:
+    """A copy of ``cfg`` whose method options name folders by absolute path (``options.pred``): what a run records
+    (summary.json, the settings fingerprint, method.json) is then the same from every working directory."""
+    import copy
+
+    cfg = copy.deepcopy(cfg)
+    if cfg.options.pred:
+        cfg.options.pred = Path(cfg.options.pred).resolve().as_posix()
+    return cfg
+
+
 def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary, dict]:
     """Evaluate ``cfg.method`` under the protocol; returns the batch summary and the written summary.json."""
     from gcdata.render.variant import choose_variant
 
     t0 = time.perf_counter()
+    cfg = with_resolved_paths(cfg)
     method = METHODS.build(cfg.method, cfg.options)  # a bad name, spec or option fails here, before any work
     choose_variant()
     ensure_dir(cfg.out)

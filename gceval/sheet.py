@@ -56,9 +56,10 @@ def contact_sheet(run_dir: str | Path, gt_root: str | Path, out: str | Path | No
         m = summary["assets"][aid]
         y = b * block_h
         r, n = m["reconstruction"], m["nvs"]
-        draw.text((4, y + 2), f"{summary['method']['name']} / {aid}: recon PSNR {r['psnr']:.2f} SSIM {r['ssim']:.3f} "
-                              f"LPIPS {r['lpips']:.3f} Chamfer {r['chamfer']:.4f} | NVS ({n['source']}) PSNR "
-                              f"{n['psnr']:.2f} CVCS {(n['cvcs'] or 0):.4f}", fill="black")
+        f = lambda x, d: "-" if x is None else f"{x:.{d}f}"  # PSNR null: identical images (inf); CVCS null: none
+        draw.text((4, y + 2), f"{summary['method']['name']} / {aid}: recon PSNR {f(r['psnr'], 2)} SSIM "
+                              f"{f(r['ssim'], 3)} LPIPS {f(r['lpips'], 3)} Chamfer {f(r['chamfer'], 4)} | NVS "
+                              f"({n['source']}) PSNR {f(n['psnr'], 2)} CVCS {f(n['cvcs'], 4)}", fill="black")
         rows = [("ground truth", [gt.read_rgba(v.files) for v in e12]),
                 ("reconstruction", [read_png(res.render_path(v.name)) for v in e12])]
         nvs_src = res.nvs_path if n["source"] == "synthesized" else res.render_path

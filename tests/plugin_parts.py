@@ -68,3 +68,28 @@ class Hangs(_Bad):
     def reconstruct(self, inp):
         while True:
             time.sleep(0.05)
+
+
+class CopiesTruth(Ellipsoid):
+    """Synthesizes the ground truth's own eval6 images (read from its render folder): must score PSNR inf (null)."""
+
+    uses_ground_truth = True
+    synthesizes = True
+
+    def synthesize(self, inp, cameras):
+        gt = inp.ground_truth.asset_dir
+        views = sorted((v for v in gt.views() if v.trajectory == "eval6"), key=lambda v: v.index)
+        return [gt.read_rgba(v.files) for v in views]
+
+
+class Hostile(_Bad):
+    """A method that misbehaves by asset: exits (``*_exits``), segfaults (``*_segv``), or returns one point."""
+
+    def reconstruct(self, inp):
+        if inp.asset_id.endswith("exits"):
+            raise SystemExit(4)
+        if inp.asset_id.endswith("segv"):
+            import ctypes
+
+            ctypes.string_at(0)  # reads address 0: SIGSEGV
+        return Reconstruction(points=np.zeros((1, 3)), colors=np.full((1, 3), 0.5))

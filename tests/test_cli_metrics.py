@@ -33,7 +33,7 @@ def test_image_metrics_identical_and_mask(imgs, capsys):
     assert main(["image-metrics", str(imgs / "a.png"), str(imgs / "a.png"), "--mask", str(imgs / "m.png"),
                  "--background", "black", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["psnr"] == "inf" and out["lpips"] == 0.0
+    assert out["psnr"] is None and out["lpips"] == 0.0  # inf: null in JSON (docs/results.md)
     assert out["options"]["region"] == "mask" and out["options"]["mask_pixels"] == 400
 
 

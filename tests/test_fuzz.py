@@ -410,6 +410,31 @@ def case_ply_nan(tmp):
     return fails(tmp / "p/n.ply", "NaN")
 
 
+def _ply_text(xyz, rgb=None, rgb_type="uchar", faces=None) -> str:
+    """An ASCII PLY with float x, y, z and optional red, green, blue of ``rgb_type`` (and triangles)."""
+    head = ["ply", "format ascii 1.0", f"element vertex {len(xyz)}", "property float x", "property float y",
+            "property float z"]
+    if rgb is not None:
+        head += [f"property {rgb_type} {c}" for c in ("red", "green", "blue")]
+    if faces is not None:
+        head += [f"element face {len(faces)}", "property list uchar int vertex_indices"]
+    fmt = (lambda c: f"{int(c)}") if rgb_type == "uchar" else (lambda c: f"{c:.9g}")
+    rows = [" ".join([f"{x:.9g}" for x in p] + ([fmt(c) for c in rgb[i]] if rgb is not None else []))
+            for i, p in enumerate(xyz)]
+    rows += [f"3 {a} {b} {c}" for a, b, c in (faces if faces is not None else [])]
+    return "\n".join(head + ["end_header"] + rows) + "\n"
+
+
+def case_ply_float_colours_like_uchar(tmp):
+    """A mesh whose vertex colours are floats in [0, 1] renders like its uchar twin (k / 255 and k)."""
+    v, f, _ = _grid()
+    k = np.tile([200, 120, 40], (len(v), 1))
+    (tmp / "p").mkdir()
+    (tmp / "p/float.ply").write_text(_ply_text(v, k / 255.0, "float", f))
+    (tmp / "p/uchar.ply").write_text(_ply_text(v, k, "uchar", f))
+    return like_twin(tmp / "p/float.ply", tmp / "p/uchar.ply")
+
+
 # -- USD -----------------------------------------------------------------------------------------------------------
 def _usda(tmp, name, up="Y", mpu=1.0, texture=None) -> Path:
     from pxr import Sdf, Usd, UsdGeom, UsdShade
@@ -616,3 +641,305 @@ def test_files_follow_the_umask(tmp_path):
         for f in ("a.png", "b.exr"):
             assert (d / f).stat().st_mode & 0o777 == mode, (umask, f, oct((d / f).stat().st_mode))
     print("[fuzz] umask 022/002/077 -> files 644/664/600")
+
+
+# -- damaged metadata (issue 24, item 9) and camera matrices (item 17): one line naming the file and the key -------
+def _edit_json(p: Path, edit) -> Path:
+    p.write_text(json.dumps(edit(json.loads(p.read_text()))))
+    return p
+
+
+def _edit_view(key: str, edit):
+    """Damage the first view of cameras.json: ``edit(view)`` changes it in place."""
+    def damage(a: Path) -> Path:
+        def one(d):
+            edit(d["views"][0])
+            return d
+        return _edit_json(a / "cameras.json", one)
+    return damage
+
+
+def _set_c2w(transform):
+    def edit(v):
+        m = np.array(v["c2w_opencv"])
+        v["c2w_opencv"] = transform(m).tolist()
+    return edit
+
+
+def _drop(key):
+    return lambda d: {k: v for k, v in d.items() if k != key}
+
+
+METADATA_DAMAGE = {
+    "meta_list": (lambda a: _write(a / "meta.json", b"[1, 2]"), "expected a JSON object, got a list"),
+    "meta_no_seeding": (lambda a: _edit_json(a / "meta.json", _drop("seeding")), "key 'seeding.asset_key' is missing"),
+    "meta_no_source": (lambda a: _edit_json(a / "meta.json", _drop("source")), "key 'source' is missing"),
+    "meta_settings_list": (lambda a: _edit_json(a / "meta.json", lambda d: {**d, "settings": [1]}),
+                           "key 'settings': expected an object, got a list"),
+    "cameras_views_string": (lambda a: _edit_json(a / "cameras.json", lambda d: {**d, "views": "zigzag_000"}),
+                             "key 'views': expected a list of objects, got the string 'zigzag_000'"),
+    "cameras_fx_nan": (_edit_view("fx", lambda v: v["intrinsics"].update(fx=float("nan"))),
+                       "intrinsics fx must be a positive finite number of pixels, got nan"),
+    "cameras_fx_zero": (_edit_view("fx", lambda v: v["intrinsics"].update(fx=0)),
+                        "intrinsics fx must be a positive finite number of pixels, got 0"),
+    "cameras_singular": (_edit_view("c2w", _set_c2w(lambda m: np.vstack([np.zeros((3, 4)), m[3:]]))), "singular"),
+    "cameras_scaled": (_edit_view("c2w", _set_c2w(lambda m: m @ np.diag([2.0, 2.0, 2.0, 1.0]))),
+                       "not a rigid transform"),
+    "cameras_mirrored": (_edit_view("c2w", _set_c2w(lambda m: m @ np.diag([-1.0, 1.0, 1.0, 1.0]))), "det = -1"),
+    "cameras_sheared": (_edit_view("c2w", _set_c2w(lambda m: m @ np.array(
+        [[1, 0.3, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]]))), "not a rigid transform"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(METADATA_DAMAGE))
+def test_damaged_metadata_at_the_cli(tiny, tmp_path, name, capsys):
+    """`gcdata simulate` on a render with one damaged file: that asset fails with one line naming the file and the
+    key (or the matrix's fault), exit 1, no traceback."""
+    from gcdata.cli import main
+
+    damage, reason = METADATA_DAMAGE[name]
+    shutil.copytree(tiny / "render", tmp_path / "render")
+    target = damage(tmp_path / "render" / "sheet")
+    rc = main(["simulate", str(tmp_path / "render"), str(tmp_path / "pairs"), "--quiet"])
+    out, err = capsys.readouterr()
+    line = next((l for l in out.splitlines() if "FAILED sheet" in l), "")
+    assert rc == 1 and str(target) in line and reason in line, out + err
+    assert "Traceback" not in out + err
+    print(f"[fuzz] damaged {name}: {line.strip()}")
+
+
+def _splits_doc(**splits):
+    from gcdata.splits import SCHEMA
+
+    return {"schema": SCHEMA, "splits": {"train": [], "val": [], "test": [], **splits}}
+
+
+@pytest.mark.parametrize("name, doc, reason", [
+    ("list", [["sheet"]], "expected a JSON object, got a list"),
+    ("non_string_entry", _splits_doc(train=["sheet", 3]), "key 'splits.train': item 1 is int 3, expected a string"),
+    ("dict_entry", _splits_doc(test=[{"id": "sheet"}]), "key 'splits.test': item 0 is an object, expected a string"),
+    ("no_val", {"schema": "gcdata-splits/1", "splits": {"train": [], "test": []}}, "key 'splits.val' is missing"),
+    ("other_schema", {**_splits_doc(), "schema": "x/2"}, "key 'schema': expected 'gcdata-splits/1'"),
+])
+def test_damaged_splits_at_the_cli(tiny, tmp_path, capsys, name, doc, reason):
+    from gcdata.cli import main
+
+    shutil.copytree(tiny / "render", tmp_path / "render")
+    (tmp_path / "render" / "splits.json").write_text(json.dumps(doc))
+    assert main(["split", str(tmp_path / "render")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(tmp_path / "render" / "splits.json") in err and reason in err, err
+    print(f"[fuzz] splits.json {name}: {err}")
+
+
+def test_index_line_without_task(tiny, tmp_path):
+    from gcdata.dataset import PairDataset
+    from gcdata.errors import LayoutError
+
+    shutil.copytree(tiny / "pairs", tmp_path / "pairs")
+    index = tmp_path / "pairs" / "index.jsonl"
+    lines = index.read_text().splitlines()
+    broken = {k: v for k, v in json.loads(lines[1]).items() if k != "task"}
+    index.write_text("\n".join([lines[0], json.dumps(broken)] + lines[2:]) + "\n")
+    with pytest.raises(LayoutError) as e:
+        PairDataset(tmp_path / "pairs")
+    assert str(e.value) == f"{index}: line 2: key 'task' is missing", e.value
+    print(f"[fuzz] index line without task: {e.value}")
+
+
+def test_cameras_refuse_singular_and_non_rigid():
+    """The camera model itself refuses what no camera is (any code path that builds one)."""
+    from gcdata.camera import Camera, Intrinsics, orbit_camera
+
+    good = orbit_camera(Intrinsics.from_fov(40, 32), 30.0, 10.0, 2.0)
+    for m, reason in ((np.diag([1.0, 1.0, 1.0, 0.0]), "bottom row"), (np.diag([0.0, 0.0, 0.0, 1.0]), "singular"),
+                      (good.c2w @ np.diag([1.0, 1.0, 1.001, 1.0]), "not a rotation")):
+        with pytest.raises(ValueError, match=reason):
+            Camera(good.intrinsics, m)
+    for bad in ({"fx": -1.0}, {"cy": float("inf")}, {"width": 0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            Intrinsics(**{**good.intrinsics.to_dict(), **bad})
+    print("[fuzz] cameras: singular, scaled, mirrored, sheared c2w and bad intrinsics refused by the camera model")
+
+
+# -- plug-ins (item 10): one line naming the spec and the cause, before any work -------------------------------------
+PLUGIN_MODULES = {
+    "fz_raises": "raise RuntimeError('weights missing at import')\n",
+    "fz_syntax": "def f(:\n",
+    "fz_exits": "import sys\nsys.exit(3)\n",
+    "fz_parts": ("from gceval.methods import Method\nfrom gceval.completers import ImageCompleter\n"
+                 "class CtorRaises(Method):\n    def __init__(self, options=None):\n"
+                 "        raise RuntimeError('no GPU')\n    def reconstruct(self, inp):\n        pass\n"
+                 "class CtorExits(CtorRaises):\n    def __init__(self, options=None):\n        raise SystemExit(5)\n"
+                 "class CompleterCtorRaises(ImageCompleter):\n    def __init__(self, options=None):\n"
+                 "        raise OSError('checkpoint.pt not found')\n    def complete_image(self, step):\n        pass\n"
+                 "NOT_A_CLASS = 3\n"),
+}
+PLUGIN_CASES = [
+    (["--method", "fz_raises:M"], "importing 'fz_raises' failed (RuntimeError: weights missing at import)"),
+    (["--method", "fz_syntax:M"], "importing 'fz_syntax' failed (SyntaxError in"),
+    (["--method", "fz_exits:M"], "importing 'fz_exits' failed (it called sys.exit(3))"),
+    (["--method", ":"], "method ':': not a module:Class spec"),
+    (["--method", ".rel:X"], "method '.rel:X': not a module:Class spec"),
+    (["--method", "fz_parts:"], "not a module:Class spec"),
+    (["--method", "no_such_module_fz:X"], "cannot import 'no_such_module_fz'"),
+    (["--method", "fz_parts:Missing"], "'fz_parts' has no 'Missing'"),
+    (["--method", "fz_parts:NOT_A_CLASS"], "fz_parts:NOT_A_CLASS is a int, not a class"),
+    (["--method", "builtins:object"], "builtins:object has no reconstruct() method"),
+    (["--method", "gceval.methods:Method"], "gceval.methods:Method is abstract (it does not implement reconstruct)"),
+    (["--method", "fz_parts:CtorRaises"], "constructing fz_parts:CtorRaises raised RuntimeError: no GPU"),
+    (["--method", "fz_parts:CtorExits"], "constructing fz_parts:CtorExits raised it called sys.exit(5)"),
+    (["--method", "ours", "--image-completer", "fz_parts:CompleterCtorRaises"],
+     "image completer 'fz_parts:CompleterCtorRaises': constructing fz_parts:CompleterCtorRaises raised OSError"),
+    (["--method", "ours", "--image-completer", "fz_raises:M"], "image completer 'fz_raises:M': importing 'fz_raises'"),
+    (["--method", "ours", "--depth-completer", "builtins:object"], "has no complete_depth() method"),
+    (["--method", "ours", "--depth-estimator", "gceval.completers:DepthEstimator"],
+     "depth estimator 'gceval.completers:DepthEstimator': gceval.completers:DepthEstimator is abstract"),
+    (["--method", "ours", "--depth-estimator", ".x:Y"], "depth estimator '.x:Y': not a module:Class spec"),
+]
+
+
+@pytest.mark.parametrize("i", range(len(PLUGIN_CASES)))
+def test_bad_plugins_at_the_cli(tmp_path, monkeypatch, capsys, i):
+    from gceval.cli import main
+
+    for name, code in PLUGIN_MODULES.items():
+        (tmp_path / f"{name}.py").write_text(code)
+        sys.modules.pop(name, None)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    args, reason = PLUGIN_CASES[i]
+    assert main(["run", *args, "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    out, err = capsys.readouterr()
+    assert len(err.strip().splitlines()) == 1 and reason in err and "Traceback" not in out + err, err
+    assert not (tmp_path / "out" / "ground_truth").exists()  # refused before any work
+    print(f"[fuzz] plug-in {' '.join(args)}: {err.strip()}")
+
+
+# -- methods that exit, crash or give what cannot be meshed; identical images (items 10, 12, 16) --------------------
+EVAL_SMALL = ["--resolution", "32", "--spp", "1", "--albedo-samples", "1", "--chamfer-samples", "500",
+              "--poisson-depth", "5", "--random-views", "0", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def eval_root(tmp_path_factory):
+    """One garment's protocol ground truth at 32 px (rendered by a first `gceval run`), to run hostile methods on."""
+    from gceval.cli import main
+
+    root = tmp_path_factory.mktemp("eval")
+    write_obj(root / "assets" / "sheet")
+    assert main(["run", "--method", "plugin_parts:Ellipsoid", "--assets", str(root / "assets"), "--out",
+                 str(root / "out"), *EVAL_SMALL]) == 0
+    return root
+
+
+def test_hostile_method_fails_its_assets_with_workers_1(eval_root, capsys):
+    """`--workers 1` contains a method's sys.exit and segfault as `--workers 2` does: each asset fails by name (the
+    run goes on to the next), summary.json is written, exit 1. A point cloud Poisson cannot mesh is named too."""
+    from gceval.cli import main
+
+    for name in ("a_exits", "b_segv", "c_one_point"):
+        write_obj(eval_root / "hostile" / name)
+    rc = main(["run", "--method", "plugin_parts:Hostile", "--workers", "1", "--assets", str(eval_root / "hostile"),
+               "--out", str(eval_root / "out"), *EVAL_SMALL])
+    out, err = capsys.readouterr()
+    failed = json.loads((eval_root / "out" / "Hostile" / "summary.json").read_text())["failed"]
+    assert rc == 1 and "3 failed" in out and "Traceback" not in out, out + err
+    for asset, reason in (("a_exits", "a_exits: method 'Hostile' reconstruct raised SystemExit: 4"),
+                          ("b_segv", "b_segv: worker process died (killed by SIGSEGV) while working on this asset"),
+                          ("c_one_point", "c_one_point: method 'Hostile': its point cloud cannot be meshed: 1 "
+                                          "point(s): Screened Poisson needs at least 10 to mesh")):
+        assert reason in failed[asset] and "\n" not in failed[asset], failed
+        print(f"[fuzz] method {asset}: {failed[asset]}")
+
+
+def test_poisson_refuses_what_it_cannot_mesh():
+    from gceval.meshing import MeshingError, poisson_mesh
+
+    pts = np.random.default_rng(0).normal(size=(200, 3)) * 0.2
+    for points, normals, reason in ((pts[:1], None, r"1 point\(s\)"), (pts, np.zeros_like(pts), "normals is zero")):
+        with pytest.raises(MeshingError, match=reason) as e:
+            poisson_mesh(points, normals, None, depth=5)
+        print(f"[fuzz] poisson: {e.value}")
+
+
+def test_identical_images_score_psnr_null(eval_root):
+    """A method whose novel views are the ground truth's own bytes scores PSNR inf (null), SSIM 1, LPIPS 0 on every
+    view: both sides are decoded from their 8-bit values by one function."""
+    from gceval.cli import main
+
+    assert main(["run", "--method", "plugin_parts:CopiesTruth", "--assets", str(eval_root / "assets"), "--out",
+                 str(eval_root / "out"), *EVAL_SMALL]) == 0
+    nvs = json.loads((eval_root / "out" / "CopiesTruth" / "summary.json").read_text())["assets"]["sheet"]["nvs"]
+    assert nvs["psnr"] is None and all(v["psnr"] is None for v in nvs["per_view"].values()), nvs
+    assert nvs["ssim"] == 1.0 and nvs["lpips"] < 1e-9, nvs
+    print(f"[fuzz] identical novel views: PSNR {nvs['psnr']}, SSIM {nvs['ssim']}, LPIPS {nvs['lpips']}")
+
+
+def test_method_json_is_the_same_from_two_working_directories(eval_root, tmp_path, monkeypatch):
+    """The same precomputed run started from two working directories, with --pred and --out spelled relative to
+    each, writes the same method.json and metrics.json bytes (timings aside) and the same summary."""
+    from gceval.cli import main
+
+    def run(cwd: Path, up: str, *extra) -> dict:
+        cwd.mkdir(parents=True, exist_ok=True)
+        monkeypatch.chdir(cwd)
+        assert main(["run", "--method", "precomputed", "--pred", f"{up}out/Ellipsoid", "--assets",
+                     str(eval_root / "assets"), "--out", f"{up}out", *EVAL_SMALL, *extra]) == 0
+        a = eval_root / "out" / "precomputed-Ellipsoid"
+        metrics = json.loads((a / "sheet" / "metrics.json").read_text())
+        summary = json.loads((a / "summary.json").read_text())
+        metrics.pop("timings")
+        summary["assets"]["sheet"].pop("timings")
+        return {"method.json": (a / "sheet" / "method.json").read_bytes(), "metrics": metrics, "summary": summary}
+
+    first = run(eval_root / "a", "../")
+    second = run(eval_root / "b" / "c", "../../", "--force")
+    assert first == second
+    recorded = json.loads(first["method.json"])["mesh"]
+    assert recorded == (eval_root / "out" / "Ellipsoid" / "sheet" / "mesh.ply").resolve().as_posix(), recorded
+    assert json.loads((eval_root / "out" / "Ellipsoid" / "sheet" / "method.json").read_text())["mesh"] == "mesh.ply"
+    print(f"[fuzz] method.json from two working directories: same bytes; mesh recorded as {recorded}")
+
+
+# -- pipes (item 12) -------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("cli, args", [("gceval.cli", "methods"), ("gcdata.cli", "config render"),
+                                       ("gceval.cli", "run --help")])
+def test_output_into_a_closed_pipe_ends_quietly(tmp_path, cli, args):
+    err = tmp_path / "err.txt"
+    r = subprocess.run(["sh", "-c", f"'{sys.executable}' -m {cli} {args} 2>'{err}' | head -n 0"], cwd=ROOT)
+    assert r.returncode == 0 and err.read_text() == "", err.read_text()
+    print(f"[fuzz] {cli.split('.')[0]} {args} | head -n 0: nothing on stderr")
+
+
+# -- PLY point clouds: ASCII like binary, the colour type decides (items 13, 14) -----------------------------------
+
+
+def test_ascii_point_clouds_and_colour_types(tiny, tmp_path, capsys):
+    """The simulator's cloud written as ASCII PLY reads like the binary file (points, colours, normals) through the
+    one PLY point reader (`precomputed` and `gceval chamfer`), and gives the same Chamfer at the CLI; float colours
+    are taken as they are, uchar colours / 255; float colours outside [0, 1] are refused naming the file."""
+    from gcdata.errors import AssetError
+    from gcdata.exchange import load_point_cloud
+    from gcdata.exchange.ply import read_point_cloud_attributes
+    from gceval.cli import main
+
+    binary = tiny / "pairs" / "sheet" / "pointcloud.ply"
+    ref = read_point_cloud_attributes(binary)
+    k = np.rint(ref["rgb"] * 255)
+    (tmp_path / "ascii.ply").write_text(_ply_text(ref["xyz"], k, "uchar"))
+    (tmp_path / "float.ply").write_text(_ply_text(ref["xyz"], ref["rgb"], "float"))
+    for name in ("ascii.ply", "float.ply"):
+        got = read_point_cloud_attributes(tmp_path / name)
+        assert np.allclose(got["xyz"], ref["xyz"], atol=1e-6) and np.allclose(got["rgb"], ref["rgb"], atol=1e-7), name
+        assert np.array_equal(load_point_cloud(tmp_path / name), got["xyz"])
+    out = {}
+    for name, path in (("binary", binary), ("ascii", tmp_path / "ascii.ply")):
+        assert main(["chamfer", str(path), str(tiny / "render" / "sheet"), "--samples", "2000", "--json"]) == 0
+        out[name] = json.loads(capsys.readouterr().out)["chamfer"]
+    assert abs(out["binary"] - out["ascii"]) < 1e-6, out
+    (tmp_path / "bright.ply").write_text(_ply_text(ref["xyz"][:5], k[:5], "float"))  # 8-bit values stored as float
+    with pytest.raises(AssetError, match="float vertex colours must lie in") as e:
+        read_point_cloud_attributes(tmp_path / "bright.ply")
+    assert str(tmp_path / "bright.ply") in str(e.value)
+    print(f"[fuzz] ASCII PLY cloud: read like binary, Chamfer {out['ascii']:.6f} = {out['binary']:.6f}; "
+          f"float colours kept; {e.value}")

@@ -6,9 +6,12 @@ done. The engine
 
 * skips finished jobs (:meth:`Task.completed`), so a re-run, also after a kill, resumes;
 * runs the rest in this process (``workers: 1``) or in worker processes (:mod:`.local`) that live across jobs and
-  are recycled after ``worker_max_jobs`` (Mitsuba leaks memory over many scene loads) and die with the driver;
-* isolates every failure to its job -- any exception, or a worker process that dies -- and names it in one
-  :class:`BatchSummary` with the warnings of the jobs that finished;
+  are recycled after ``worker_max_jobs`` (Mitsuba leaks memory over many scene loads) and die with the driver; a
+  task that runs code from outside the toolkit (``Task.isolated``: ``gceval run``'s plug-in methods) always runs in
+  a worker process, with ``workers: 1`` too, so that a segfault or ``os._exit`` in it fails one asset, not the run;
+* isolates every failure to its job -- any exception, ``sys.exit``, or a worker process that dies -- and names it
+  in one :class:`BatchSummary` with the warnings of the jobs that finished (:func:`run_job`, the one place a job is
+  run, in this process, a worker process or a Ray worker);
 * shows progress over jobs and over each job's units (views, steps).
 
 The Ray backend (:mod:`.ray`, ``engine: ray``) runs the same Tasks on a cluster.
@@ -28,7 +31,7 @@ from ..config import key
 from ..errors import GcdataError
 from .summary import BatchSummary
 
-__all__ = ["Job", "Task", "EngineOptions", "BatchSummary", "run_batch", "describe_failure", "ENGINES",
+__all__ = ["Job", "Task", "EngineOptions", "BatchSummary", "run_batch", "run_job", "describe_failure", "ENGINES",
            "RUNTIME_KEYS"]
 ENGINES = ("local", "ray")
 #: engine keys that change where and how fast work runs, never its bytes (left out of output fingerprints)
@@ -74,6 +77,9 @@ class Task(abc.ABC):
     """How to do one kind of job. Subclasses must be picklable (they are sent to worker processes)."""
 
     verb = "done"  # 'rendered', 'simulated', 'evaluated'
+    #: True: jobs run code from outside the toolkit (plug-ins) and always run in worker processes, whose crash
+    #: fails the one job (in this process a segfault would end the whole batch without its summary)
+    isolated = False
 
     def units(self, job: Job) -> int:
         """Progress units of one job (views, steps); 0 for none."""
@@ -103,7 +109,19 @@ def describe_failure(e: BaseException, job: Job) -> str:
     """One line: a user-facing error as it is (it names its file), anything else with the job's label and type."""
     if isinstance(e, GcdataError):
         return str(e)
+    if isinstance(e, SystemExit):
+        return f"{job.label}: the job called sys.exit({e.code!r})"
     return f"{job.label}: {type(e).__name__}: {' '.join(str(e).split())}"
+
+
+def run_job(task: Task, job: Job, progress: Callable[[int], None]) -> tuple[dict | None, str | None, str | None]:
+    """Do one job: (result, None, None), or (None, failure line, traceback or None). Every exception and
+    ``sys.exit`` stays with its job (a KeyboardInterrupt stops the batch)."""
+    try:
+        return task.run(job, progress), None, None
+    except (Exception, SystemExit) as e:
+        trace = None if isinstance(e, (GcdataError, SystemExit)) else traceback.format_exc()
+        return None, describe_failure(e, job), trace
 
 
 def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path, show_progress: bool = True,
@@ -159,15 +177,9 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
             threads = max(1, (os.cpu_count() or 1) // max(1, options.workers))
             summary.engine = run_on_ray(todo, task, options.workers, options.worker_max_jobs, threads, options.retries,
                                         options.address, bar_units.update, finish)
-        elif options.workers <= 1 or len(todo) <= 1:
+        elif (options.workers <= 1 or len(todo) <= 1) and not task.isolated:
             for job in todo:
-                try:
-                    result = task.run(job, bar_units.update)
-                except Exception as e:  # any failure stays with its job
-                    trace = None if isinstance(e, GcdataError) else traceback.format_exc()
-                    finish(job, None, describe_failure(e, job), trace)
-                else:
-                    finish(job, result, None)
+                finish(job, *run_job(task, job, bar_units.update))
         else:
             from .local import run_in_workers
 

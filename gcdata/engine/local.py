@@ -12,7 +12,6 @@ import multiprocessing as mp
 import os
 import queue as queue_mod
 import sys
-import traceback
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable
@@ -31,10 +30,20 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _worker_main(task, threads: int, inbox, outbox, max_jobs: int, wid: int, parent_pid: int) -> None:
-    from ..engine import describe_failure
-    from ..errors import GcdataError
+def _exit_reason(code: int | None) -> str:
+    """'exit code 3', or the signal that killed a process ('killed by SIGSEGV')."""
+    import signal
 
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            pass
+    return f"exit code {code}"
+
+
+def _worker_main(task, threads: int, inbox, outbox, max_jobs: int, wid: int, parent_pid: int) -> None:
+    from ..engine import run_job
     from ..render.variant import use_kernel_cache
 
     _die_with_parent(parent_pid)
@@ -50,13 +59,8 @@ def _worker_main(task, threads: int, inbox, outbox, max_jobs: int, wid: int, par
             continue
         if job is None:
             return
-        try:
-            result = task.run(job, lambda n=1: outbox.put(("progress", wid, n)))
-        except Exception as e:
-            trace = None if isinstance(e, GcdataError) else traceback.format_exc()
-            outbox.put(("failed", wid, describe_failure(e, job), trace))
-        else:
-            outbox.put(("done", wid, result, None))
+        result, failure, trace = run_job(task, job, lambda n=1: outbox.put(("progress", wid, n)))
+        outbox.put(("done", wid, result, None) if failure is None else ("failed", wid, failure, trace))
         done += 1
 
 
@@ -134,7 +138,7 @@ def run_in_workers(todo: list, task, workers: int, max_jobs: int, threads: int, 
                     drain(block=False)  # a result it sent just before exiting
                     if w.job is not None:
                         job, w.job = w.job, None
-                        finish(job, None, f"{job.label}: worker process died (exit code {w.process.exitcode}) "
+                        finish(job, None, f"{job.label}: worker process died ({_exit_reason(w.process.exitcode)}) "
                                           f"while working on this asset", None)
                     del pool[w.wid]
     finally:

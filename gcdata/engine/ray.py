@@ -19,7 +19,6 @@ cluster has CPUs for), shows progress per finished asset and collects every fail
 from __future__ import annotations
 
 import os
-import traceback
 from typing import Callable
 
 from ..errors import ConfigError
@@ -39,8 +38,7 @@ def _import_ray():
 def _run_one(task, job, threads: int, kernel_cache: str | None):
     """Body of the Ray task: set the worker up once, do the job, return ('done', result) or ('failed', why, trace)."""
     global _setup_done
-    from ..errors import GcdataError
-    from . import describe_failure
+    from . import run_job
 
     if not _setup_done:
         from ..render.variant import use_kernel_cache
@@ -50,11 +48,8 @@ def _run_one(task, job, threads: int, kernel_cache: str | None):
         use_kernel_cache()
         task.setup_worker(threads)
         _setup_done = True
-    try:
-        return ("done", task.run(job, lambda n=1: None), None)
-    except Exception as e:  # the asset's failure, reported, not retried
-        trace = None if isinstance(e, GcdataError) else traceback.format_exc()
-        return ("failed", describe_failure(e, job), trace)
+    result, failure, trace = run_job(task, job, lambda n=1: None)  # a failure is reported, not retried
+    return ("done", result, None) if failure is None else ("failed", failure, trace)
 
 
 def run_on_ray(todo: list, task, workers: int, max_jobs: int, threads: int, retries: int, address: str | None,

@@ -128,15 +128,12 @@ def load_point_cloud(path: str | Path) -> np.ndarray:
             pts = np.load(path, allow_pickle=False)
         elif suffix in (".xyz", ".txt"):
             pts = np.loadtxt(path, ndmin=2)[:, :3] if path.stat().st_size else np.zeros((0, 3))
-        else:
-            import trimesh
+        else:  # the one PLY point reader (binary and ASCII), shared with the readers of colours and normals
+            from .ply import read_point_cloud_attributes
 
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                loaded = trimesh.load(str(path), process=False)
-                if isinstance(loaded, trimesh.Scene):
-                    loaded = loaded.to_geometry()
-                pts = np.asarray(loaded.vertices)
+            pts = read_point_cloud_attributes(path)["xyz"]
+    except AssetError:
+        raise
     except Exception as e:  # numpy/trimesh raise many types for corrupt files
         detail = " ".join(str(e).split())[:300]
         raise AssetError(f"{path}: not a readable point cloud ({type(e).__name__}: {detail})") from None

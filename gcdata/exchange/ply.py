@@ -7,6 +7,7 @@ goes through trimesh. Colours are 8-bit stored sRGB; positions float32. Readers:
 """
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -46,26 +47,49 @@ def write_point_cloud(path: str | Path, xyz: np.ndarray, rgb: np.ndarray | None 
 
 
 def read_point_cloud_attributes(path: str | Path) -> dict[str, np.ndarray]:
-    """Every per-vertex property of a PLY point cloud: 'xyz' (N,3) float64, and where present 'rgb' (N,3) in [0, 1],
-    'normal' (N,3); other properties by name."""
+    """Every per-vertex property of a PLY (binary or ASCII; a mesh's vertices too): 'xyz' (N,3) float64, and where
+    present 'rgb' (N,3) in [0, 1] and 'normal' (N,3); other properties by name. Colours: the property's type
+    decides (docs/conventions.md) -- unsigned integer colours are divided by their type's maximum (uchar 255,
+    ushort 65535), float colours are already in [0, 1] (taken as they are; values outside are refused, naming the
+    file). AssetError naming the file for anything
+    unreadable."""
     import trimesh
 
     from ..errors import AssetError
 
     try:
-        pc = trimesh.load(str(path), process=False)
-        data = pc.metadata["_ply_raw"]["vertex"]["data"]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            loaded = trimesh.load(str(path), file_type="ply", process=False)
+        data = loaded.metadata["_ply_raw"]["vertex"]["data"]
     except Exception as e:  # trimesh raises many types for damaged files
         raise AssetError(f"{path}: not a readable PLY point cloud ({type(e).__name__}: {e})") from None
-    names = data.dtype.names
-    out = {"xyz": np.stack([data["x"], data["y"], data["z"]], 1).astype(np.float64)}
-    if {"red", "green", "blue"} <= set(names):
-        out["rgb"] = np.stack([data["red"], data["green"], data["blue"]], 1).astype(np.float64) / 255.0
-    if {"nx", "ny", "nz"} <= set(names):
-        out["normal"] = np.stack([data["nx"], data["ny"], data["nz"]], 1).astype(np.float64)
-    for k in names:
+    # trimesh's PLY parser gives binary files as one structured array, ASCII ones as a dict of (N, 1) columns
+    if isinstance(data, dict):
+        cols = {k: np.asarray(v).reshape(len(v), -1)[:, 0] if np.ndim(v) == 2 and np.shape(v)[1] == 1 else np.asarray(v)
+                for k, v in data.items()}
+    else:
+        cols = {k: data[k] for k in data.dtype.names}
+    if not {"x", "y", "z"} <= set(cols):
+        raise AssetError(f"{path}: the PLY's vertices have no x, y, z properties (has {', '.join(cols) or 'none'})")
+    out = {"xyz": np.stack([cols["x"], cols["y"], cols["z"]], 1).astype(np.float64)}
+    if {"red", "green", "blue"} <= set(cols):
+        rgb = np.stack([cols["red"], cols["green"], cols["blue"]], 1)
+        if np.issubdtype(rgb.dtype, np.unsignedinteger):  # uchar: / 255, ushort: / 65535
+            out["rgb"] = rgb.astype(np.float64) / float(np.iinfo(rgb.dtype).max)
+        elif not np.issubdtype(rgb.dtype, np.floating):
+            raise AssetError(f"{path}: vertex colours of type {rgb.dtype} (use uchar, ushort, or float in [0, 1])")
+        else:
+            rgb = rgb.astype(np.float64)
+            if rgb.size and not (np.all(np.isfinite(rgb)) and rgb.min() >= 0.0 and rgb.max() <= 1.0):
+                raise AssetError(f"{path}: float vertex colours must lie in [0, 1] (got [{np.nanmin(rgb):.4g}, "
+                                 f"{np.nanmax(rgb):.4g}]; 8-bit colours are stored as uchar)")
+            out["rgb"] = rgb
+    if {"nx", "ny", "nz"} <= set(cols):
+        out["normal"] = np.stack([cols["nx"], cols["ny"], cols["nz"]], 1).astype(np.float64)
+    for k in cols:
         if k not in ("x", "y", "z", "red", "green", "blue", "nx", "ny", "nz"):
-            out[k] = np.asarray(data[k])
+            out[k] = np.asarray(cols[k])
     return out
 
 

@@ -7,10 +7,15 @@ Every JSON file is written by :func:`write_json` (sorted keys, so equal content 
 atomic writer of :mod:`gcdata.imageio`; every asset folder is finished when its ``meta.json`` says
 ``"status": "complete"``, and ``meta.json`` is written last. Dataset indexes are derived from those markers and
 rebuilt by every run, so a killed run can never lose an asset from them.
+
+Every reader checks what it reads with :func:`check_fields` (a file's keys and their JSON kinds, declared once per
+file kind beside its reader), so a damaged file is a LayoutError naming the file and the key, never a KeyError or
+AttributeError deep inside a later stage.
 """
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from ..errors import LayoutError
@@ -19,7 +24,72 @@ from ..imageio import write_text_atomic
 LAYOUT_VERSION = 2
 
 __all__ = ["LAYOUT_VERSION", "LayoutError", "AssetFolder", "dumps", "write_json", "read_json", "write_jsonl",
-           "read_jsonl"]
+           "read_jsonl", "check_fields", "json_kind"]
+
+#: JSON kinds :func:`check_fields` knows; ``"list[KIND]"`` is a list whose every item is of KIND
+_KINDS = {"object": "an object", "list": "a list", "string": "a string", "number": "a finite number",
+          "integer": "an integer", "boolean": "true or false"}
+
+
+def json_kind(value) -> str:
+    """The JSON kind of a decoded value, as messages name it ('a list', 'the string \'x\'', 'NaN')."""
+    if isinstance(value, dict):
+        return "an object"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, str):
+        return f"the string {value[:40]!r}" + ("..." if len(value) > 40 else "")
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return "null" if value is None else f"{type(value).__name__} {value!r}"
+
+
+def _is_kind(value, kind: str) -> bool:
+    if kind.startswith("list[") and kind.endswith("]"):
+        return isinstance(value, list) and all(_is_kind(v, kind[5:-1]) for v in value)
+    if kind == "number":
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if kind == "integer":
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, {"object": dict, "list": list, "string": str, "boolean": bool}[kind])
+
+
+def _kind_name(kind: str) -> str:
+    return f"a list of {_KINDS[kind[5:-1]].split(' ', 1)[1]}s" if kind.startswith("list[") else _KINDS[kind]
+
+
+def check_fields(doc, fields: dict[str, str], where: str) -> dict:
+    """``doc`` (a decoded JSON document) if it is an object holding every dotted key of ``fields`` with its JSON
+    kind (``{"source.sha256": "string", "views": "list[object]"}``); else LayoutError naming ``where`` (the file,
+    and a line or record where there is one) and the first key that is missing or of another kind. A key ending in
+    ``?`` may be absent (or null)."""
+    if not isinstance(doc, dict):
+        raise LayoutError(f"{where}: expected a JSON object, got {json_kind(doc)}")
+    for dotted, kind in fields.items():
+        optional = dotted.endswith("?")
+        dotted = dotted.rstrip("?")
+        value, node = doc, ""
+        for part in dotted.split("."):
+            if isinstance(value, dict) and value.get(part) is not None:
+                value, node = value[part], f"{node}.{part}" if node else part
+                continue
+            if optional:
+                break
+            if not isinstance(value, dict):
+                raise LayoutError(f"{where}: key '{node}': expected an object, got {json_kind(value)}")
+            raise LayoutError(f"{where}: key '{dotted}' is missing")
+        else:
+            if kind.startswith("list[") and isinstance(value, list):
+                inner = kind[5:-1]
+                bad = next((i for i, v in enumerate(value) if not _is_kind(v, inner)), None)
+                if bad is not None:
+                    raise LayoutError(f"{where}: key '{dotted}': item {bad} is {json_kind(value[bad])}, expected "
+                                      f"{_kind_name(inner)}")
+            elif not _is_kind(value, kind):
+                raise LayoutError(f"{where}: key '{dotted}': expected {_kind_name(kind)}, got {json_kind(value)}")
+    return doc
 
 
 def dumps(obj) -> str:
@@ -47,7 +117,9 @@ def write_jsonl(path: Path, rows: list[dict]) -> None:
     write_text_atomic(path, "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))
 
 
-def read_jsonl(path: Path) -> list[dict]:
+def read_jsonl(path: Path, fields: dict[str, str] | None = None) -> list[dict]:
+    """The rows of a JSON-lines file (blank lines skipped), each checked by :func:`check_fields` against ``fields``
+    where given; LayoutError naming the file and the line."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -59,9 +131,10 @@ def read_jsonl(path: Path) -> list[dict]:
     for i, line in enumerate(text.splitlines(), start=1):
         if line.strip():
             try:
-                rows.append(json.loads(line))
+                row = json.loads(line)
             except json.JSONDecodeError as e:
                 raise LayoutError(f"{path}: line {i} is not valid JSON ({e})") from None
+            rows.append(check_fields(row, fields or {}, f"{path}: line {i}"))
     return rows
 
 
@@ -82,8 +155,15 @@ class AssetFolder:
     def write_meta(self, meta: dict) -> None:
         write_json(self.meta_path, meta)
 
+    #: keys (and JSON kinds, see :func:`check_fields`) a complete marker of this layout always holds
+    COMPLETE_FIELDS: dict[str, str] = {}
+
     def meta(self) -> dict:
-        return read_json(self.meta_path)
+        """The marker, checked: a JSON object, and a complete one with every key of :attr:`COMPLETE_FIELDS`."""
+        meta = check_fields(read_json(self.meta_path), {"status?": "string"}, str(self.meta_path))
+        if meta.get("status") == "complete":
+            check_fields(meta, self.COMPLETE_FIELDS, str(self.meta_path))
+        return meta
 
     def is_complete(self) -> bool:
         try:

@@ -40,6 +40,24 @@ from ..views import ViewFiles
 from . import AssetFolder, read_jsonl, write_json, write_jsonl
 from .render import BACKGROUND_DEPTH, DEPTH_CHANNEL, AssetDir
 
+#: what every line of index.jsonl and pairs.jsonl holds for a reader (:class:`gcdata.dataset.PairDataset`): the
+#: pair's identity and the paths of its files, relative to the pairs root (the cameras: ``K`` ... or a ``pose`` file)
+INDEX_FIELDS = {"asset": "string", "task": "string", "step": "integer", "view": "string",
+                **{k: "string" for k in ("warped_rgb", "warped_depth", "target_rgb", "target_depth", "target_mask",
+                                         "anchor_rgb", "anchor_depth", "anchor_mask")},
+                "edit_mask?": "string", "K?": "list[list[number]]", "pose?": "string"}
+
+
+def read_index_lines(path: Path) -> list[dict]:
+    """The lines of an index.jsonl or pairs.jsonl, each checked (:data:`INDEX_FIELDS`): LayoutError naming the file,
+    the line and the key."""
+    rows = read_jsonl(path, INDEX_FIELDS)
+    for i, row in enumerate(rows, start=1):
+        if "K" not in row and "pose" not in row:
+            raise LayoutError(f"{path}: pair {i} ({row['asset']} step {row['step']}) has neither 'K' nor 'pose'")
+    return rows
+
+
 class PairAssetDir(AssetFolder):
     """One asset's folder of a pairs dataset (complete when meta.json says so and pairs.jsonl exists)."""
 
@@ -95,7 +113,7 @@ class PairAssetDir(AssetFolder):
         return super().is_complete() and self.pairs_path.is_file()
 
     def pairs(self) -> list[dict]:
-        return read_jsonl(self.pairs_path)
+        return read_index_lines(self.pairs_path)
 
 
 class PairsDir:
@@ -148,4 +166,4 @@ class PairsDir:
     def read_index(self) -> list[dict]:
         if not self.index_path.is_file():
             raise LayoutError(f"{self.index_path}: file not found (run `gcdata simulate` first)")
-        return read_jsonl(self.index_path)
+        return read_index_lines(self.index_path)

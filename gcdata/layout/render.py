@@ -32,7 +32,7 @@ from ..camera import opencv_to_opengl
 from ..errors import AssetError, LayoutError
 from ..imageio import linear_to_srgb, read_exr_channel, read_png, to_uint8, write_exr, write_png
 from ..views import View, ViewFiles
-from . import LAYOUT_VERSION, AssetFolder, read_json, write_json
+from . import LAYOUT_VERSION, AssetFolder, check_fields, read_json, write_json
 
 DEPTH_CHANNEL = "Z"
 NORMAL_CHANNEL = "normal"
@@ -60,6 +60,11 @@ def encode_rgba(rgba_linear_premult: np.ndarray) -> np.ndarray:
 
 class AssetDir(AssetFolder):
     """Reads and writes one asset's folder of a rendered dataset."""
+
+    #: what later stages read from a complete render's meta.json (simulate, gceval run, the oracle)
+    COMPLETE_FIELDS = {"source": "object", "source.sha256": "string", "seeding.asset_key": "string",
+                       "settings": "object", "settings_fingerprint": "string", "parts": "list[object]",
+                       "views": "list[string]", "lighting?": "object"}
 
     @property
     def cameras_path(self) -> Path:
@@ -99,8 +104,7 @@ class AssetDir(AssetFolder):
     # -- reading -------------------------------------------------------------------------------------------------
     def views(self) -> list[View]:
         """The view records of ``cameras.json``, as written."""
-        data = read_json(self.cameras_path)
-        raw = data.get("views") if isinstance(data, dict) else None
+        raw = check_fields(read_json(self.cameras_path), {"views": "list[object]"}, str(self.cameras_path))["views"]
         if not raw:
             raise LayoutError(f"{self.cameras_path}: no views")
         return [View.from_dict(v, str(self.cameras_path)) for v in raw]
@@ -120,12 +124,16 @@ class AssetDir(AssetFolder):
                 if not (self.root / rel).is_file():
                     raise LayoutError(f"{self.root / rel}: file not found (view {v.name!r} of {self.cameras_path})")
 
-    def read_rgba(self, files: ViewFiles) -> np.ndarray:
-        """(H,W,4) float in [0,1]: sRGB colour as stored and straight alpha."""
+    def read_rgba8(self, files: ViewFiles) -> np.ndarray:
+        """(H,W,4) uint8: sRGB colour as stored and straight alpha."""
         a = read_png(self.root / files.rgb)
         if a.ndim != 3 or a.shape[2] != 4:
             raise LayoutError(f"{self.root / files.rgb}: expected an RGBA PNG, got shape {a.shape}")
-        return a.astype(np.float32) / 255.0
+        return a
+
+    def read_rgba(self, files: ViewFiles) -> np.ndarray:
+        """(H,W,4) float32 in [0,1]: sRGB colour as stored and straight alpha."""
+        return self.read_rgba8(files).astype(np.float32) / 255.0
 
     def read_depth(self, files: ViewFiles) -> np.ndarray:
         return read_exr_channel(self.root / files.depth, DEPTH_CHANNEL)
