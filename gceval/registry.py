@@ -108,8 +108,9 @@ class Registry:
         except GcdataError:
             raise  # the part's own user-facing error names what is wrong (a missing --pred, ...)
         except (Exception, SystemExit) as e:
+            how = f"raised {_cause(e)}" if not isinstance(e, SystemExit) else _cause(e).removeprefix("it ")
             raise ConfigError(f"{self.kind} {name_or_spec!r}: constructing {self.resolve(name_or_spec).spec} "
-                              f"raised {_cause(e)}") from None
+                              f"{how}") from None
 
     def describe(self, name: str) -> str:
         """One line: the first line of the class docstring (imports the module)."""

@@ -593,7 +593,8 @@ def test_damaged_pairs(tiny, tmp_path):
     with pytest.raises(ImageReadError, match=str(bad)):
         ds[2]
     print(f"[fuzz] damaged pair image: failed naming {bad.name}")
-    (tmp_path / "pairs/index.jsonl").write_text('{"asset": "garment"}\n{broken\n')
+    first = (tmp_path / "pairs/index.jsonl").read_text().splitlines()[0]
+    (tmp_path / "pairs/index.jsonl").write_text(first + '\n{broken\n')
     with pytest.raises(LayoutError, match="index.jsonl: line 2"):
         PairDataset(tmp_path / "pairs")
     print("[fuzz] damaged pairs index: failed naming index.jsonl line 2")
@@ -788,7 +789,7 @@ PLUGIN_CASES = [
     (["--method", "builtins:object"], "builtins:object has no reconstruct() method"),
     (["--method", "gceval.methods:Method"], "gceval.methods:Method is abstract (it does not implement reconstruct)"),
     (["--method", "fz_parts:CtorRaises"], "constructing fz_parts:CtorRaises raised RuntimeError: no GPU"),
-    (["--method", "fz_parts:CtorExits"], "constructing fz_parts:CtorExits raised it called sys.exit(5)"),
+    (["--method", "fz_parts:CtorExits"], "constructing fz_parts:CtorExits called sys.exit(5)"),
     (["--method", "ours", "--image-completer", "fz_parts:CompleterCtorRaises"],
      "image completer 'fz_parts:CompleterCtorRaises': constructing fz_parts:CompleterCtorRaises raised OSError"),
     (["--method", "ours", "--image-completer", "fz_raises:M"], "image completer 'fz_raises:M': importing 'fz_raises'"),
