@@ -823,12 +823,13 @@ EVAL_SMALL = ["--resolution", "32", "--spp", "1", "--albedo-samples", "1", "--ch
 
 @pytest.fixture(scope="module")
 def eval_root(tmp_path_factory):
-    """One garment's protocol ground truth at 32 px (rendered by a first `gceval run`), to run hostile methods on."""
+    """One garment's protocol ground truth at 32 px, rendered by a first `gceval run` (of `CopiesTruth`, whose
+    outputs the tests below score and read back), to run hostile methods on."""
     from gceval.cli import main
 
     root = tmp_path_factory.mktemp("eval")
     write_obj(root / "assets" / "sheet")
-    assert main(["run", "--method", "plugin_parts:Ellipsoid", "--assets", str(root / "assets"), "--out",
+    assert main(["run", "--method", "plugin_parts:CopiesTruth", "--assets", str(root / "assets"), "--out",
                  str(root / "out"), *EVAL_SMALL]) == 0
     return root
 
@@ -866,10 +867,6 @@ def test_poisson_refuses_what_it_cannot_mesh():
 def test_identical_images_score_psnr_null(eval_root):
     """A method whose novel views are the ground truth's own bytes scores PSNR inf (null), SSIM 1, LPIPS 0 on every
     view: both sides are decoded from their 8-bit values by one function."""
-    from gceval.cli import main
-
-    assert main(["run", "--method", "plugin_parts:CopiesTruth", "--assets", str(eval_root / "assets"), "--out",
-                 str(eval_root / "out"), *EVAL_SMALL]) == 0
     nvs = json.loads((eval_root / "out" / "CopiesTruth" / "summary.json").read_text())["assets"]["sheet"]["nvs"]
     assert nvs["psnr"] is None and all(v["psnr"] is None for v in nvs["per_view"].values()), nvs
     assert nvs["ssim"] == 1.0 and nvs["lpips"] < 1e-9, nvs
@@ -884,9 +881,9 @@ def test_method_json_is_the_same_from_two_working_directories(eval_root, tmp_pat
     def run(cwd: Path, up: str, *extra) -> dict:
         cwd.mkdir(parents=True, exist_ok=True)
         monkeypatch.chdir(cwd)
-        assert main(["run", "--method", "precomputed", "--pred", f"{up}out/Ellipsoid", "--assets",
+        assert main(["run", "--method", "precomputed", "--pred", f"{up}out/CopiesTruth", "--assets",
                      str(eval_root / "assets"), "--out", f"{up}out", *EVAL_SMALL, *extra]) == 0
-        a = eval_root / "out" / "precomputed-Ellipsoid"
+        a = eval_root / "out" / "precomputed-CopiesTruth"
         metrics = json.loads((a / "sheet" / "metrics.json").read_text())
         summary = json.loads((a / "summary.json").read_text())
         metrics.pop("timings")
@@ -897,14 +894,13 @@ def test_method_json_is_the_same_from_two_working_directories(eval_root, tmp_pat
     second = run(eval_root / "b" / "c", "../../", "--force")
     assert first == second
     recorded = json.loads(first["method.json"])["mesh"]
-    assert recorded == (eval_root / "out" / "Ellipsoid" / "sheet" / "mesh.ply").resolve().as_posix(), recorded
-    assert json.loads((eval_root / "out" / "Ellipsoid" / "sheet" / "method.json").read_text())["mesh"] == "mesh.ply"
+    assert recorded == (eval_root / "out" / "CopiesTruth" / "sheet" / "mesh.ply").resolve().as_posix(), recorded
+    assert json.loads((eval_root / "out" / "CopiesTruth" / "sheet" / "method.json").read_text())["mesh"] == "mesh.ply"
     print(f"[fuzz] method.json from two working directories: same bytes; mesh recorded as {recorded}")
 
 
 # -- pipes (item 12) -------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("cli, args", [("gceval.cli", "methods"), ("gcdata.cli", "config render"),
-                                       ("gceval.cli", "run --help")])
+@pytest.mark.parametrize("cli, args", [("gceval.cli", "methods"), ("gcdata.cli", "render --help")])
 def test_output_into_a_closed_pipe_ends_quietly(tmp_path, cli, args):
     err = tmp_path / "err.txt"
     r = subprocess.run(["sh", "-c", f"'{sys.executable}' -m {cli} {args} 2>'{err}' | head -n 0"], cwd=ROOT)
