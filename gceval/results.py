@@ -29,6 +29,7 @@ class ResultAssetDir(AssetFolder):
     """One asset's results (finished when ``metrics.json`` says complete)."""
 
     ENTRIES = ("metrics.json", "points.ply", "mesh.ply", "nvs", "renders", "method.json", "work", "method_error.txt")
+    COMPLETE_FIELDS = {"reconstruction": "object", "nvs": "object", "settings_fingerprint": "string"}
 
     @property
     def meta_path(self) -> Path:
