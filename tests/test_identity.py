@@ -7,7 +7,6 @@ import random
 import shutil
 from pathlib import Path
 
-import pytest
 
 from conftest import ASSETS, require_shared, tree_bytes
 from gcdata.identity import assign_ids, readable_id, sanitize

@@ -44,7 +44,6 @@ class TextureProblem:
 
 def image_to_rgb8(img) -> np.ndarray:
     """A Pillow image of any mode as uint8 sRGB (H, W, 3)."""
-    from PIL import Image
 
     mode = img.mode
     if mode in ("I;16", "I;16B", "I;16L", "I;16N"):
