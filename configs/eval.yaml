@@ -14,6 +14,9 @@ out: results                  # results folder
 force: false                  # re-evaluate assets whose results are complete
 seed: 0                       # seeds the methods' random choices and the metric samples
 method_timeout_s: 1800.0      # a method call running longer fails its asset, seconds
+align: none                   # none, or similarity: scale, rotation and offset of each output estimated against the ground truth (a protocol variant: 'aligned to the ground truth', never ranked beside unaligned runs)
+frame: null                   # JSON file with a known 4x4 applied to the outputs: {"matrix": ...} for every asset and/or {"assets": {ASSET: ...}} (docs/baselines.md)
+benchmark: null               # a test-set manifest (`gceval benchmark create`, or `samples` for the built-in one): every file of --assets is checked against it first
 options:                     # options of the methods
   completer: classical        # completer family of `ours`: classical or oracle (sets the three below)
   image_completer: null       # image completer f_img: a name or module:Class (default: the family's)
@@ -31,6 +34,9 @@ options:                     # options of the methods
   density_trim: 0.0           # fraction of Poisson vertices with the lowest Poisson density also removed
   min_component_fraction: 0.02 # connected components with fewer faces than this fraction of the largest are removed
   pred: null                  # `precomputed`: folder of another system's outputs (PRED/ASSET/...)
+  command: null               # `command`: the command line run per asset in its own environment, with {input}, {output} and {asset} replaced (docs/baselines.md)
+  command_env: []             # `command`: KEY=VALUE entries added to the subprocess environment
+  max_faces: 2000000          # `precomputed`, `command`: a predicted mesh with more faces is refused
   progressive:               # `ours`: the progressive engine's measures
     splat_radius_scale: 1.0   # surfel radius multiplier; 0 = nearest-pixel splat (no gap closing)
     grazing_cos_min: 0.5      # surfel radius grows as 1/cos(view angle) down to this cosine

@@ -76,6 +76,11 @@ class MethodOptions:
     min_component_fraction: float = key(0.02, help="connected components with fewer faces than this fraction of "
                                                    "the largest are removed")
     pred: str | None = key(None, help="`precomputed`: folder of another system's outputs (PRED/ASSET/...)")
+    command: str | None = key(None, help="`command`: the command line run per asset in its own environment, with "
+                                         "{input}, {output} and {asset} replaced (docs/baselines.md)")
+    command_env: list[str] = key(help="`command`: KEY=VALUE entries added to the subprocess environment",
+                                 factory=list)
+    max_faces: int = key(2_000_000, help="`precomputed`, `command`: a predicted mesh with more faces is refused")
     progressive: ProgressiveConfig = key(help="`ours`: the progressive engine's measures", factory=ProgressiveConfig)
 
     def validate(self) -> None:
@@ -85,6 +90,11 @@ class MethodOptions:
             raise ValueError(f"key 'options.step_deg': must be in (0, 180], got {self.step_deg}")
         if not (0.0 <= self.density_trim < 1.0):
             raise ValueError(f"key 'options.density_trim': must be in [0, 1), got {self.density_trim}")
+        if self.max_faces < 1:
+            raise ValueError(f"key 'options.max_faces': must be positive, got {self.max_faces}")
+        for e in self.command_env:
+            if "=" not in e or not e.partition("=")[0]:
+                raise ValueError(f"key 'options.command_env': entries are KEY=VALUE, got {e!r}")
 
 
 @dataclass
@@ -103,6 +113,13 @@ class EvalConfig(EngineOptions):
     force: bool = key(False, help="re-evaluate assets whose results are complete")
     seed: int = key(0, help="seeds the methods' random choices and the metric samples")
     method_timeout_s: float = key(1800.0, help="a method call running longer fails its asset, seconds")
+    align: str = key("none", help="none, or similarity: scale, rotation and offset of each output estimated against "
+                                  "the ground truth (a protocol variant: 'aligned to the ground truth', never ranked "
+                                  "beside unaligned runs)")
+    frame: str | None = key(None, help="JSON file with a known 4x4 applied to the outputs: {\"matrix\": ...} for "
+                                       "every asset and/or {\"assets\": {ASSET: ...}} (docs/baselines.md)")
+    benchmark: str | None = key(None, help="a test-set manifest (`gceval benchmark create`, or `samples` for the "
+                                           "built-in one): every file of --assets is checked against it first")
     options: MethodOptions = key(help="options of the methods", factory=MethodOptions)
     protocol: ProtocolConfig = key(help="the protocol's conditions", factory=ProtocolConfig)
 
@@ -112,6 +129,11 @@ class EvalConfig(EngineOptions):
             raise ValueError("keys 'assets' and 'data': give one or the other")
         if self.method_timeout_s <= 0:
             raise ValueError(f"key 'method_timeout_s': must be positive, got {self.method_timeout_s}")
+        if self.align not in ("none", "similarity"):
+            raise ValueError(f"key 'align': must be none or similarity, got {self.align!r}")
+        if self.benchmark and self.data:
+            raise ValueError("keys 'benchmark' and 'data': a manifest checks garment files (--assets or the "
+                             "samples), not a render")
 
     def run_name(self) -> str:
         """The results folder name: ``name`` or the method plus the options that make it a variant."""
@@ -133,12 +155,20 @@ class EvalConfig(EngineOptions):
                 parts.append(f"step{o.step_deg:g}")
         if base == "precomputed" and o.pred:
             parts.append(Path(o.pred).name)
+        if self.align != "none":
+            parts.append("aligned")
         return "-".join(parts)
 
     def method_settings(self) -> dict:
         """What the results of a run depend on, beyond the assets (for resume checks and the summary)."""
-        return {"method": self.method, "options": to_dict(self.options), "protocol": to_dict(self.protocol),
-                "seed": self.seed}
+        out = {"method": self.method, "options": to_dict(self.options), "protocol": to_dict(self.protocol),
+               "seed": self.seed}
+        if self.align != "none" or self.frame:  # only then, so that earlier runs' results stay valid
+            from .align import read_frame_file
+
+            out["alignment"] = {"align": self.align, "frame": read_frame_file(self.frame)["sha256"] if self.frame
+                                else None}
+        return out
 
 
 def load_eval_config(path=None, overrides: dict | None = None) -> EvalConfig:

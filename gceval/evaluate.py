@@ -28,7 +28,7 @@ from gcdata.exchange import load_asset, load_point_cloud
 from gcdata.exchange.ply import write_colored_mesh, write_point_cloud
 from gcdata.imageio import composite_over as composite  # the one compositing rule; sheet.py and tests use it here
 from gcdata.imageio import sweep_temp_files, to_uint8, write_png
-from gcdata.layout import write_json
+from gcdata.layout import read_json, write_json
 from gcdata.layout.render import AssetDir, encode_rgba
 from gcdata.seeding import asset_rng, asset_seed
 
@@ -182,7 +182,7 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
 
         truth = GroundTruthRenderer(gt, proto.spp, asset_seed(cfg.seed, key, "oracle"))
     inp = MethodInput(gt.asset_id, gt.read_rgba(inp_view.files), inp_view.camera, asset_seed(cfg.seed, key, "method"),
-                      out.workdir, truth)
+                      out.workdir, truth, {v.name: v.camera for v in e12 + e6}, cfg.method_timeout_s)
 
     def call(what: str, fn, *args):
         try:
@@ -197,9 +197,11 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
 
     t_m = time.perf_counter()
     rec = check_reconstruction(call("reconstruct", method.reconstruct, inp))
-    synthesized = bool(method.can_synthesize(inp))
+    synthesized = bool(call("synthesize", method.can_synthesize, inp))
     images = check_images(call("synthesize", method.synthesize, inp, [v.camera for v in e6]), [v.camera for v in e6]) \
         if synthesized else None
+    own_views = call("synthesize", method.own_views, inp) if hasattr(method, "own_views") and not synthesized \
+        else None
     method_s = time.perf_counter() - t_m
 
     # -- what the method made, as files ------------------------------------------------------------------------
@@ -236,6 +238,32 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
         mesh_asset = load_asset(mesh_file, gt.asset_id)
     except GcdataError as e:
         raise MethodError(f"the method's mesh cannot be scored: {e}") from None
+    if mesh_asset.face_count > cfg.options.max_faces and getattr(method, "reads_outputs", False):
+        raise MethodError(f"{mesh_file}: {mesh_asset.face_count:,} faces, more than the {cfg.options.max_faces:,} a "
+                          "prediction may have (key: max_faces); decimate it first")
+    warnings = [f"{mesh_file}: {w}" for w in mesh_asset.warnings]  # texture problems: named, as render does
+    gv, gf, _ = gt.load_mesh().merged()
+    from .align import FrameError, place_outputs, transform_normals
+
+    try:
+        placed, alignment = place_outputs(cfg, method, gt.asset_id, inp.image, inp_view.camera, mesh_asset,
+                                          out.points_path if rec.points is not None else None, (gv, gf),
+                                          asset_rng(cfg.seed, key, "align"))
+    except FrameError as e:
+        raise MethodError(f"{mesh_file if rec.points is None else out.points_path}: {e}") from None
+    if placed is not None:  # the outputs as scored, in the ground truth's frame, replace what the method wrote
+        from gcdata.camera import transform_points
+        from gcdata.exchange.gltf import write_glb
+
+        if rec.points is not None:
+            write_point_cloud(out.points_path, transform_points(placed, rec.points), rec.colors,
+                              transform_normals(placed, rec.normals))
+        mesh_asset = mesh_asset.transformed(placed)
+        write_glb(mesh_asset.parts, out.root / "mesh.glb")
+        if mesh_file == out.mesh_path:
+            out.mesh_path.unlink()
+        mesh_file = out.root / "mesh.glb"
+        write_json(out.method_path, {**read_json(out.method_path), "mesh": str(mesh_file), "alignment": alignment})
     renderer = SceneRenderer(mesh_asset)
     lpips = default_lpips()
     bg = proto.background
@@ -259,12 +287,14 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
             writer.submit(write_png, out.render_path(v.name), rendered[v.name])
         for v in e12:
             recon_views[v.name] = score(rendered[v.name], v)[0]
-        for v in e6:
-            s, pred = score(nvs8[v.name] if synthesized else rendered[v.name], v)
-            c = cvcs_or_none(pred, v.camera, observed)
-            nvs_views[v.name] = {**s, "cvcs": c["cvcs"], "cvcs_known_pixels": c["known_pixels"]}
+        if own_views:
+            nvs_views, nvs_cameras = score_own_views(gt, own_views, placed, cfg, key, out, observed, lpips, writer)
+        else:
+            for v in e6:
+                s, pred = score(nvs8[v.name] if synthesized else rendered[v.name], v)
+                c = cvcs_or_none(pred, v.camera, observed)
+                nvs_views[v.name] = {**s, "cvcs": c["cvcs"], "cvcs_known_pixels": c["known_pixels"]}
     pts = load_point_cloud(out.points_path) if rec.points is not None else None
-    gv, gf, _ = gt.load_mesh().merged()
     if pts is not None:
         pred = pts
     else:
@@ -278,7 +308,11 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
                            "per_view": recon_views, "chamfer_detail": ch, "rendered_from": str(mesh_file.name),
                            "meshed_by": meshed_by},
         "nvs": {**_means(nvs_views, IMAGE_METRICS + ("cvcs",)), "per_view": nvs_views,
-                "source": "synthesized" if synthesized else "rendered reconstruction"},
+                "source": OWN_VIEWS_SOURCE if own_views else "synthesized" if synthesized
+                else "rendered reconstruction", **({"cameras": nvs_cameras} if own_views else {})},
+        "alignment": alignment,
+        "warnings": warnings,
+        "texture_problems": mesh_asset.texture_problems,
         "inputs": input_hashes(gt, meta),
         "settings_fingerprint": settings_fingerprint,
         "method_seed": inp.seed,
@@ -291,6 +325,41 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
         pass
     out.write_meta(metrics)
     return metrics
+
+
+OWN_VIEWS_SOURCE = "synthesized at the method's own cameras (the ground truth rendered there)"
+
+
+def score_own_views(gt: AssetDir, views, placed, cfg: EvalConfig, key: str, out: ResultAssetDir, observed, lpips,
+                    writer) -> tuple[dict, dict]:
+    """Novel views a method synthesized at its own cameras (nvs/cameras.json): the ground truth is rendered at each
+    (the protocol's settings and lighting, seeded per asset), and both are scored as the protocol's views are. The
+    cameras move with the outputs when they were aligned. Writes the method's images, their cameras and the
+    ground-truth renders (``nvs_gt/``). Returns (per-view metrics, cameras)."""
+    from gcdata.render.scene import SceneRenderer, settings_of_render
+
+    from .align import camera_moved_by
+    from .methods.precomputed import read_output_image
+
+    bg = cfg.protocol.background
+    truth = SceneRenderer(gt.load_mesh(), settings_of_render(gt.meta(), cfg.protocol.spp))
+    seed = asset_seed(cfg.seed, key, "own-views")
+    per_view, cameras = {}, {}
+    for v in views:
+        cam = camera_moved_by(v.camera, placed) if placed is not None else v.camera
+        pred8 = to_uint8(read_output_image(v.file, cam.width, cam.height))
+        gt8 = encode_rgba(truth.render_view(cam, seed).rgba)
+        writer.submit(write_png, out.nvs_path(v.name), pred8)
+        writer.submit(write_png, out.root / "nvs_gt" / f"{v.name}.png", gt8)
+        pred = composite(pred8.astype(np.float64) / 255.0, bg)
+        r = image_metrics(pred, composite(gt8.astype(np.float64) / 255.0, bg), background=bg, lpips_model=lpips)
+        c = cvcs_or_none(pred, cam, observed)
+        per_view[v.name] = {**{k: _finite(float(r[k])) for k in IMAGE_METRICS}, "cvcs": c["cvcs"],
+                            "cvcs_known_pixels": c["known_pixels"]}
+        cameras[v.name] = cam.to_dict()
+    write_json(out.root / "nvs" / "cameras.json", {"convention": "opencv", "views": [
+        {"file": f"{n}.png", "c2w": c["c2w_opencv"], "intrinsics": c["intrinsics"]} for n, c in cameras.items()]})
+    return per_view, cameras
 
 
 def input_hashes(gt: AssetDir, meta: dict) -> dict:

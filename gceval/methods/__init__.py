@@ -33,6 +33,7 @@ BUILTINS = {
     "oracle": "gceval.methods.ours:Oracle",
     "mirror": "gceval.methods.mirror:Mirror",
     "precomputed": "gceval.methods.precomputed:Precomputed",
+    "command": "gceval.methods.command:Command",
 }
 METHODS = Registry("method", "gceval.methods", BUILTINS)
 
@@ -47,6 +48,8 @@ class MethodInput:
     seed: int  # for the method's own random choices (recorded in the results)
     workdir: Path  # scratch space for this asset (kept with the results)
     ground_truth: object | None = None  # only for methods with ``uses_ground_truth`` (the oracle)
+    targets: dict | None = None  # {view name: Camera} of the protocol's eval12 and eval6 views (where they are scored)
+    time_limit_s: float | None = None  # the run's method_timeout_s (a method running a subprocess bounds it by this)
 
 
 @dataclass
