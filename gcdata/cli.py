@@ -100,6 +100,22 @@ def cmd_preview(args, cfg) -> int:
     return 0
 
 
+def _fetch_args(p) -> None:
+    p.add_argument("manifest", type=Path, help="a test-set manifest (`gceval benchmark create`)")
+    p.add_argument("dest", type=Path, help="folder the test set is downloaded into")
+    p.add_argument("--timeout", type=float, default=60.0, help="seconds a connection may stall (default 60)")
+
+
+@cli.command("fetch", "download a test set's files from the URLs of its manifest: verified by sha256, resumed, "
+                      "never fetched twice", arguments=_fetch_args)
+def cmd_fetch(args, cfg) -> int:
+    from .manifest import fetch
+
+    summary = fetch(args.manifest, args.dest, args.timeout)
+    print(summary.text())
+    return 0 if summary.ok else 1
+
+
 @cli.command("config", "print a packaged default config (render, simulate) to copy and edit",
              arguments=lambda p: p.add_argument("name", choices=sorted(CONFIGS)))
 def cmd_config(args, cfg) -> int:

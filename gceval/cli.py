@@ -148,6 +148,25 @@ def cmd_leaderboard(args, cfg: LeaderboardConfig) -> int:
     return 0
 
 
+from gceval.benchmark import BenchmarkConfig  # noqa: E402  (dataclass only)
+
+
+def _benchmark_args(p) -> None:
+    p.add_argument("action", choices=["create"], help="create: write the manifest of a folder of garment assets")
+    p.add_argument("assets", type=Path, help="the folder of garment files that is the test set")
+
+
+@cli.command("benchmark", "write a test-set manifest: every file with sha256 and size, licence, protocol, URLs",
+             config=BenchmarkConfig, arguments=_benchmark_args)
+def cmd_benchmark(args, cfg: BenchmarkConfig) -> int:
+    from gceval.benchmark import create_benchmark
+
+    path, doc = create_benchmark(args.assets, cfg)
+    print(f"{path}: {cfg.name}: {len(doc['assets'])} assets, {len(doc['files'])} files, "
+          f"{sum(e['size'] for e in doc['files'])} bytes")
+    return 0
+
+
 @cli.command("methods", "list the methods and completers that can be named, a line each")
 def cmd_methods(args, cfg) -> int:
     from gceval.completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS

@@ -189,6 +189,33 @@ def _protocol_key(s: dict) -> dict:
                                    "albedo_samples", "chamfer_samples", "fscore_threshold")}
 
 
+def comparability(summary: dict) -> tuple:
+    """What makes two runs comparable beyond the protocol: the test-set manifest they were checked against
+    (``benchmark.sha256``) and how their outputs were placed (``alignment.mode``: an aligned run is a protocol
+    variant, "aligned to the ground truth")."""
+    bench = summary.get("benchmark") if isinstance(summary.get("benchmark"), dict) else {}
+    align = summary.get("alignment") if isinstance(summary.get("alignment"), dict) else {}
+    return (bench.get("sha256"), align.get("mode") or "none")
+
+
+def apart_reasons(runs: list[Run]) -> dict[str, str]:
+    """{run: why it is shown but not ranked} for the runs whose manifest or alignment differs from the one most
+    runs share (ties: the first run's)."""
+    keys = [comparability(r.summary) for r in runs]
+    ref = max(keys, key=lambda k: (keys.count(k), -keys.index(k))) if keys else None
+    out = {}
+    for r, k in zip(runs, keys):
+        why = []
+        if k[0] != ref[0]:
+            why.append(f"test set {'manifest ' + k[0][:12] if k[0] else 'without a manifest'}, not the ranked runs' "
+                       f"{'manifest ' + ref[0][:12] if ref[0] else '(no manifest)'}")
+        if k[1] != ref[1]:
+            why.append("aligned to the ground truth" if k[1] != "none" else "not aligned to the ground truth")
+        if why:
+            out[r.name] = "; ".join(why) + ": not ranked"
+    return out
+
+
 def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: int = 2000,
                 common: set[str] | None = None) -> dict:
     """One table: per run the mean and CI of each metric on the common assets (and on its own), the best row per
@@ -197,11 +224,12 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
     if common is None:
         common = set.intersection(*(r.assets for r in runs)) if runs else set()
     common_sorted = sorted(common)
+    apart = apart_reasons(runs)
     rows = []
     for r in runs:
         row = {"run": r.name, "upper_bound": r.upper_bound, "describe": r.describe(), "assets": len(r.assets),
                "missing_from_common": sorted(common - r.assets), "extra_assets": sorted(r.assets - common),
-               "metrics": {}}
+               "apart": apart.get(r.name), "metrics": {}}
         for key, label, direction, dec in TABLES[table]:
             vals = r.values[table][key]
             on_common = [vals[a] for a in common_sorted if a in vals]
@@ -211,7 +239,7 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
                                    "ci95": list(ci) if on_common else None, "n": len(on_common),
                                    "mean_own_assets": float(np.mean(own)) if own else None, "n_own": len(own)}
         rows.append(row)
-    ranked = [row for row in rows if not row["upper_bound"]]
+    ranked = [row for row in rows if not row["upper_bound"] and not row["apart"]]
     for key, label, direction, dec in TABLES[table]:
         cands = [row for row in ranked if row["metrics"][key]["mean"] is not None]
         if not cands:
@@ -344,7 +372,8 @@ def _md_table(t: dict, board: dict, title: str | None = None) -> list[str]:
             cells.append(s)
         label = (t.get("variants") or {}).get(row["run"])
         name = (f"{label} ({row['run']})" if label else row["run"]) + \
-            (" (upper bound: saw the ground truth; not ranked)" if row["upper_bound"] else "")
+            (" (upper bound: saw the ground truth; not ranked)" if row["upper_bound"] else "") + \
+            (f" ({row['apart']})" if row.get("apart") else "")
         flag = "" if not row["missing_from_common"] and not row["extra_assets"] else \
             f" ⚠ {len(row['extra_assets'])} assets outside the common set not used"
         out.append(f"| {name} | " + " | ".join(cells) + f" | {len(t['common_assets'])}{flag} |")
@@ -531,6 +560,8 @@ def _html_table(t: dict, board: dict, title: str | None = None, variants: dict |
         sub = html.escape(row["describe"])
         if row["upper_bound"]:
             label += " <span class='ub'>(upper bound: saw the ground truth; not ranked)</span>"
+        if row.get("apart"):
+            label += f" <span class='ub'>({html.escape(row['apart'])})</span>"
         h.append(f"<tr><td>{label}<div class='ci'>{sub}</div></td>")
         for m in mets:
             v = row["metrics"][m["key"]]

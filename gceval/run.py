@@ -110,6 +110,10 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
 
         assets = out / SAMPLES_FOLDER
         write_samples(assets, seed=0)
+    if cfg.benchmark:  # every file checked against the test-set manifest before anything is scored
+        from .benchmark import check_benchmark
+
+        cfg._benchmark_record = check_benchmark(cfg.benchmark, assets, cfg.protocol)
     rcfg = load_render_config(None, {**cfg.protocol.render_settings(), "workers": cfg.workers,
                                      **{k: getattr(cfg, k) for k in RUNTIME_KEYS}})
     summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress, only=test)
@@ -195,6 +199,24 @@ def _mean(values) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
+def alignment_record(cfg: EvalConfig, done: dict) -> dict:
+    """How the outputs were placed in the ground truth's frame: ``mode`` none or similarity, ``label`` ("aligned to
+    the ground truth" for a similarity: a protocol variant, never ranked beside unaligned runs), the --frame file,
+    and whether novel views were scored at the method's own cameras."""
+    from .align import ALIGNED_LABEL
+    from .evaluate import OWN_VIEWS_SOURCE
+
+    frame = None
+    if cfg.frame:
+        from .align import read_frame_file
+
+        doc = read_frame_file(cfg.frame)
+        frame = {"file": doc["file"], "sha256": doc["sha256"]}
+    own = sorted(k for k, r in done.items() if r["nvs"].get("source") == OWN_VIEWS_SOURCE)
+    return {"mode": cfg.align, "label": ALIGNED_LABEL if cfg.align != "none" else None, "frame": frame,
+            "nvs_at_method_cameras": own}
+
+
 def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], results: dict[str, dict],
                   failed: dict[str, str]) -> dict:
     """summary.json: the run's method, protocol, toolkit, inputs, means over assets and per-asset values."""
@@ -226,12 +248,15 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
                                                       "values means over assets"}},
         "toolkit": {"gceval": __version__, "gcdata": gcdata_version, **versions(),
                     "platform": platform.platform()},
+        "benchmark": getattr(cfg, "_benchmark_record", None),
+        "alignment": alignment_record(cfg, done),
         "inputs": {"ground_truth": str(Path(gt_root).resolve()), "split": _split_record(cfg),
                    "assets": {k: r.get("inputs") for k, r in done.items()}},
         "reconstruction": {k: _mean(r["reconstruction"].get(k) for r in done.values()) for k in recon_keys},
         "nvs": {k: _mean(r["nvs"].get(k) for r in done.values()) for k in nvs_keys},
         "assets": {k: {"status": "complete", "reconstruction": r["reconstruction"], "nvs": r["nvs"],
-                       "timings": r.get("timings")} for k, r in done.items()},
+                       "timings": r.get("timings"), "alignment": r.get("alignment"),
+                       "texture_problems": r.get("texture_problems") or []} for k, r in done.items()},
         "failed": dict(sorted(failed.items())),
         "counts": {"assets": len(ids) + len([f for f in failed if f not in ids]), "complete": len(done),
                    "failed": len(failed)},
