@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps demo test wheel-check bench clean
+.PHONY: setup system-deps demo test wheel-check bench clean method-env
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -31,7 +31,11 @@ demo: setup
 	$(BIN)/gcdata preview $(OUT)/pairs/tshirt --out $(OUT)/preview_tshirt.png
 	$(BIN)/gceval run --method ours --out $(OUT)/results
 
-test: setup
+# A second Python environment for the `command` method's test (tests/test_foreign.py): made once, reused.
+method-env: setup
+	PY=$(PY) tests/make_method_env.sh $(VENV) build/method-venv
+
+test: setup method-env
 	$(BIN)/python -m pytest -q
 
 # The package as a user installs it: the wheel with its declared dependencies in a fresh venv, run from elsewhere.

@@ -30,9 +30,9 @@ ALIGN_MODES = ("none", "similarity")
 ALIGNED_LABEL = "aligned to the ground truth"
 # orientations whose symmetric fit is within this factor of the best are told apart by the input view
 TIE_FACTOR = 1.25
-FIT_POINTS = 2000  # predicted points the search uses (seeded subsample)
-REFINED = 6  # best starts refined on both directions
-GT_POINTS = 4000  # ground-truth surface samples the search aligns to
+FIT_POINTS = 1500  # predicted points the search uses (seeded subsample)
+REFINED = 3  # best starts refined on both directions
+GT_POINTS = 3000  # ground-truth surface samples the search aligns to
 
 
 class FrameError(GcdataError):
@@ -128,7 +128,7 @@ def _symmetric_icp(p: np.ndarray, g: np.ndarray, gtree, m: np.ndarray, iteration
 
 
 def estimate_similarity(pred_points: np.ndarray, gt_mesh: tuple, rng: np.random.Generator,
-                        view_error=None) -> Alignment:
+                        view_error=None, refined: int = REFINED) -> Alignment:
     """The similarity taking ``pred_points`` (N,3) onto the ground-truth mesh ``(vertices, faces)``.
 
     Starts: the 24 axis-aligned orientations in the files' own axes (a Z-up or -Z-front frame) and the 24 in the
@@ -161,15 +161,15 @@ def estimate_similarity(pred_points: np.ndarray, gt_mesh: tuple, rng: np.random.
         init = np.eye(4)
         init[:3, :3] = s0 * r
         init[:3, 3] = cg - s0 * r @ cp
-        m, moved, _ = trimesh.registration.icp(pts, g, initial=init, threshold=1e-6, max_iterations=15,
+        m, moved, _ = trimesh.registration.icp(pts, g, initial=init, threshold=1e-6, max_iterations=10,
                                                scale=True, reflection=False)
         cands.append({"start": i, "kind": kind, "matrix": m, "fit": _symmetric_fit(moved, g, gtree)})
     cands.sort(key=lambda c: c["fit"])
-    for c in cands[:REFINED]:
-        c["matrix"] = _symmetric_icp(pts, g, gtree, c["matrix"], 40)
+    for c in cands[:refined]:
+        c["matrix"] = _symmetric_icp(pts, g, gtree, c["matrix"], 30)
         c["fit"] = _symmetric_fit(transform_points(c["matrix"], pts), g, gtree)
         c["refined"] = True
-    top = sorted(cands[:REFINED], key=lambda c: c["fit"])
+    top = sorted(cands[:refined], key=lambda c: c["fit"])
     near = [c for c in top if c["fit"] <= TIE_FACTOR * top[0]["fit"]]
     if view_error is not None and len(near) > 1:
         for c in near:
@@ -237,8 +237,9 @@ def check_in_frame(pred_points: np.ndarray, gt_mesh: tuple, rng: np.random.Gener
     try:
         check_same_frame(pred_points, gt_mesh[0], ("the prediction", "the ground truth"))
     except FrameMismatch as e:
-        raise FrameError(f"not in the toolkit's normalised frame: {e}; {hint}") from None
-    a = estimate_similarity(pred_points, gt_mesh, rng, view_error)
+        raise FrameError(f"not in the toolkit's normalised frame: {str(e).split('; compare in one frame')[0]}; "
+                         f"{hint}") from None
+    a = estimate_similarity(pred_points, gt_mesh, rng, view_error, refined=1)  # a check: the best start will do
     if a.fit_before > 0.02 and a.fit_before > 3.0 * a.fit_after:
         s = similarity_parts(a.matrix)["scale"]
         raise FrameError(f"not in the toolkit's normalised frame: a similarity (scale {s:.3g}) fits the ground truth "

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A second Python environment, apart from gceval's venv, for the `command` method's test
-# (tests/test_command.py): its own interpreter and site-packages with only what the toolkit's mirror method needs at
+# (tests/test_foreign.py): its own interpreter and site-packages with only what the toolkit's mirror method needs at
 # the versions gceval's venv holds (so that its floats are the same), and none of Mitsuba, Dr.Jit, libigl or pymeshlab.
 # The repository's source reaches it through PYTHONPATH given in the test's --command-env.
 # Usage: tests/make_method_env.sh [VENV (default .venv)] [OUT (default build/method-venv)]
