@@ -101,17 +101,25 @@ def manifest_bytes(doc: dict) -> bytes:
     return (json.dumps(doc, indent=1, sort_keys=True, ensure_ascii=False) + "\n").encode()
 
 
+def read_hashed_json(path: str | Path, error=None, what: str = "file"):
+    """(the JSON document of ``path``, sha256 of its bytes): what a run records of an input file it depends on.
+    ``error`` (default ManifestError) names the file for a missing or unparsable one."""
+    error = error or ManifestError
+    p = Path(path)
+    if not p.is_file():
+        raise error(f"{p}: {what} not found")
+    data = p.read_bytes()
+    try:
+        return json.loads(data), hashlib.sha256(data).hexdigest()
+    except (ValueError, UnicodeDecodeError) as e:
+        raise error(f"{p}: not JSON ({e})") from None
+
+
 def read_manifest(path: str | Path) -> tuple[dict, str]:
     """(manifest, sha256 of its bytes); ManifestError naming the file for anything malformed, including a path
     that would leave the folder it describes."""
     p = Path(path)
-    if not p.is_file():
-        raise ManifestError(f"{p}: manifest not found")
-    data = p.read_bytes()
-    try:
-        doc = json.loads(data)
-    except (ValueError, UnicodeDecodeError) as e:
-        raise ManifestError(f"{p}: not JSON ({e})") from None
+    doc, sha = read_hashed_json(p, ManifestError, "manifest")
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA or not isinstance(doc.get("files"), list):
         raise ManifestError(f"{p}: not a {SCHEMA} manifest (schema, files)")
     for i, e in enumerate(doc["files"]):
@@ -126,7 +134,7 @@ def read_manifest(path: str | Path) -> tuple[dict, str]:
             raise ManifestError(f"{p}: files[{i}]: {e['path']!r} is not a plain relative path inside the test set")
         if "url" in e and not (isinstance(e["url"], str) and e["url"].split(":", 1)[0] in ("http", "https")):
             raise ManifestError(f"{p}: files[{i}]: url must be http(s), got {e.get('url')!r}")
-    return doc, hashlib.sha256(data).hexdigest()
+    return doc, sha
 
 
 def verify(doc: dict, root: str | Path, where: str = "manifest") -> None:

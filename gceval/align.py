@@ -16,7 +16,6 @@ Only the glue is written here: the orientation search, the seeding and the tie-b
 """
 from __future__ import annotations
 
-import hashlib
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
@@ -199,16 +198,12 @@ def _matrix(value, where: str) -> np.ndarray:
 def read_frame_file(path: str | Path) -> dict:
     """A --frame FILE: JSON ``{"matrix": 4x4}`` for every asset, and/or ``{"assets": {ASSET: 4x4}}`` per asset (an
     asset without an entry takes ``matrix``, else fails). Returns {file, sha256, matrix, assets}."""
-    import json
+    from gcdata.manifest import read_hashed_json
 
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"key 'frame': {p}: file not found")
-    data = p.read_bytes()
-    try:
-        doc = json.loads(data)
-    except (ValueError, UnicodeDecodeError) as e:
-        raise FrameError(f"{p}: not JSON ({e})") from None
+    doc, sha = read_hashed_json(p, FrameError)
     if not isinstance(doc, dict) or not ({"matrix", "assets"} & set(doc)):
         raise FrameError(f"{p}: expected an object with 'matrix' (4x4) and/or 'assets' ({{ASSET: 4x4}})")
     glob = _matrix(doc["matrix"], f"{p}: 'matrix'") if doc.get("matrix") is not None else None
@@ -216,7 +211,7 @@ def read_frame_file(path: str | Path) -> dict:
     if not isinstance(per, dict):
         raise FrameError(f"{p}: 'assets' must map asset ids to 4x4 matrices")
     per = {str(k): _matrix(v, f"{p}: assets.{k}") for k, v in per.items()}
-    return {"file": str(p.resolve()), "sha256": hashlib.sha256(data).hexdigest(), "matrix": glob, "assets": per}
+    return {"file": str(p.resolve()), "sha256": sha, "matrix": glob, "assets": per}
 
 
 def frame_for(frame: dict, asset_id: str) -> np.ndarray:
