@@ -255,3 +255,48 @@ def test_missing_texture_of_a_precomputed_mesh_is_recorded(mirror, tmp_path, cap
     probs = s["assets"]["trousers"]["texture_problems"]
     assert probs and "gone.png" in probs[0]["file"] and "not found" in probs[0]["reason"]
     assert "gone.png" in cap.out  # named as a warning, as render does
+
+
+def test_nvs_at_the_methods_own_cameras(mirror, tmp_path, capsys):
+    """Views at cameras of the method's choosing (nvs/cameras.json, OpenGL axes here) are scored against the ground
+    truth rendered there: at the protocol's own eval6 cameras they score as the protocol's views do (up to the
+    ground truth's render noise at 4 spp), and the results say where they came from."""
+    from gcdata.camera import opencv_to_opengl
+    from gcdata.layout.render import AssetDir
+
+    aid = "tshirt_glb"
+    views = {v.name: v for v in AssetDir(mirror / "ground_truth" / aid).views()}
+    d = tmp_path / "own" / aid
+    (d / "nvs").mkdir(parents=True)
+    shutil.copy(mirror / "mirror" / aid / "mesh.ply", d / "mesh.ply")
+    entries = []
+    for k, name in enumerate(["eval6_001", "eval6_004"]):
+        shutil.copy(mirror / "mirror" / aid / "renders" / f"{name}.png", d / "nvs" / f"mine{k}.png")
+        cam = views[name].camera
+        entries.append({"file": f"mine{k}.png", "c2w": opencv_to_opengl(cam.c2w).tolist(),
+                        "intrinsics": cam.intrinsics.to_dict()})
+    (d / "nvs" / "cameras.json").write_text(json.dumps({"convention": "opengl", "views": entries}))
+    rc, cap = _run(mirror, "--method", "precomputed", "--pred", tmp_path / "own", only=[aid], capsys=capsys)
+    assert rc == 0, cap.out
+    s, ref = _summary(mirror, "precomputed-own"), _summary(mirror, "mirror")
+    nvs = s["assets"][aid]["nvs"]
+    assert nvs["source"].startswith("synthesized at the method's own cameras") and sorted(nvs["per_view"]) == \
+        ["mine0", "mine1"] and s["alignment"]["nvs_at_method_cameras"] == [aid]
+    for k, name in enumerate(["eval6_001", "eval6_004"]):
+        assert abs(nvs["per_view"][f"mine{k}"]["psnr"] - ref["assets"][aid]["nvs"]["per_view"][name]["psnr"]) < 0.5
+    assert (mirror / "precomputed-own" / aid / "nvs_gt" / "mine0.png").is_file()
+    # a camera that is not rigid is refused by name
+    entries[1]["c2w"][0][0] = 2.0
+    (d / "nvs" / "cameras.json").write_text(json.dumps({"convention": "opengl", "views": entries}))
+    rc, cap = _run(mirror, "--method", "precomputed", "--pred", tmp_path / "own", "--name", "own-bad", only=[aid],
+                   capsys=capsys)
+    assert rc == 1 and "views[1]: c2w must be a finite rigid 4x4" in _summary(mirror, "own-bad")["failed"][aid]
+
+
+def test_nan_vertices_of_a_mesh_fail_by_name(mirror, tmp_path, capsys):
+    pred = tmp_path / "p"
+    (pred / "trousers").mkdir(parents=True)
+    (pred / "trousers" / "mesh.obj").write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
+    rc, cap = _run(mirror, "--method", "precomputed", "--pred", pred, only=["trousers"], capsys=capsys)
+    why = _summary(mirror, "precomputed-p")["failed"]["trousers"]
+    assert rc == 1 and "mesh.obj: 1 vertices with NaN or infinite coordinates" in why and "Traceback" not in cap.err
