@@ -229,7 +229,7 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
     for r in runs:
         row = {"run": r.name, "upper_bound": r.upper_bound, "describe": r.describe(), "assets": len(r.assets),
                "missing_from_common": sorted(common - r.assets), "extra_assets": sorted(r.assets - common),
-               "apart": apart.get(r.name), "metrics": {}}
+               "apart": apart.get(r.name), "aligned": comparability(r.summary)[1] != "none", "metrics": {}}
         for key, label, direction, dec in TABLES[table]:
             vals = r.values[table][key]
             on_common = [vals[a] for a in common_sorted if a in vals]
@@ -373,7 +373,8 @@ def _md_table(t: dict, board: dict, title: str | None = None) -> list[str]:
         label = (t.get("variants") or {}).get(row["run"])
         name = (f"{label} ({row['run']})" if label else row["run"]) + \
             (" (upper bound: saw the ground truth; not ranked)" if row["upper_bound"] else "") + \
-            (f" ({row['apart']})" if row.get("apart") else "")
+            (f" ({row['apart']})" if row.get("apart") else " (aligned to the ground truth)" if row.get("aligned")
+             else "")
         flag = "" if not row["missing_from_common"] and not row["extra_assets"] else \
             f" ⚠ {len(row['extra_assets'])} assets outside the common set not used"
         out.append(f"| {name} | " + " | ".join(cells) + f" | {len(t['common_assets'])}{flag} |")
@@ -560,8 +561,8 @@ def _html_table(t: dict, board: dict, title: str | None = None, variants: dict |
         sub = html.escape(row["describe"])
         if row["upper_bound"]:
             label += " <span class='ub'>(upper bound: saw the ground truth; not ranked)</span>"
-        if row.get("apart"):
-            label += f" <span class='ub'>({html.escape(row['apart'])})</span>"
+        if row.get("apart") or row.get("aligned"):
+            label += f" <span class='ub'>({html.escape(row.get('apart') or 'aligned to the ground truth')})</span>"
         h.append(f"<tr><td>{label}<div class='ci'>{sub}</div></td>")
         for m in mets:
             v = row["metrics"][m["key"]]

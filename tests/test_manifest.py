@@ -171,3 +171,22 @@ def test_manifest_paths_cannot_leave_the_folder(tmp_path):
     (tmp_path / "m.json").write_text(json.dumps(bad))
     with pytest.raises(ManifestError, match=r"'\.\./x' is not a plain relative path"):
         read_manifest(tmp_path / "m.json")
+
+
+def test_leaderboard_marks_aligned_runs_in_its_tables():
+    import numpy as np
+
+    from gceval.leaderboard import TABLES, Run, build_table
+
+    def run(name, mode):
+        vals = {t: {k: {"a": 1.0, "b": 2.0} for k, *_ in TABLES[t]} for t in TABLES}
+        return Run(name, Path(name), {"alignment": {"mode": mode}, "assets": {"a": {}, "b": {}}}, vals)
+
+    t = build_table([run("plain", "none"), run("plain2", "none"), run("al", "similarity")], "reconstruction",
+                    np.random.default_rng(0), 100)
+    rows = {r["run"]: r for r in t["rows"]}
+    assert rows["al"]["aligned"] and "aligned to the ground truth" in rows["al"]["apart"]
+    assert all("rank" not in m for m in rows["al"]["metrics"].values())
+    assert rows["plain"]["metrics"]["psnr"]["rank"] in (1, 2)
+    t = build_table([run("al", "similarity"), run("al2", "similarity")], "reconstruction", np.random.default_rng(0), 100)
+    assert all(r["aligned"] and not r["apart"] for r in t["rows"])  # all aligned: ranked among themselves, marked
