@@ -70,6 +70,17 @@ def split_file(cfg: EvalConfig) -> Path | None:
     return p
 
 
+def assets_folder(cfg: EvalConfig) -> Path:
+    """The garment files of the test split: ``--assets``, or the embedded samples written under OUT."""
+    if cfg.assets:
+        return Path(cfg.assets)
+    from gcdata.samples import write_samples
+
+    assets = Path(cfg.out) / SAMPLES_FOLDER
+    write_samples(assets, seed=0)
+    return assets
+
+
 def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, list[str], dict[str, str]]:
     """The protocol render folder, the ids of the assets to evaluate, and the assets that could not be rendered.
     With a split (:func:`split_file`) only its test assets; one that is not among the inputs fails by name."""
@@ -103,17 +114,7 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
         if not ids:
             raise LayoutError(f"{root}: no complete asset to evaluate")
         return root, ids, failed
-    if cfg.assets:
-        assets = Path(cfg.assets)
-    else:
-        from gcdata.samples import write_samples
-
-        assets = out / SAMPLES_FOLDER
-        write_samples(assets, seed=0)
-    if cfg.benchmark:  # every file checked against the test-set manifest before anything is scored
-        from .benchmark import check_benchmark
-
-        cfg._benchmark_record = check_benchmark(cfg.benchmark, assets, cfg.protocol)
+    assets = assets_folder(cfg)
     rcfg = load_render_config(None, {**cfg.protocol.render_settings(), "workers": cfg.workers,
                                      **{k: getattr(cfg, k) for k in RUNTIME_KEYS}})
     summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress, only=test)
@@ -218,7 +219,7 @@ def alignment_record(cfg: EvalConfig, done: dict) -> dict:
 
 
 def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], results: dict[str, dict],
-                  failed: dict[str, str]) -> dict:
+                  failed: dict[str, str], benchmark: dict | None = None) -> dict:
     """summary.json: the run's method, protocol, toolkit, inputs, means over assets and per-asset values."""
     from gcdata import __version__ as gcdata_version
     from gcdata.render.job import versions
@@ -248,7 +249,7 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
                                                       "values means over assets"}},
         "toolkit": {"gceval": __version__, "gcdata": gcdata_version, **versions(),
                     "platform": platform.platform()},
-        "benchmark": getattr(cfg, "_benchmark_record", None),
+        "benchmark": benchmark,
         "alignment": alignment_record(cfg, done),
         "inputs": {"ground_truth": str(Path(gt_root).resolve()), "split": _split_record(cfg),
                    "assets": {k: r.get("inputs") for k, r in done.items()}},
@@ -271,6 +272,11 @@ def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary,
     method = METHODS.build(cfg.method, cfg.options)  # a bad name, spec or option fails here, before any work
     choose_variant()
     ensure_dir(cfg.out)
+    bench = None
+    if cfg.benchmark:  # every file checked against the test-set manifest before anything is rendered or scored
+        from .benchmark import check_benchmark
+
+        bench = check_benchmark(cfg.benchmark, assets_folder(cfg), cfg.protocol)
     gt_root, ids, failed = prepare_ground_truth(cfg, show_progress)
     run = RunDir(Path(cfg.out) / cfg.run_name())
     ensure_dir(run.root)
@@ -279,7 +285,7 @@ def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary,
     summary = BatchSummary(run.root, task.verb, detail=task.detail)
     summary.failed.update(failed)
     summary = run_batch(jobs, task, cfg, run.root, show_progress, summary)
-    doc = build_summary(cfg, method, gt_root, ids, summary.results, summary.failed)
+    doc = build_summary(cfg, method, gt_root, ids, summary.results, summary.failed, bench)
     run.write_summary(doc)
     if doc["assets"]:
         from .sheet import contact_sheet

@@ -45,9 +45,19 @@ def mirror(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("foreign")
     write_samples(out / "assets", names=ASSETS)
+    protocol = [a for a in SMALL if a not in ("--quiet",)]
+    assert main(["benchmark", "create", str(out / "assets"), "--name", "two", "--out", str(out / "two.json"),
+                 *protocol]) == 0  # the test set, checked by the run
     assert main(["run", "--method", "mirror", "--assets", str(out / "assets"), "--out", str(out), *SMALL,
-                 "--split", "none"]) == 0
+                 "--split", "none", "--benchmark", str(out / "two.json")]) == 0
     return out
+
+
+def test_a_run_on_a_manifest_records_it(mirror):
+    import hashlib
+
+    b = _summary(mirror, "mirror")["benchmark"]
+    assert b["name"] == "two" and b["sha256"] == hashlib.sha256((mirror / "two.json").read_bytes()).hexdigest()
 
 
 def _similarity(scale, rot, offset):
