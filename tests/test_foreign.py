@@ -310,3 +310,12 @@ def test_nan_vertices_of_a_mesh_fail_by_name(mirror, tmp_path, capsys):
     rc, cap = _run(mirror, "--method", "precomputed", "--pred", pred, only=["trousers"], capsys=capsys)
     why = _summary(mirror, "precomputed-p")["failed"]["trousers"]
     assert rc == 1 and "mesh.obj: 1 vertices with NaN or infinite coordinates" in why and "Traceback" not in cap.err
+
+
+def test_a_command_output_linking_out_of_its_folder_is_refused(mirror, tmp_path, capsys):
+    outside = tmp_path / "elsewhere.ply"
+    outside.write_bytes((mirror / "mirror" / "trousers" / "mesh.ply").read_bytes())
+    rc, cap = _run(mirror, "--method", "command", "--command", f"ln -s {outside} {{output}}/mesh.ply",
+                   "--name", "linker", only=["trousers"], capsys=capsys)
+    why = _summary(mirror, "linker")["failed"]["trousers"]
+    assert rc == 1 and f"resolves to {outside}" in why and "refused" in why and "command.log" in why
