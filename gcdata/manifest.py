@@ -236,6 +236,9 @@ def fetch(manifest: str | Path, dest: str | Path, timeout: float = 60.0) -> Fetc
         part.parent.mkdir(parents=True, exist_ok=True)
         try:
             resumed = _download(e["url"], part, e["size"], timeout)
+        except urllib.error.HTTPError as err:  # the server refused: nothing to resume
+            out.failed[rel] = f"{e['url']}: HTTP {err.code} {err.reason}"
+            continue
         except (urllib.error.URLError, http.client.HTTPException, OSError, TimeoutError) as err:
             have = part.stat().st_size if part.exists() else 0
             reason = getattr(err, "reason", None) or err

@@ -145,6 +145,9 @@ def test_fetch_refuses_a_corrupt_response(served, tmp_path, capsys):
     assert "a/big.bin" in out and "wrong content (sha256" in out and "refused and removed" in out, out
     assert not (dest / "a" / "big.bin").exists() and not partial_path(dest / "a" / "big.bin").exists()
     assert (dest / "a" / "mesh.obj").read_bytes() == (src / "a" / "mesh.obj").read_bytes()
+    server.files.pop("a/big.bin")
+    assert gcdata_main(["fetch", str(m), str(dest)]) == 1
+    assert "big.bin: HTTP 404" in capsys.readouterr().out and not (dest / "a" / "big.bin").exists()
 
 
 def test_fetch_resumes_and_never_fetches_a_verified_file_again(served, tmp_path, capsys):
