@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps report-deps demo test test-blas wheel-check bench clean
+.PHONY: setup system-deps report-deps demo test test-blas wheel-check bench clean method-env
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -40,7 +40,11 @@ demo: setup
 	$(BIN)/gcdata preview $(OUT)/pairs/tshirt --out $(OUT)/preview_tshirt.png
 	$(BIN)/gceval run --method ours --out $(OUT)/results
 
-test: setup
+# A second Python environment for the `command` method's test (tests/test_foreign.py): made once, reused.
+method-env: setup
+	PY=$(PY) tests/make_method_env.sh $(VENV) build/method-venv
+
+test: setup method-env
 	$(BIN)/python -m pytest -q
 
 # The metric tests under two OpenBLAS kernels (numpy's OpenBLAS picks its kernels per CPU, so CI's CPU decides which

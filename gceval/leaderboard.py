@@ -7,7 +7,7 @@ from .report import (ABLATIONS, DEFAULT_VIEWS, TABLE_TITLES, TABLES, Metric, Run
                      build_leaderboard, build_table, caption, csv_text, find_runs, latex, latex_table, leaderboard,
                      load_run, markdown, paired_test, paper_numbers, safe_stem, strict_json, validate_summary,
                      write_reports)
-from .report.stats import _protocol_key
+from .report.stats import _protocol_key, apart_reasons, comparability
 from .report.tables import CONVENTIONS
 
 #: GarmentCrafter's published numbers (now in gceval/report/paper.json, with the citation)
@@ -16,4 +16,5 @@ PAPER = paper_numbers()
 __all__ = ["ABLATIONS", "DEFAULT_VIEWS", "TABLE_TITLES", "TABLES", "Metric", "Run", "azimuth_series", "bootstrap_ci",
            "build_leaderboard", "build_table", "caption", "csv_text", "find_runs", "latex", "latex_table",
            "leaderboard", "load_run", "markdown", "paired_test", "paper_numbers", "safe_stem", "strict_json",
-           "validate_summary", "write_reports", "PAPER", "CONVENTIONS", "_protocol_key"]
+           "validate_summary", "write_reports", "PAPER", "CONVENTIONS", "_protocol_key", "apart_reasons",
+           "comparability"]

@@ -70,6 +70,17 @@ def split_file(cfg: EvalConfig) -> Path | None:
     return p
 
 
+def assets_folder(cfg: EvalConfig) -> Path:
+    """The garment files of the test split: ``--assets``, or the embedded samples written under OUT."""
+    if cfg.assets:
+        return Path(cfg.assets)
+    from gcdata.samples import write_samples
+
+    assets = Path(cfg.out) / SAMPLES_FOLDER
+    write_samples(assets, seed=0)
+    return assets
+
+
 def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, list[str], dict[str, str]]:
     """The protocol render folder, the ids of the assets to evaluate, and the assets that could not be rendered.
     With a split (:func:`split_file`) only its test assets; one that is not among the inputs fails by name."""
@@ -110,13 +121,7 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
             raise LayoutError(f"{root}: no complete asset to evaluate" + (f" (first of {len(failed)} failed: {first})"
                                                                          if first else ""))
         return root, ids, failed
-    if cfg.assets:
-        assets = Path(cfg.assets)
-    else:
-        from gcdata.samples import write_samples
-
-        assets = out / SAMPLES_FOLDER
-        write_samples(assets, seed=0)
+    assets = assets_folder(cfg)
     rcfg = load_render_config(None, {**cfg.protocol.render_settings(), "workers": cfg.workers,
                                      **{k: getattr(cfg, k) for k in RUNTIME_KEYS}})
     summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress, only=test)
@@ -206,8 +211,26 @@ def _mean(values) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
+def alignment_record(cfg: EvalConfig, done: dict) -> dict:
+    """How the outputs were placed in the ground truth's frame: ``mode`` none or similarity, ``label`` ("aligned to
+    the ground truth" for a similarity: a protocol variant, never ranked beside unaligned runs), the --frame file,
+    and whether novel views were scored at the method's own cameras."""
+    from .align import ALIGNED_LABEL
+    from .evaluate import OWN_VIEWS_SOURCE
+
+    frame = None
+    if cfg.frame:
+        from .align import read_frame_file
+
+        doc = read_frame_file(cfg.frame)
+        frame = {"file": doc["file"], "sha256": doc["sha256"]}
+    own = sorted(k for k, r in done.items() if r["nvs"].get("source") == OWN_VIEWS_SOURCE)
+    return {"mode": cfg.align, "label": ALIGNED_LABEL if cfg.align != "none" else None, "frame": frame,
+            "nvs_at_method_cameras": own}
+
+
 def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], results: dict[str, dict],
-                  failed: dict[str, str]) -> dict:
+                  failed: dict[str, str], benchmark: dict | None = None) -> dict:
     """summary.json: the run's method, protocol, toolkit, inputs, means over assets and per-asset values."""
     from gcdata import __version__ as gcdata_version
     from gcdata.render.job import versions
@@ -237,12 +260,15 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
                                                       "values means over assets"}},
         "toolkit": {"gceval": __version__, "gcdata": gcdata_version, **versions(),
                     "platform": platform.platform()},
+        "benchmark": benchmark,
+        "alignment": alignment_record(cfg, done),
         "inputs": {"ground_truth": str(Path(gt_root).resolve()), "split": _split_record(cfg),
                    "assets": {k: r.get("inputs") for k, r in done.items()}},
         "reconstruction": {k: _mean(r["reconstruction"].get(k) for r in done.values()) for k in recon_keys},
         "nvs": {k: _mean(r["nvs"].get(k) for r in done.values()) for k in nvs_keys},
         "assets": {k: {"status": "complete", "reconstruction": r["reconstruction"], "nvs": r["nvs"],
-                       "timings": r.get("timings")} for k, r in done.items()},
+                       "timings": r.get("timings"), "alignment": r.get("alignment"),
+                       "texture_problems": r.get("texture_problems") or []} for k, r in done.items()},
         "failed": dict(sorted(failed.items())),
         "counts": {"assets": len(ids) + len([f for f in failed if f not in ids]), "complete": len(done),
                    "failed": len(failed)},
@@ -289,6 +315,11 @@ def run_folder(cfg: EvalConfig) -> Path:
 
 
 def _run_locked(cfg: EvalConfig, run: RunDir, method, show_progress: bool, t0: float) -> tuple[BatchSummary, dict]:
+    bench = None
+    if cfg.benchmark:  # every file checked against the test-set manifest before anything is rendered or scored
+        from .benchmark import check_benchmark
+
+        bench = check_benchmark(cfg.benchmark, assets_folder(cfg), cfg.protocol)
     gt_root, ids, failed = prepare_ground_truth(cfg, show_progress)
     ensure_dir(run.root)
     task = EvalTask(cfg, gt_root, run)
@@ -296,7 +327,7 @@ def _run_locked(cfg: EvalConfig, run: RunDir, method, show_progress: bool, t0: f
     summary = BatchSummary(run.root, task.verb, detail=task.detail)
     summary.failed.update(failed)
     summary = run_batch(jobs, task, cfg, run.root, show_progress, summary)
-    doc = build_summary(cfg, method, gt_root, ids, summary.results, summary.failed)
+    doc = build_summary(cfg, method, gt_root, ids, summary.results, summary.failed, bench)
     run.write_summary(doc)
     if doc["assets"]:
         from .sheet import contact_sheet

@@ -32,7 +32,8 @@ def _sort_value(v) -> str:
 
 
 def _cell(text: str, v: str | None = None, cls: str = "", **more) -> dict:
-    return {"text": text, "v": v, "cls": cls, "ci": "", "p": "", "warn": "", "sub": "", "upper": False, **more}
+    return {"text": text, "v": v, "cls": cls, "ci": "", "p": "", "warn": "", "sub": "", "upper": False, "note": "",
+            **more}
 
 
 def table_view(t: dict, title: str | None = None) -> dict:
@@ -42,7 +43,8 @@ def table_view(t: dict, title: str | None = None) -> dict:
     rows = []
     for row in t["rows"]:
         cells = [_cell(str(row["rank"] or "–"), _sort_value(row["rank"]), "num"),
-                 _cell(row_label(row, t.get("variants")), None, "name", sub=row["describe"], upper=row["upper_bound"])]
+                 _cell(row_label(row, t.get("variants")), None, "name", sub=row["describe"], upper=row["upper_bound"],
+                       note=row.get("apart") or ("aligned to the ground truth" if row.get("aligned") else ""))]
         for m in mets:
             v = row["metrics"][m["key"]]
             vb = v.get("vs_best")

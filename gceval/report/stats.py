@@ -68,6 +68,33 @@ def _protocol_key(s: dict) -> dict:
                                    "albedo_samples", "chamfer_samples", "fscore_threshold")}
 
 
+def comparability(summary: dict) -> tuple:
+    """What makes two runs comparable beyond the protocol: the test-set manifest they were checked against
+    (``benchmark.sha256``) and how their outputs were placed (``alignment.mode``: an aligned run is a protocol
+    variant, "aligned to the ground truth")."""
+    bench = summary.get("benchmark") if isinstance(summary.get("benchmark"), dict) else {}
+    align = summary.get("alignment") if isinstance(summary.get("alignment"), dict) else {}
+    return (bench.get("sha256"), align.get("mode") or "none")
+
+
+def apart_reasons(runs: list[Run]) -> dict[str, str]:
+    """{run: why it is shown but not ranked} for the runs whose manifest or alignment differs from the one most
+    runs share (ties: the first run's)."""
+    keys = [comparability(r.summary) for r in runs]
+    ref = max(keys, key=lambda k: (keys.count(k), -keys.index(k))) if keys else None
+    out = {}
+    for r, k in zip(runs, keys):
+        why = []
+        if k[0] != ref[0]:
+            why.append(f"test set {'manifest ' + k[0][:12] if k[0] else 'without a manifest'}, not the ranked runs' "
+                       f"{'manifest ' + ref[0][:12] if ref[0] else '(no manifest)'}")
+        if k[1] != ref[1]:
+            why.append("aligned to the ground truth" if k[1] != "none" else "not aligned to the ground truth")
+        if why:
+            out[r.name] = "; ".join(why) + ": not ranked"
+    return out
+
+
 def _order_rows(rows: list[dict], table: str) -> list[dict]:
     """Ranked rows by their mean rank over the metrics they were ranked on (ties: the first metric's rank, then the
     name), then the rows without ranks (upper bounds, runs with no values); each ranked row gets ``rank``."""
@@ -77,7 +104,7 @@ def _order_rows(rows: list[dict], table: str) -> list[dict]:
         r = [row["metrics"][k]["rank"] for k in keys if row["metrics"][k].get("rank") is not None]
         return sum(r) / len(r) if r else None
 
-    ranked = [row for row in rows if not row["upper_bound"] and mean_rank(row) is not None]
+    ranked = [row for row in rows if not row["upper_bound"] and not row.get("apart") and mean_rank(row) is not None]
     rest = [row for row in rows if row not in ranked]
     ranked.sort(key=lambda row: (mean_rank(row), row["metrics"][keys[0]].get("rank") or 1e9, row["run"]))
     for i, row in enumerate(ranked, start=1):
@@ -95,11 +122,12 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
     if common is None:
         common = set.intersection(*(r.assets for r in runs)) if runs else set()
     common_sorted = sorted(common)
+    apart = apart_reasons(runs)
     rows = []
     for r in runs:
         row = {"run": r.name, "upper_bound": r.upper_bound, "describe": r.describe(), "assets": len(r.assets),
                "missing_from_common": sorted(common - r.assets), "extra_assets": sorted(r.assets - common),
-               "metrics": {}}
+               "apart": apart.get(r.name), "aligned": comparability(r.summary)[1] != "none", "metrics": {}}
         for key, label, direction, dec in TABLES[table]:
             vals = r.values[table][key]
             bad = {a: v for a, v in (r.nonfinite.get(table, {}).get(key) or {}).items() if a in common}
@@ -112,7 +140,7 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
                                    "mean_own_assets": float(np.mean(own)) if own else None, "n_own": len(own),
                                    "nonfinite": dict(sorted(bad.items()))}
         rows.append(row)
-    ranked = [row for row in rows if not row["upper_bound"]]
+    ranked = [row for row in rows if not row["upper_bound"] and not row["apart"]]
     for key, label, direction, dec in TABLES[table]:
         for row in rows:
             row["metrics"][key].update(best=False, second=False)

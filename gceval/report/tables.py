@@ -114,7 +114,9 @@ def _md_table(t: dict, title: str | None = None) -> list[str]:
                 s += " ⚠ " + nonfinite_note(v)
             cells.append(md_cell(s))
         name = row_label(row, t.get("variants")) + \
-            (" (upper bound: saw the ground truth; not ranked)" if row["upper_bound"] else "")
+            (" (upper bound: saw the ground truth; not ranked)" if row["upper_bound"] else "") + \
+            (f" ({row['apart']})" if row.get("apart") else " (aligned to the ground truth)" if row.get("aligned")
+             else "")
         flag = "" if not row["missing_from_common"] and not row["extra_assets"] else \
             f" ⚠ {len(row['extra_assets'])} assets outside the common set not used"
         out.append(f"| {row['rank'] or '–'} | {md_cell(name)} | " + " | ".join(cells) +
