@@ -7,7 +7,6 @@ validated once, here.
 """
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
