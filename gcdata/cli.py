@@ -85,6 +85,24 @@ def cmd_split(args, cfg: SplitConfig) -> int:
     return 0
 
 
+from .export import ExportConfig  # noqa: E402  (dataclass only)
+
+
+def _export_args(p) -> None:
+    p.add_argument("dataset", type=Path, help="output folder of `gcdata simulate` (pairs) or `gcdata render`")
+    p.add_argument("--out", type=Path, required=True, help="folder for the shards (SHARDS/SPLIT/SPLIT-NNNNN.tar|parquet)")
+
+
+@cli.command("export", "write a pairs or render folder as webdataset or Hugging Face Parquet shards, by split "
+             "(resumable, deterministic) with a dataset card", config=ExportConfig, arguments=_export_args, progress=True)
+def cmd_export(args, cfg: ExportConfig) -> int:
+    from .export import export_dataset
+
+    summary = export_dataset(args.dataset, args.out, cfg, show_progress=not args.quiet)
+    print(summary.text())
+    return 0 if summary.ok else 1
+
+
 def _preview_args(p) -> None:
     p.add_argument("pair_dir", type=Path, help="PAIRS/ASSET folder written by `gcdata simulate`")
     p.add_argument("--out", type=Path, default=None, help="PNG path (default: PAIR_DIR/preview.png)")

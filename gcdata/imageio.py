@@ -206,13 +206,16 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
         Image.fromarray(a, mode=mode).save(tmp, format="PNG", compress_level=3)  # 3: ~2x faster than 6, ~10% larger
 
 
-def read_png(path: str | os.PathLike) -> np.ndarray:
-    """Read an 8-bit image as uint8 (H,W), (H,W,3) or (H,W,4); palette/LA images are expanded."""
+def read_png(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
+    """Read an 8-bit image as uint8 (H,W), (H,W,3) or (H,W,4); palette/LA images are expanded. ``data``: the file's
+    bytes already in memory (a shard member), ``path`` then only names it in errors."""
+    import io
+
     from PIL import Image, UnidentifiedImageError
 
     path = Path(path)
     try:
-        with Image.open(path) as im:
+        with Image.open(path if data is None else io.BytesIO(data)) as im:
             im.load()
             if im.mode in ("P", "PA"):
                 im = im.convert("RGBA" if "transparency" in im.info or im.mode == "PA" else "RGB")
@@ -280,22 +283,25 @@ def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray]) -> None:
             raise OutputError(f"{path}: cannot write ({reason})") from None
 
 
-def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """All channels of an EXR as float32 arrays (RGB groups as (H,W,3))."""
+def read_exr(path: str | os.PathLike, data: bytes | None = None) -> dict[str, np.ndarray]:
+    """All channels of an EXR as float32 arrays (RGB groups as (H,W,3)). ``data``: the file's bytes already in memory
+    (``path`` then only names it in errors)."""
+    import io
+
     import OpenEXR
 
     path = Path(path)
-    if not path.is_file():
+    if data is None and not path.is_file():
         raise ImageReadError(f"{path}: file not found")
     try:
-        with OpenEXR.File(str(path)) as f:
+        with OpenEXR.File(str(path) if data is None else io.BytesIO(data)) as f:
             return {k: np.asarray(v.pixels, dtype=np.float32).copy() for k, v in f.channels().items()}
     except Exception as e:  # OpenEXR raises bare RuntimeError/OSError for corrupt or truncated files
         raise ImageReadError(f"{path}: not a readable EXR ({e})") from None
 
 
-def read_exr_channel(path: str | os.PathLike, name: str) -> np.ndarray:
-    ch = read_exr(path)
+def read_exr_channel(path: str | os.PathLike, name: str, data: bytes | None = None) -> np.ndarray:
+    ch = read_exr(path, data)
     if name not in ch:
         raise ImageReadError(f"{path}: no channel {name!r} (has {', '.join(sorted(ch))})")
     return ch[name]

@@ -1,0 +1,238 @@
+"""Stream the shards of ``gcdata export`` into training: a torch ``IterableDataset`` (when torch is installed:
+``pip install 'garmentcrafter-toolkit[stream]'``; without it the same class iterates in plain Python).
+
+``ShardStream(SHARDS, split="train", shuffle_buffer=256, seed=0)`` yields, for a pairs export, exactly the items
+:class:`gcdata.dataset.PairDataset` gives for the same pairs (same keys, dtypes, shapes and values: it decodes the
+stored bytes with PairDataset's own code), and for a render export one item per view (``rgb`` over the background,
+``alpha``, ``depth``, ``mask``, ``normal``, ``K``, ``c2w`` (OpenCV axes), ``asset``, ``view``).
+
+Who reads what: the split's shards (sorted by name) are shuffled per epoch by a generator seeded with ``seed`` and
+the epoch (``set_epoch``), then dealt round-robin to the distributed ranks (``torch.distributed`` when initialised,
+else the ``RANK``/``WORLD_SIZE`` environment, else one rank) and, within a rank, to the DataLoader workers: every
+shard is read by exactly one worker of one rank per epoch. Each worker mixes its samples through a shuffle buffer of
+``shuffle_buffer`` items drawn by a generator seeded with (seed, epoch, rank, worker), so a run is reproducible for a
+given worker count. ``shuffle_buffer=0`` and ``shuffle_shards=False`` read in the stored order.
+
+A worker that gets no shard (more workers x ranks than shards) yields nothing; give more, smaller shards
+(``gcdata export --samples-per-shard``). torch is imported when this module is, never by the rest of the toolkit.
+"""
+from __future__ import annotations
+
+import io
+import os
+import random
+import tarfile
+from pathlib import Path
+
+import numpy as np
+
+from .dataset import PairDataset
+from .errors import LayoutError
+from .export import MANIFEST, SHARD_SUFFIX
+from .imageio import BACKGROUNDS, read_exr_channel, read_png
+from .layout import read_json
+from .layout.render import DEPTH_CHANNEL, NORMAL_CHANNEL
+
+try:  # a DataLoader treats only IterableDataset subclasses as streams
+    from torch.utils.data import IterableDataset as _Base
+except ImportError:  # plain iteration still works
+    _Base = object
+
+
+def _decode_array(name: str, ext: str, data: bytes, channel: str) -> np.ndarray:
+    if ext == "npy":
+        return np.load(io.BytesIO(data), allow_pickle=False)
+    return read_exr_channel(name, channel, data)
+
+
+class _PairDecoder(PairDataset):
+    """PairDataset's item assembly (compositing, masks, layout, pose arrays) over one sample's bytes instead of a
+    folder's files: the sample's ``json`` is its index line, and each path the line names is served from the shard."""
+
+    def __init__(self, background: str, layout: str):  # noqa: D107 -- no folder, no index: see decode()
+        self.root = Path("<shard>")
+        self.background, self.layout, self.threads = background, layout, 1
+        self.lines: list[dict] = []
+        self._bg = np.asarray(BACKGROUNDS[background], np.float32)
+        self._anchor_key = self._anchor = self._pool = None
+        self._pid = os.getpid()
+        self._files: dict[str, tuple[str, bytes]] = {}
+        self._anchors: dict[tuple, dict] = {}
+
+    def _read(self, rel: str):
+        ext, data = self._files[rel]
+        name = f"{self._label}:{rel}"
+        return read_png(name, data) if ext == "png" else _decode_array(name, ext, data, DEPTH_CHANNEL)
+
+    def _pose(self, l: dict) -> dict:
+        return l
+
+    def decode(self, meta: dict, members: dict[str, tuple[str, bytes]], label: str) -> dict:
+        self._label = label
+        self._files = {meta[f]: m for f, m in members.items()}
+        self.lines = [meta]
+        # a shuffled stream interleaves assets: keep the decoded anchors of the last few (PairDataset keeps one)
+        key = (meta["asset"], meta["anchor_rgb"])
+        self._anchor_key, self._anchor = (key, self._anchors[key]) if key in self._anchors else (None, None)
+        item = self[0]
+        self._anchors[key] = self._anchor
+        while len(self._anchors) > 8:
+            self._anchors.pop(next(iter(self._anchors)))
+        return item
+
+
+def _decode_render(dec: _PairDecoder, meta: dict, members: dict, label: str) -> dict:
+    ext, data = members["rgb"]
+    rgb, alpha = dec._rgb(read_png(f"{label}:rgb", data))
+    item = {"rgb": rgb, "alpha": dec._shape(alpha),
+            "mask": dec._shape(read_png(f"{label}:mask", members["mask"][1]) > 127),
+            "depth": dec._shape(_decode_array(f"{label}:depth", *members["depth"], DEPTH_CHANNEL))}
+    if "normal" in members:
+        n = _decode_array(f"{label}:normal", *members["normal"], NORMAL_CHANNEL)
+        item["normal"] = np.ascontiguousarray(np.moveaxis(n, -1, 0)) if dec.layout == "CHW" else n
+    item.update({"K": np.asarray(meta["K"], np.float32), "c2w": np.asarray(meta["c2w_opencv"], np.float32),
+                 "asset": meta["asset"], "view": meta["view"]})
+    return item
+
+
+def _tar_samples(path: Path):
+    """(key, {field: (ext, bytes)}, meta) per sample of a webdataset tar (members KEY.FIELD.EXT, grouped by key)."""
+    key, members, meta = None, {}, None
+    try:
+        with tarfile.open(path, "r|") as tf:
+            for ti in tf:
+                if not ti.isfile():
+                    continue
+                base, name = ti.name.rsplit("/", 1) if "/" in ti.name else ("", ti.name)
+                stem, _, rest = name.partition(".")
+                k = f"{base}/{stem}" if base else stem
+                data = tf.extractfile(ti).read()
+                if k != key:
+                    if key is not None:
+                        yield key, members, meta
+                    key, members, meta = k, {}, None
+                if rest == "json":
+                    meta = __import__("json").loads(data)
+                else:
+                    field, _, ext = rest.rpartition(".")
+                    members[field] = (ext, data)
+    except (tarfile.TarError, OSError, EOFError) as e:
+        raise LayoutError(f"{path}: not a readable tar shard ({e})") from None
+    if key is not None:
+        yield key, members, meta
+
+
+def _parquet_samples(path: Path):
+    import json
+
+    import pyarrow.parquet as pq
+
+    try:
+        pf = pq.ParquetFile(path)
+    except Exception as e:  # noqa: BLE001 -- pyarrow raises several types for a damaged file
+        raise LayoutError(f"{path}: not a readable parquet shard ({e})") from None
+    for batch in pf.iter_batches(batch_size=16):
+        for row in batch.to_pylist():
+            meta = json.loads(row["json"])
+            enc = row["depth_encoding"]
+            members = {}
+            for k, v in row.items():
+                if v is None or k in ("__key__", "asset", "view", "json", "task", "edit", "step", "depth_encoding"):
+                    continue
+                members[k] = ("png", v["bytes"]) if isinstance(v, dict) else (enc, v)
+            yield row["__key__"], members, meta
+
+
+def _rank_world(rank: int | None, world: int | None) -> tuple[int, int]:
+    if rank is not None and world is not None:
+        return rank, world
+    try:
+        import torch.distributed as dist
+
+        if dist.is_available() and dist.is_initialized():
+            return dist.get_rank(), dist.get_world_size()
+    except ImportError:
+        pass
+    return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
+
+
+def _worker() -> tuple[int, int]:
+    try:
+        from torch.utils.data import get_worker_info
+    except ImportError:
+        return 0, 1
+    info = get_worker_info()
+    return (info.id, info.num_workers) if info is not None else (0, 1)
+
+
+class ShardStream(_Base):
+    """Items of the shards of one split of a ``gcdata export`` folder (see the module docstring)."""
+
+    def __init__(self, shards: str | Path, split: str = "train", shuffle_buffer: int = 256, seed: int = 0,
+                 shuffle_shards: bool = True, background: str = "white", layout: str = "HWC",
+                 rank: int | None = None, world_size: int | None = None):
+        self.root = Path(shards)
+        doc = read_json(self.root / MANIFEST)
+        if split not in doc.get("splits", {}):
+            raise LayoutError(f"{self.root / MANIFEST}: no split {split!r} (has {', '.join(doc.get('splits', {}))})")
+        self.kind, self.format = doc["kind"], doc["format"]
+        rec = doc["splits"][split]
+        self.shards = sorted(r["file"] for r in rec["shards"])
+        self.samples = int(rec["samples"])
+        missing = [f for f in self.shards if not (self.root / f).is_file()]
+        if missing:
+            raise LayoutError(f"{self.root / missing[0]}: shard listed in {MANIFEST} not found")
+        self.split, self.shuffle_buffer, self.seed, self.shuffle_shards = split, int(shuffle_buffer), int(seed), shuffle_shards
+        self.background, self.layout = background, layout
+        self.rank, self.world_size = rank, world_size
+        self.epoch = 0
+        _PairDecoder(background, layout)  # checks background and layout now, not in a worker
+
+    def set_epoch(self, epoch: int) -> None:
+        """A new shard order and shuffle for each epoch (call it before iterating, as with DistributedSampler)."""
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:  # the whole split; one rank/worker yields its share
+        return self.samples
+
+    def assigned_shards(self, rank: int, world: int, worker: int, workers: int) -> list[str]:
+        """The shards (relative paths) worker ``worker`` of rank ``rank`` reads this epoch."""
+        order = list(self.shards)
+        if self.shuffle_shards:
+            random.Random(f"{self.seed}/{self.epoch}/shards").shuffle(order)
+        return order[rank * workers + worker::world * workers]
+
+    def _samples(self, files: list[str]):
+        read = _tar_samples if self.format == "webdataset" else _parquet_samples
+        for f in files:
+            yield from read(self.root / f)
+
+    def __iter__(self):
+        rank, world = _rank_world(self.rank, self.world_size)
+        worker, workers = _worker()
+        files = self.assigned_shards(rank, world, worker, workers)
+        dec = _PairDecoder(self.background, self.layout)
+        decode = dec.decode if self.kind == "pairs" else (lambda m, mem, lab: _decode_render(dec, m, mem, lab))
+        samples = self._samples(files)
+        if self.shuffle_buffer > 1:
+            samples = _shuffled(samples, self.shuffle_buffer,
+                                random.Random(f"{self.seed}/{self.epoch}/{rank}/{worker}"))
+        for key, members, meta in samples:
+            if meta is None:
+                raise LayoutError(f"{self.root}: sample {key!r} has no json member")
+            yield decode(meta, members, key)
+
+
+def _shuffled(items, size: int, rng: random.Random):
+    """A shuffle buffer: hold ``size`` items, emit a random one as each new one arrives, then the rest in random
+    order."""
+    buf = []
+    for x in items:
+        if len(buf) < size:
+            buf.append(x)
+            continue
+        i = rng.randrange(size)
+        buf[i], x = x, buf[i]
+        yield x
+    rng.shuffle(buf)
+    yield from buf
