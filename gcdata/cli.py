@@ -98,7 +98,10 @@ def _export_args(p) -> None:
 def cmd_export(args, cfg: ExportConfig) -> int:
     from .export import export_dataset
 
-    summary = export_dataset(args.dataset, args.out, cfg, show_progress=not args.quiet)
+    from .card import portable_command
+
+    summary = export_dataset(args.dataset, args.out, cfg, show_progress=not args.quiet,
+                             command=portable_command([cli.prog, *cli.argv]))
     print(summary.text())
     return 0 if summary.ok else 1
 

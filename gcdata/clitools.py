@@ -61,6 +61,7 @@ class CommandLine:
         return parser
 
     def main(self, argv: list[str] | None = None) -> int:
+        self.argv = list(sys.argv[1:] if argv is None else argv)  # what a dataset card records as its command
         args = self.parser().parse_args(argv)
         c = self.commands[args.command]
         try:

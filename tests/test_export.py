@@ -1,0 +1,265 @@
+"""gcdata export and gcdata.stream: shards by split whose streamed items equal PairDataset's array by array,
+deterministic bytes, resume after kill -9, Hugging Face loading, shards dealt to ranks and workers, the dataset
+card, and bad input named in one line with no shard half-written."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import ROOT
+from gcdata.cli import main as gcdata_main
+from gcdata.export import ExportConfig, export_dataset
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    """Two embedded samples rendered at 48 px, split (one test asset), simulated with reconstruction and edit pairs."""
+    from gcdata.render import load_render_config, render_dataset
+    from gcdata.samples import write_samples
+    from gcdata.simulate import load_simulate_config, simulate_dataset
+
+    root = tmp_path_factory.mktemp("export")
+    write_samples(root / "assets", names=["tshirt", "skirt"])
+    s = render_dataset([root / "assets"], root / "render",
+                       load_render_config(None, {"resolution": 48, "spp": 2, "random_views": 1}), False)
+    assert s.ok, s.text()
+    assert gcdata_main(["split", str(root / "render"), "--test", "0.5", "--val", "0"]) == 0
+    s = simulate_dataset(root / "render", root / "pairs",
+                         load_simulate_config(None, {"report_samples": 0, "random_views": 1, "task": "recon,edit",
+                                                     "edits": 1}), False)
+    assert s.ok, s.text()
+    return root
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _by_pair(items) -> dict:
+    return {(it["asset"], it["task"], it["edit"], it["step"]): it for it in items}
+
+
+def _assert_same_items(ref: dict, got: list[dict]) -> None:
+    assert len(got) == len(ref)
+    got = _by_pair(got)
+    assert got.keys() == ref.keys()
+    for k, r in ref.items():
+        g = got[k]
+        assert sorted(g) == sorted(r), k
+        for name, a in r.items():
+            b = g[name]
+            if isinstance(a, np.ndarray):
+                assert b.dtype == a.dtype and b.shape == a.shape, (k, name, b.dtype, b.shape)
+                assert np.array_equal(a, b), (k, name)
+            else:
+                assert a == b and type(a) is type(b), (k, name, a, b)
+
+
+@pytest.mark.parametrize("fmt,depth,layout", [("webdataset", "exr", "HWC"), ("hf", "npy", "CHW")])
+def test_streamed_items_equal_pair_dataset(data, tmp_path, fmt, depth, layout):
+    from gcdata.dataset import PairDataset
+    from gcdata.stream import ShardStream
+
+    s = export_dataset(data / "pairs", tmp_path / "shards", ExportConfig(format=fmt, samples_per_shard=5, depth=depth),
+                       show_progress=False)
+    assert s.ok, s.text()
+    for split in ("train", "test"):
+        ds = PairDataset(data / "pairs", split=split, layout=layout)
+        ref = _by_pair(ds[i] for i in range(len(ds)))
+        assert {k[1] for k in ref} == {"recon", "edit"}
+        stream = ShardStream(tmp_path / "shards", split=split, shuffle_buffer=4, seed=3, layout=layout)
+        got = list(stream)
+        _assert_same_items(ref, got)
+        assert len(stream) == len(ds)
+        if split == "train":  # seeded: the same order again, another seed another order
+            assert [g["step"] for g in ShardStream(tmp_path / "shards", split=split, shuffle_buffer=4, seed=3,
+                                                   layout=layout)] == [g["step"] for g in got]
+
+
+def test_same_input_same_shard_bytes_and_resume_skips(data, tmp_path):
+    cfg = ExportConfig(samples_per_shard=4)
+    a = export_dataset(data / "pairs", tmp_path / "a", cfg, show_progress=False, command="gcdata export")
+    b = export_dataset(data / "pairs", tmp_path / "b", cfg, show_progress=False, command="gcdata export")
+    assert a.ok and b.ok and a.written and a.written == b.written
+    fa, fb = _files(tmp_path / "a"), _files(tmp_path / "b")
+    assert fa == fb
+    again = export_dataset(data / "pairs", tmp_path / "a", cfg, show_progress=False, command="gcdata export")
+    assert not again.written and again.skipped == a.written and _files(tmp_path / "a") == fa
+    hf1 = export_dataset(data / "pairs", tmp_path / "h1", ExportConfig(format="hf"), show_progress=False, command="x")
+    hf2 = export_dataset(data / "pairs", tmp_path / "h2", ExportConfig(format="hf"), show_progress=False, command="x")
+    assert hf1.ok and hf2.ok and _files(tmp_path / "h1") == _files(tmp_path / "h2")
+    # tar headers carry no time, owner or machine
+    import tarfile
+
+    with tarfile.open(tmp_path / "a" / a.written[0]) as tf:
+        for ti in tf.getmembers():
+            assert (ti.mtime, ti.uid, ti.gid, ti.uname, ti.mode) == (0, 0, 0, "gcdata", 0o444)
+
+
+def test_hugging_face_loads_the_parquet_shards(data, tmp_path):
+    datasets = pytest.importorskip("datasets")
+    s = export_dataset(data / "pairs", tmp_path / "hf", ExportConfig(format="hf", samples_per_shard=6),
+                       show_progress=False)
+    assert s.ok
+    files = {sp: str(tmp_path / "hf" / sp / "*.parquet") for sp in ("train", "test")}
+    ds = datasets.load_dataset("parquet", data_files=files, cache_dir=str(tmp_path / "cache"))
+    assert ds["train"].num_rows == s.samples["train"] and ds["test"].num_rows == s.samples["test"]
+    assert isinstance(ds["train"].features["target_rgb"], datasets.Image)
+    row = ds["train"][0]
+    from gcdata.dataset import PairDataset
+
+    ref = _by_pair(PairDataset(data / "pairs", split="train"))
+    item = ref[(row["asset"], row["task"], row["edit"], row["step"])]
+    stored = np.asarray(row["target_rgb"], np.float32) / 255.0  # the stored sRGB PNG, decoded by datasets
+    alpha = stored[..., 3:]
+    assert np.allclose(stored[..., :3] * alpha + (1 - alpha), item["target_rgb"], atol=1e-6)
+    # the card's YAML header names the splits' files for the Hub
+    head = (tmp_path / "hf" / "README.md").read_text().split("---")[1]
+    card = yaml.safe_load(head)
+    assert {c["split"]: c["path"] for c in card["configs"][0]["data_files"]} == {
+        "train": "train/*.parquet", "test": "test/*.parquet"}
+
+
+def test_shards_are_dealt_to_ranks_and_workers(data, tmp_path):
+    from gcdata.stream import ShardStream
+
+    s = export_dataset(data / "pairs", tmp_path / "s", ExportConfig(samples_per_shard=2), show_progress=False)
+    stream = ShardStream(tmp_path / "s", split="train", seed=5)
+    n = len(stream.shards)
+    assert n >= 4
+    for world, workers in ((1, 1), (2, 1), (2, 2), (3, 2)):
+        got = [f for r in range(world) for w in range(workers) for f in stream.assigned_shards(r, world, w, workers)]
+        assert sorted(got) == stream.shards  # every shard once per epoch
+    first = stream.assigned_shards(0, 1, 0, 1)
+    stream.set_epoch(1)
+    assert stream.assigned_shards(0, 1, 0, 1) != first  # a new shard order each epoch
+    # two ranks given explicitly read disjoint halves whose union is the split
+    keys = []
+    for rank in (0, 1):
+        keys += [(i["asset"], i["task"], i["edit"], i["step"])
+                 for i in ShardStream(tmp_path / "s", split="train", rank=rank, world_size=2)]
+    assert len(keys) == len(set(keys)) == s.samples["train"]
+
+
+def test_dataloader_workers_read_each_pair_once(data, tmp_path):
+    torch = pytest.importorskip("torch")
+    from torch.utils.data import DataLoader
+
+    from gcdata.stream import ShardStream
+
+    s = export_dataset(data / "pairs", tmp_path / "s", ExportConfig(samples_per_shard=3), show_progress=False)
+    loader = DataLoader(ShardStream(tmp_path / "s", split="train", layout="CHW"), batch_size=4, num_workers=2)
+    keys = []
+    for batch in loader:
+        assert isinstance(batch["target_rgb"], torch.Tensor) and batch["target_rgb"].shape[1:] == (3, 48, 48)
+        keys += [(a, t, e, int(st)) for a, t, e, st in zip(batch["asset"], batch["task"], batch["edit"], batch["step"])]
+    assert len(keys) == len(set(keys)) == s.samples["train"]
+
+
+def test_render_folder_export(data, tmp_path):
+    from gcdata.layout.render import RenderDir
+    from gcdata.stream import ShardStream
+
+    s = export_dataset(data / "render", tmp_path / "r", ExportConfig(samples_per_shard=4), show_progress=False)
+    assert s.ok and s.kind == "render"
+    items = list(ShardStream(tmp_path / "r", split="train", shuffle_buffer=0))
+    a = RenderDir(data / "render").asset(items[0]["asset"])
+    v = a.view(items[0]["view"])
+    assert np.array_equal(items[0]["depth"], a.read_depth(v.files))
+    assert np.array_equal(items[0]["mask"], a.read_mask(v.files))
+    assert np.array_equal(items[0]["normal"], a.read_normals(v.files))
+    assert np.allclose(items[0]["c2w"], v.camera.c2w, atol=1e-6)
+    assert sum(len(m.views()) for m in RenderDir(data / "render").complete_assets()) == sum(s.samples.values())
+
+
+def test_card_states_counts_splits_and_command(data, tmp_path):
+    s = export_dataset(data / "pairs", tmp_path / "c", ExportConfig(), show_progress=False,
+                       command="gcdata export pairs --out c")
+    text = (tmp_path / "c" / "README.md").read_text()
+    head = yaml.safe_load(text.split("---")[1])
+    assert head["license"] and head["size_categories"] == ["n<1K"]
+    n = sum(s.samples.values())
+    assert f"| pairs | {n} |" in text and "By asset (`splits.json`" in text and "gcdata export pairs --out c" in text
+    assert str(tmp_path) not in text and str(data) not in text  # no machine paths
+
+
+def _cli(*args) -> list[str]:
+    return [sys.executable, "-m", "gcdata.cli", *map(str, args)]
+
+
+def test_bad_input_one_line_each_and_no_half_written_shard(data, tmp_path, capsys):
+    import shutil
+
+    # an output that is a file
+    (tmp_path / "file").write_text("x")
+    assert gcdata_main(["export", str(data / "pairs"), "--out", str(tmp_path / "file")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(tmp_path / "file") in err[0] and "is a file" in err[0]
+    # a splits.json naming assets the folder does not hold
+    pairs = tmp_path / "pairs"
+    shutil.copytree(data / "pairs", pairs)
+    import json
+
+    doc = json.loads((pairs / "splits.json").read_text())
+    doc["splits"]["test"].append("no_such_garment")
+    (pairs / "splits.json").write_text(json.dumps(doc))
+    assert gcdata_main(["export", str(pairs), "--out", str(tmp_path / "s1"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(pairs / "splits.json") in err[0] and "no_such_garment" in err[0]
+    assert not (tmp_path / "s1").exists() or not list((tmp_path / "s1").rglob("*.tar"))
+    shutil.copy(data / "pairs" / "splits.json", pairs / "splits.json")
+    # a damaged image: its shard fails naming the file, the others are written, nothing half-written
+    line = json.loads((pairs / "index.jsonl").read_text().splitlines()[0])
+    bad = pairs / line["target_rgb"]
+    bad.unlink()  # a hard link into the render: replace, do not truncate in place
+    bad.write_bytes((data / "pairs" / line["target_rgb"]).read_bytes()[:100])
+    assert gcdata_main(["export", str(pairs), "--out", str(tmp_path / "s2"), "--samples-per-shard", "3",
+                        "--quiet"]) == 1
+    out = capsys.readouterr()
+    failed = [l for l in (out.out + out.err).splitlines() if l.startswith("FAILED")]
+    assert failed and all(str(bad) in l and "not a readable image" in l for l in failed)
+    manifest = json.loads((tmp_path / "s2" / "manifest.json").read_text())
+    listed = {r["file"] for sp in manifest["splits"].values() for r in sp["shards"]}
+    on_disk = {p.relative_to(tmp_path / "s2").as_posix() for p in (tmp_path / "s2").rglob("*.tar")}
+    assert on_disk == listed and listed  # every shard on disk is complete and recorded; the failed one is absent
+    assert not [p for p in (tmp_path / "s2").rglob(".*") if p.is_file()]
+    # repaired, a re-run writes only the missing shard
+    bad.unlink()
+    shutil.copy(data / "pairs" / line["target_rgb"], bad)
+    assert gcdata_main(["export", str(pairs), "--out", str(tmp_path / "s2"), "--samples-per-shard", "3",
+                        "--quiet"]) == 0
+    assert "1 shards written" in capsys.readouterr().out
+
+
+def test_killed_export_resumes_to_the_same_bytes(data, tmp_path):
+    ref = tmp_path / "ref"
+    flags = ["--samples-per-shard", "1", "--format", "hf", "--quiet"]
+    r = subprocess.run(_cli("export", data / "pairs", "--out", ref, *flags), cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    kills = 0
+    for i, delay in enumerate((1.2, 1.8)):
+        out = tmp_path / f"k{i}"
+        p = subprocess.Popen(_cli("export", data / "pairs", "--out", out, *flags), cwd=ROOT,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            p.wait(timeout=delay)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+            kills += 1
+        r = subprocess.run(_cli("export", data / "pairs", "--out", out, *flags), cwd=ROOT, capture_output=True,
+                           text=True)
+        assert r.returncode == 0, r.stderr
+        a, b = _files(out), _files(ref)
+        a.pop("README.md"), b.pop("README.md")  # the card names the output folder in its command
+        assert a == b
+        assert not [p for p in out.rglob(".*") if p.is_file()]
+    assert kills >= 1
