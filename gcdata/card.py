@@ -184,7 +184,7 @@ def card_text(root: Path, kind: str, source: Path | None = None, manifest: dict 
     if data_kind == "pairs" and first.get("settings"):
         body += ["", "## Simulation settings", "", ", ".join(f"{k}: {v}" for k, v in sorted(first["settings"].items())
                                                               if not isinstance(v, (dict, list))) + "."]
-    versions = dict(first.get("versions") or {})
+    versions = {**(first.get("render_versions") or {}), **(first.get("versions") or {})}
     versions.setdefault("gcdata", __version__)
     body += ["", "## Toolkit versions", "", ", ".join(f"{k} {v}" for k, v in sorted(versions.items())) + "."]
     body += ["", "## Made by", "", "```text", command or portable_command(), "```", "",

@@ -13,6 +13,13 @@ cli = CommandLine("gcdata", "GarmentCrafter data toolkit: render garment assets 
 CONFIGS = {"render": RenderConfig, "simulate": SimulateConfig}
 
 
+def _command() -> str:
+    """This command line as a dataset card records it (no machine paths)."""
+    from .card import portable_command
+
+    return portable_command([cli.prog, *cli.argv])
+
+
 def _render_args(p) -> None:
     p.add_argument("inputs", nargs="+", type=Path, help="asset files or folders, then the output folder")
 
@@ -34,7 +41,7 @@ def cmd_render(args, cfg: RenderConfig) -> int:
             return 2
         written = write_samples(inputs[0], seed=cfg.seed)
         print(f"wrote {len(written)} sample garments to {inputs[0]}", file=sys.stderr)
-    summary = render_dataset(inputs, out, cfg, show_progress=not args.quiet)
+    summary = render_dataset(inputs, out, cfg, show_progress=not args.quiet, command=_command())
     print(summary.text())
     return 0 if summary.ok else 1
 
@@ -63,7 +70,7 @@ def _simulate_args(p) -> None:
 def cmd_simulate(args, cfg: SimulateConfig) -> int:
     from .simulate.job import simulate_dataset
 
-    summary = simulate_dataset(args.render_dir, args.out, cfg, show_progress=not args.quiet)
+    summary = simulate_dataset(args.render_dir, args.out, cfg, show_progress=not args.quiet, command=_command())
     print(summary.text())
     return 0 if summary.ok else 1
 
@@ -98,10 +105,7 @@ def _export_args(p) -> None:
 def cmd_export(args, cfg: ExportConfig) -> int:
     from .export import export_dataset
 
-    from .card import portable_command
-
-    summary = export_dataset(args.dataset, args.out, cfg, show_progress=not args.quiet,
-                             command=portable_command([cli.prog, *cli.argv]))
+    summary = export_dataset(args.dataset, args.out, cfg, show_progress=not args.quiet, command=_command())
     print(summary.text())
     return 0 if summary.ok else 1
 

@@ -95,16 +95,35 @@ def content_key(path: str | os.PathLike) -> str:
 
 @dataclass(frozen=True)
 class AssetSource:
-    """Where an asset came from, as recorded in its outputs: the path as given, absolute, and its content key."""
+    """Where an asset came from, as recorded in its outputs (``meta.json`` -> ``source``, ``index.json``): its path
+    relative to the input root (the folder given on the command line; the file's name when a file was given) and its
+    content key, plus the licence and provenance file the input names (:func:`gcdata.card.source_record`). No machine
+    path is recorded: a dataset moves without carrying where it was made. ``given`` and ``absolute`` stay in memory
+    only (messages, the check that a folder holds the same file)."""
 
     given: str
     absolute: str
     sha256: str
+    record: tuple = ()  # (key, value) pairs of the recorded fields beyond sha256: path, license, provenance, ...
 
     @classmethod
-    def of(cls, path: str | os.PathLike) -> "AssetSource":
+    def of(cls, path: str | os.PathLike, root: str | os.PathLike | None = None) -> "AssetSource":
+        from .card import source_record
+
         p = Path(path)
-        return cls(str(p), str(p.resolve()), content_key(p))
+        rec = source_record(p, Path(root) if root is not None else p.parent)
+        return cls(str(p), str(p.resolve()), content_key(p), tuple(sorted(rec.items())))
+
+    @property
+    def path(self) -> str:
+        """The path relative to the input root, as recorded."""
+        return dict(self.record).get("path", Path(self.given).name)
+
+    @property
+    def location_key(self) -> str:
+        """A hash of the absolute path, not the path: on the machine that rendered it, it tells a source edited in
+        place (same key) from another file under the same id (a collision), and it shows nothing of that machine."""
+        return hashlib.sha256(self.absolute.encode("utf-8", "surrogateescape")).hexdigest()[:16]
 
     def to_dict(self) -> dict:
-        return {"given": self.given, "absolute": self.absolute, "sha256": self.sha256}
+        return {**dict(self.record), "sha256": self.sha256, "location_key": self.location_key}

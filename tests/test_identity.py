@@ -39,7 +39,7 @@ def _garment(folder: Path, name: str = "mesh") -> Path:
 
 def _files(folder: Path) -> dict[str, bytes]:
     """Every file's bytes; meta.json without the fields that say how it was called (timings, the path as given)."""
-    return tree_bytes(folder, ("timings", "source.given"))
+    return tree_bytes(folder, ("timings", "source.given", "source.path"))  # the path relative to the root given
 
 
 def test_same_bytes_alone_in_its_folder_and_in_a_shuffled_batch(tmp_path):
@@ -93,7 +93,9 @@ def test_a_different_asset_under_an_existing_id_is_a_collision(tmp_path, capsys)
     assert "1 rendered" in capsys.readouterr().out
     # --force replaces the other garment's folder
     assert main(["render", str(b), str(out), *flags, "--force"]) == 0
-    assert json.loads((out / "jacket/meta.json").read_text())["source"]["absolute"] == str(b.resolve())
+    from gcdata.identity import AssetSource
+
+    assert json.loads((out / "jacket/meta.json").read_text())["source"]["location_key"] == AssetSource.of(b).location_key
 
 
 def test_names_that_stay_equal_fail_only_themselves(tmp_path, capsys):

@@ -19,8 +19,9 @@ FLAGS = ["--resolution", "32", "--spp", "2", "--random-views", "1", "--quiet"]
 
 
 def _tree(root: Path) -> dict[str, bytes]:
-    """Every file but the derived index (compared through its asset list); meta.json without timings."""
-    return tree_bytes(root, ("timings", "seconds"), skip=("index.json",))
+    """Every file but the derived index (compared through its asset list) and the dataset card (it names the output
+    folder in its command); meta.json without timings."""
+    return tree_bytes(root, ("timings", "seconds"), skip=("index.json", "README.md"))
 
 
 def _cli(*args) -> list[str]:

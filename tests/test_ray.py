@@ -31,9 +31,10 @@ def samples(tmp_path_factory):
 
 
 def _files(root: Path) -> dict:
-    """Every output file's bytes, but the JSON that records timings or the run's folder."""
+    """Every output file's bytes, but the JSON that records timings or the run's folder, and the dataset card (it
+    names the dataset's folder)."""
     return {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file() and p.name not in ("meta.json", "index.json", "summary.json", "metrics.json")}
+            if p.is_file() and p.name not in ("meta.json", "index.json", "summary.json", "metrics.json", "README.md")}
 
 
 def test_ray_and_local_engines_give_the_same_bytes(local_ray, samples, tmp_path):

@@ -25,8 +25,11 @@ def test_render_folder_moved_and_simulated_elsewhere(tmp_path):
     r = _cli("render", "assets", "render", *flags, cwd=tmp_path)  # relative paths, as a user types them
     assert r.returncode == 0, r.stdout + r.stderr
     meta = json.loads((tmp_path / "render/female_sportsuit01/meta.json").read_text())
-    assert meta["source"]["given"] == "assets/female_sportsuit01/female_sportsuit01.obj"
-    assert meta["source"]["absolute"] == str(src / "female_sportsuit01.obj")
+    # relative to the input root given, no machine path (the card names no folder of this machine either)
+    assert meta["source"]["path"] == "female_sportsuit01/female_sportsuit01.obj"
+    assert str(tmp_path) not in json.dumps(meta) and "absolute" not in meta["source"]
+    assert str(tmp_path) not in (tmp_path / "render/README.md").read_text()
+    assert str(tmp_path) not in (tmp_path / "render/index.json").read_text()
     assert len(meta["source"]["sha256"]) == 64 and (tmp_path / "render/female_sportsuit01/mesh.glb").is_file()
     # reference: simulate from the checkout
     r = _cli("simulate", tmp_path / "render", tmp_path / "pairs_here", "--report-samples", "5000", "--quiet", cwd=ROOT)

@@ -17,7 +17,7 @@ read back.
                                  mask_path, transform_matrix (camera-to-world, OpenGL axes)]
         mesh.glb                 the ground-truth mesh in the normalised frame, as rendered (one mesh and material
                                  per part, textures embedded): what later stages score against
-        meta.json                written last: source (as given, absolute, sha256), normalisation, random rotation,
+        meta.json                written last: source (path relative to the input root, sha256, licence), , normalisation, random rotation,
                                  seeds, settings, versions, timings, status
 
 A folder is self-contained: moving or copying it loses nothing, no later stage opens the source asset again.

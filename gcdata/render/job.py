@@ -136,7 +136,7 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
     path = Path(path)
     asset = load_asset(path, asset_id, root, cfg.texture_policy)
     try:
-        source = AssetSource.of(path)
+        source = AssetSource.of(path, root)
     except OSError as e:
         raise AssetError(f"{path}: cannot read ({e.strerror or e})") from None
     asset_id = asset.asset_id
@@ -297,13 +297,14 @@ class RenderTask(Task):
         recorded = meta.get("source")
         if meta.get("status") != "complete" or not isinstance(recorded, dict):
             return None
-        source = AssetSource.of(job.args[0])
+        source = AssetSource.of(job.args[0], job.args[1])
         if recorded.get("sha256") != source.sha256:
-            if recorded.get("absolute") == source.absolute:
+            # the same file, edited (renders made before sources were recorded without paths: the absolute path)
+            if recorded.get("location_key", recorded.get("absolute")) in (source.location_key, source.absolute):
                 return None  # the file changed since it was rendered: render it again
-            raise CollisionError(f"{adir.root}: already holds a different asset ({recorded.get('given')}, "
-                                 f"{recorded.get('absolute')}), not {job.args[0]}; render into another folder or "
-                                 f"pass --force to replace it")
+            was = recorded.get("path") or recorded.get("given")
+            raise CollisionError(f"{adir.root}: already holds a different asset ({was}), not {job.args[0]}; render "
+                                 f"into another folder or pass --force to replace it")
         if meta.get("settings_fingerprint") != self.fingerprint:
             return None
         return {"status": "complete", "source": recorded, "views": meta.get("views", []),
@@ -322,12 +323,14 @@ class RenderTask(Task):
         return render_asset(Path(job.args[0]), self.out_dir, self.cfg, job.key, progress=progress, root=Path(job.args[1]))
 
     def finished(self, job: Job, result: dict | None, failure: str | None) -> None:
-        if self.index is not None:
-            self.index.update(job.key, job.label, result, failure)
+        if self.index is not None:  # the index names a failed source by its path in the input, never absolute
+            from ..card import source_record
+
+            self.index.update(job.key, source_record(Path(job.args[0]), Path(job.args[1]))["path"], result, failure)
 
 
 def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_progress: bool = True,
-                   only: set[str] | None = None) -> BatchSummary:
+                   only: set[str] | None = None, command: str | None = None) -> BatchSummary:
     """Render every asset under ``inputs`` (or those whose id is in ``only``) into ``out_dir``; failures are
     collected, never raised (a variant that does not work here, or an output folder that cannot be made, is a
     GcdataError before any asset is touched)."""
@@ -353,4 +356,7 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
     task.index = _Index(render_dir)
     summary = run_batch(jobs, task, cfg, out_dir, show_progress, summary)
     task.index.flush()
+    from ..card import write_card
+
+    write_card(out_dir, "render", command=command)
     return summary

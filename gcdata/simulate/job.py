@@ -127,7 +127,8 @@ class SimulateTask(Task):
         return "; ".join(parts) or None
 
 
-def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_progress: bool = True) -> BatchSummary:
+def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_progress: bool = True,
+                     command: str | None = None) -> BatchSummary:
     """Simulate every complete asset of a rendered dataset; failures are reported, never raised (a folder that is
     not a rendered dataset is a LayoutError)."""
     render = RenderDir(render_dir)
@@ -160,4 +161,7 @@ def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_
     jobs = [Job(a.asset_id, str(a.root), (str(a.root),)) for a in complete]
     summary = run_batch(jobs, task, cfg, Path(out_dir), show_progress, summary)
     task.pairs.write_index(cfg.edit_share, cfg.seed)
+    from ..card import write_card
+
+    write_card(out_dir, "pairs", command=command)
     return summary

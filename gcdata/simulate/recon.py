@@ -146,6 +146,9 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
     summary = {
         "status": "complete", "asset_id": render.asset_id, "task": cfg.task,
         "render": render_identity(meta),
+        # what the dataset card states of the garment and its render (a pairs folder travels without the render)
+        "render_source": meta.get("source"), "render_settings": meta.get("settings"),
+        "render_lighting": meta.get("lighting"), "render_versions": meta.get("versions"),
         "anchor": anchor.name, "steps": stats,
         "cvcs_mean": float(np.mean([s["cvcs"] for s in scored])) if scored else None,
         "cvcs_pixel_weighted": float(np.sum(weights * [s["cvcs"] for s in scored]) / weights.sum()) if scored else None,
