@@ -263,3 +263,25 @@ def test_killed_export_resumes_to_the_same_bytes(data, tmp_path):
         assert a == b
         assert not [p for p in out.rglob(".*") if p.is_file()]
     assert kills >= 1
+
+
+def test_render_folder_is_nerfstudio_ready(data):
+    """transforms.json names per frame an .npy depth that nerfstudio's loader turns into our depth: it does
+    ``np.load(path).astype(float32) * depth_unit_scale_factor`` (default 1e-3; nerfstudio/data/utils/data_utils.py
+    get_depth_image_from_path), then a same-size nearest resize (a no-op)."""
+    import json
+
+    from gcdata.imageio import read_exr_channel
+
+    for asset in ("tshirt", "skirt"):
+        root = data / "render" / asset
+        t = json.loads((root / "transforms.json").read_text())
+        assert t["depth_unit_scale_factor"] == 1e-3
+        for f in t["frames"]:
+            assert f["depth_file_path"].endswith(".npy") and (root / f["file_path"]).is_file()
+            loaded = np.load(root / f["depth_file_path"]).astype(np.float32) * 1e-3  # nerfstudio's default factor
+            ours = read_exr_channel(root / f["depth_file_path"].replace("depth_ns/", "depth/").replace(".npy", ".exr"),
+                                    "Z")
+            assert loaded.shape == ours.shape == (t["h"], t["w"]) and loaded.dtype == np.float32
+            assert np.array_equal(loaded == 0, ours == 0)
+            assert np.allclose(loaded, ours, rtol=2.5e-7, atol=0)

@@ -10,11 +10,15 @@ read back.
         rgb/VIEW.png             8-bit sRGB, straight alpha = pixel coverage
         rgb_linear/VIEW.exr      optional: linear RGB premultiplied + A (channels R,G,B,A)
         depth/VIEW.exr           float32 z-depth (channel Z), 0.0 on background
+        depth_ns/VIEW.npy        the same z-depth for nerfstudio: float32 in thousandths of a normalised unit
+                                 (depth x 1000), so nerfstudio's default depth_unit_scale_factor 1e-3 gives back
+                                 normalised units (float32 rounding only: relative error < 1e-7)
         mask/VIEW.png            8-bit, 255 where the pixel-centre ray hits the garment
         normal/VIEW.exr          float32 world-space unit normals facing the camera (channels normal.R/G/B = x/y/z)
         cameras.json             per view: the view record (gcdata.views.View): angles, seed, K, c2w/w2c, files
-        transforms.json          nerfstudio: fl_x, fl_y, cx, cy, w, h, frames[file_path, depth_file_path,
-                                 mask_path, transform_matrix (camera-to-world, OpenGL axes)]
+        transforms.json          nerfstudio: fl_x, fl_y, cx, cy, w, h, depth_unit_scale_factor (1e-3),
+                                 frames[file_path, depth_file_path (depth_ns/VIEW.npy), mask_path,
+                                 transform_matrix (camera-to-world, OpenGL axes)]
         mesh.glb                 the ground-truth mesh in the normalised frame, as rendered (one mesh and material
                                  per part, textures embedded): what later stages score against
         meta.json                written last: source (path relative to the input root, sha256, licence), , normalisation, random rotation,
@@ -30,7 +34,7 @@ import numpy as np
 
 from ..camera import opencv_to_opengl
 from ..errors import AssetError, LayoutError
-from ..imageio import linear_to_srgb, read_exr_channel, read_png, to_uint8, write_exr, write_png
+from ..imageio import linear_to_srgb, read_exr_channel, read_png, to_uint8, write_exr, write_npy, write_png
 from ..views import View, ViewFiles
 from . import LAYOUT_VERSION, AssetFolder, read_json, write_json
 
@@ -38,6 +42,9 @@ DEPTH_CHANNEL = "Z"
 NORMAL_CHANNEL = "normal"
 BACKGROUND_DEPTH = 0.0
 MESH_FILE = "mesh.glb"
+#: nerfstudio's depth files hold depth / NERFSTUDIO_DEPTH_SCALE: its dataparser multiplies what it loads by
+#: depth_unit_scale_factor, whose default is this 1e-3 (millimetres to metres), so no flag is needed
+NERFSTUDIO_DEPTH_SCALE = 1e-3
 CAMERAS_CONVENTION = ("OpenCV camera axes (x right, y down, z forward); c2w maps camera to the normalised world (Y up, "
                       "front +Z); pixel centres at +0.5; depth files hold z-depth, 0 = background")
 
@@ -46,6 +53,11 @@ def view_files(name: str, linear: bool = False) -> ViewFiles:
     """Where the files of view ``name`` go, relative to the asset folder."""
     return ViewFiles(f"rgb/{name}.png", f"depth/{name}.exr", f"mask/{name}.png", f"normal/{name}.exr",
                      f"rgb_linear/{name}.exr" if linear else None)
+
+
+def nerfstudio_depth_file(files: ViewFiles) -> str:
+    """Where a view's nerfstudio depth goes (``depth_ns/VIEW.npy``), relative to the asset folder."""
+    return f"depth_ns/{Path(files.depth).stem}.npy"
 
 
 def encode_rgba(rgba_linear_premult: np.ndarray) -> np.ndarray:
@@ -75,13 +87,17 @@ class AssetDir(AssetFolder):
 
     # -- writing -------------------------------------------------------------------------------------------------
     def write_view(self, files: ViewFiles, rgba_linear_premult: np.ndarray, depth: np.ndarray, mask: np.ndarray,
-                   normals: np.ndarray | None) -> None:
-        """One view's files (``normals`` None: no normals file, e.g. an edit's G' renders)."""
+                   normals: np.ndarray | None, nerfstudio_depth: bool = False) -> None:
+        """One view's files (``normals`` None: no normals file, e.g. an edit's G' renders; ``nerfstudio_depth``: also
+        ``depth_ns/VIEW.npy``, what transforms.json names)."""
         write_png(self.root / files.rgb, encode_rgba(rgba_linear_premult))
         if files.rgb_linear:
             write_exr(self.root / files.rgb_linear, {"R": rgba_linear_premult[..., 0], "G": rgba_linear_premult[..., 1],
                                                      "B": rgba_linear_premult[..., 2], "A": rgba_linear_premult[..., 3]})
-        write_exr(self.root / files.depth, {DEPTH_CHANNEL: np.where(mask, depth, BACKGROUND_DEPTH).astype(np.float32)})
+        z = np.where(mask, depth, BACKGROUND_DEPTH).astype(np.float32)
+        write_exr(self.root / files.depth, {DEPTH_CHANNEL: z})
+        if nerfstudio_depth:
+            write_npy(self.root / nerfstudio_depth_file(files), z / np.float32(NERFSTUDIO_DEPTH_SCALE))
         write_png(self.root / files.mask, np.where(mask, 255, 0).astype(np.uint8))
         if normals is not None:
             write_exr(self.root / files.normal, {NORMAL_CHANNEL: normals.astype(np.float32)})
@@ -168,10 +184,15 @@ def nerfstudio_transforms(views: list[View]) -> dict:
     for v in views:
         if v.camera.intrinsics != k:
             raise ValueError("nerfstudio transforms.json needs the same intrinsics for every view")
-        frames.append({"file_path": v.files.rgb, "depth_file_path": v.files.depth, "mask_path": v.files.mask,
-                       "transform_matrix": opencv_to_opengl(v.camera.c2w).tolist(), "name": v.name})
+        frames.append({"file_path": v.files.rgb, "depth_file_path": nerfstudio_depth_file(v.files),
+                       "mask_path": v.files.mask, "transform_matrix": opencv_to_opengl(v.camera.c2w).tolist(),
+                       "name": v.name})
+    # nerfstudio takes depth_unit_scale_factor from its dataparser config (default 1e-3), not from this file: it is
+    # recorded here for readers that do, and equals that default
     return {"camera_model": "OPENCV", "fl_x": k.fx, "fl_y": k.fy, "cx": k.cx, "cy": k.cy, "w": k.width, "h": k.height,
-            "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0, "frames": frames}
+            "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0, "depth_unit_scale_factor": NERFSTUDIO_DEPTH_SCALE,
+            "depth_units": "depth_ns/*.npy: float32 z-depth / depth_unit_scale_factor (normalised units x 1000), "
+                           "0 on background", "frames": frames}
 
 
 class RenderDir:

@@ -159,7 +159,7 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
             seed = asset_seed(cfg.seed, seed_key, f"view-noise:{view.name}")
             r = renderer.render_view(view.camera, seed)
             files = view_files(view.name, cfg.write_linear_exr)
-            writer.submit(adir.write_view, files, r.rgba, r.depth, r.mask, r.normals)
+            writer.submit(adir.write_view, files, r.rgba, r.depth, r.mask, r.normals, nerfstudio_depth=True)
             views.append(view.rendered(seed, files))
             timings.append({"view": view.name, "rgb_s": round(r.rgb_seconds, 4), "geometry_s": round(r.geometry_seconds, 4),
                             "foreground_pixels": int(r.mask.sum())})
