@@ -5,6 +5,7 @@ kernel_cache: null            # folder whose .drjit keeps Dr.Jit's compiled kern
 engine: local                 # local (processes on this machine) or ray (a Ray cluster: pip install 'gcdata[ray]')
 address: null                 # ray: the cluster to join (auto, HEAD:6379); null: a Ray instance started for the run
 retries: 2                    # ray: times a task whose worker died runs again on another worker
+devices: null                 # local: GPUs to pin one worker each to (0,1,...: CUDA_VISIBLE_DEVICES); replaces workers
 method: ours                  # method name (`gceval methods` lists them) or module:Class
 name: null                    # results folder name under OUT (default: from the method and its options)
 assets: null                  # folder of garment files; default: the embedded sample garments

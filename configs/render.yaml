@@ -9,6 +9,7 @@ kernel_cache: null       # folder whose .drjit keeps Dr.Jit's compiled kernels, 
 engine: local            # local (processes on this machine) or ray (a Ray cluster: pip install 'gcdata[ray]')
 address: null            # ray: the cluster to join (auto, HEAD:6379); null: a Ray instance started for the run
 retries: 2               # ray: times a task whose worker died runs again on another worker
+devices: null            # local: GPUs to pin one worker each to (0,1,...: CUDA_VISIBLE_DEVICES); replaces workers
 force: false             # re-render assets already complete
 fov_deg: 40.0            # horizontal field of view, degrees
 camera_distance: 2.0     # camera distance from the origin, normalised units

@@ -14,6 +14,7 @@ kernel_cache: null       # folder whose .drjit keeps Dr.Jit's compiled kernels, 
 engine: local            # local (processes on this machine) or ray (a Ray cluster: pip install 'gcdata[ray]')
 address: null            # ray: the cluster to join (auto, HEAD:6379); null: a Ray instance started for the run
 retries: 2               # ray: times a task whose worker died runs again on another worker
+devices: null            # local: GPUs to pin one worker each to (0,1,...: CUDA_VISIBLE_DEVICES); replaces workers
 report_samples: 50000    # surface samples for the final report (0 = no report)
 coverage_threshold: 0.01 # coverage: fraction of surface samples within this distance of a point
 progressive:

@@ -16,7 +16,8 @@ SMALL = {"resolution": 48, "spp": 2, "random_views": 1}
 
 @pytest.fixture(scope="module")
 def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    # two logical GPUs (this machine has none): Ray's GPU scheduling runs as on a GPU node
+    ray.init(num_cpus=2, num_gpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
     yield
     ray.shutdown()
 
@@ -143,3 +144,22 @@ def test_a_killed_worker_is_retried_and_nothing_is_lost_or_duplicated(local_ray,
     a, b = _files(tmp_path / "ref"), _files(tmp_path / "ray")
     assert a.keys() == b.keys() and [k for k in a if a[k] != b[k]] == []  # no torn or duplicated file
     assert not [p for p in (tmp_path / "ray").rglob("*") if ".tmp" in p.name]  # no temporary left behind
+
+
+def test_ray_gives_each_gpu_task_its_own_gpu(local_ray, tmp_path):
+    """A task that needs a GPU (a CUDA variant) asks one (num_gpus); Ray sets each worker's CUDA_VISIBLE_DEVICES to
+    the one it was given: two tasks at a time, never the same GPU at once."""
+    import sys
+
+    import test_devices
+    from gcdata.engine import EngineOptions, Job, run_batch
+
+    ray.cloudpickle.register_pickle_by_value(sys.modules["test_devices"])  # the workers do not import tests/
+    jobs = [Job(f"g{i}", f"in/g{i}.obj") for i in range(4)]
+    s = run_batch(jobs, test_devices.DeviceTask(gpu=True, sleep=0.5), EngineOptions(engine="ray", workers=2), tmp_path,
+                  False)
+    assert s.ok, s.text()
+    res = list(s.results.values())
+    assert {r["device"] for r in res} == {"0", "1"}
+    assert all(a["device"] != b["device"] for a, b in test_devices._overlapping(res))
+    assert s.engine["gpus"] == 2 and s.engine["gpu_per_task"] and s.engine["tasks_in_flight"] == 2

@@ -161,8 +161,9 @@ def test_same_seed_same_bytes_in_any_batch_order(tmp_path):
     files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     assert len(files) > 10
     for rel in files:
-        if rel.name == "meta.json":  # identical except for the timings it records
+        if rel.name == "meta.json":  # identical except for the timings and the path relative to the root given
             ma, mb = json.loads((a / rel).read_text()), json.loads((b / rel).read_text())
+            assert (ma["source"].pop("path"), mb["source"].pop("path")) == ("spot.obj", "spot/spot.obj")
             assert ma.pop("timings") and mb.pop("timings") and ma == mb
             continue
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), f"{rel} differs"

@@ -32,7 +32,7 @@ __all__ = ["Job", "Task", "EngineOptions", "BatchSummary", "run_batch", "describ
            "RUNTIME_KEYS"]
 ENGINES = ("local", "ray")
 #: engine keys that change where and how fast work runs, never its bytes (left out of output fingerprints)
-RUNTIME_KEYS = ("workers", "worker_max_jobs", "kernel_cache", "engine", "address", "retries")
+RUNTIME_KEYS = ("workers", "worker_max_jobs", "kernel_cache", "engine", "address", "retries", "devices")
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,9 @@ class EngineOptions:
     address: str | None = key(None, help="ray: the cluster to join (e.g. auto, or HEAD:6379); default: a Ray instance "
                                          "started on this machine for the run")
     retries: int = key(2, help="ray: times a task whose worker died (crash, out of memory) runs again elsewhere")
+    devices: str | None = key(None, help="local: GPUs to pin workers to, comma-separated (e.g. 0,1): one worker "
+                                         "process per device, which sees only it (CUDA_VISIBLE_DEVICES); replaces "
+                                         "workers")
 
     def validate_engine(self) -> None:
         if self.workers < 1:
@@ -68,6 +71,17 @@ class EngineOptions:
             raise ValueError(f"key 'engine': must be one of {', '.join(ENGINES)}, got {self.engine!r}")
         if self.retries < 0:
             raise ValueError(f"key 'retries': must be >= 0, got {self.retries}")
+        parse_devices(self.devices)
+
+
+def parse_devices(devices: str | None) -> list[str]:
+    """``"0,1"`` -> ``["0", "1"]`` (device ids or UUIDs as CUDA_VISIBLE_DEVICES takes them; each once)."""
+    if devices is None or str(devices).strip() == "":
+        return []
+    out = [d.strip() for d in str(devices).split(",")]
+    if any(not d or any(c.isspace() for c in d) for d in out) or len(set(out)) != len(out):
+        raise ValueError(f"key 'devices': comma-separated distinct device ids (e.g. 0,1), got {devices!r}")
+    return out
 
 
 class Task(abc.ABC):
@@ -90,6 +104,10 @@ class Task(abc.ABC):
 
     def setup_worker(self, threads: int) -> None:
         """Called once in each worker process (e.g. to size thread pools)."""
+
+    def uses_gpu(self) -> bool:
+        """Whether a job needs a GPU (a CUDA variant): the Ray engine then asks one per task (``num_gpus``)."""
+        return False
 
     def finished(self, job: Job, result: dict | None, failure: str | None) -> None:
         """Called in the driver after each job that ran (dataset indexes)."""
@@ -159,6 +177,14 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
             threads = max(1, (os.cpu_count() or 1) // max(1, options.workers))
             summary.engine = run_on_ray(todo, task, options.workers, options.worker_max_jobs, threads, options.retries,
                                         options.address, bar_units.update, finish)
+        elif parse_devices(getattr(options, "devices", None)) and todo:
+            from .local import run_in_workers
+
+            devices = parse_devices(options.devices)
+            threads = max(1, (os.cpu_count() or 1) // len(devices))
+            run_in_workers(todo, task, len(devices), options.worker_max_jobs, threads, bar_units.update, finish,
+                           devices=devices)
+            summary.engine = {"engine": "local", "devices": devices}
         elif options.workers <= 1 or len(todo) <= 1:
             for job in todo:
                 try:

@@ -68,11 +68,14 @@ class _Worker:
     job: object = None
     jobs_taken: int = 0
     pending_msgs: list = field(default_factory=list)
+    device: str | None = None  # the GPU it is pinned to (CUDA_VISIBLE_DEVICES), if any
 
 
 def run_in_workers(todo: list, task, workers: int, max_jobs: int, threads: int, progress: Callable[[int], None],
-                   finish: Callable) -> None:
-    """Run ``todo`` on up to ``workers`` processes; ``finish(job, result, failure, trace)`` per job."""
+                   finish: Callable, devices: list[str] | None = None) -> None:
+    """Run ``todo`` on up to ``workers`` processes; ``finish(job, result, failure, trace)`` per job. ``devices``: one
+    worker per device, started with ``CUDA_VISIBLE_DEVICES`` set to it (so it sees that GPU alone, as device 0); a
+    recycled or dead worker's replacement takes the device it freed."""
     ctx = mp.get_context("spawn")
     outbox = ctx.Queue()
     pending = deque(todo)
@@ -84,8 +87,22 @@ def run_in_workers(todo: list, task, workers: int, max_jobs: int, threads: int, 
         inbox = ctx.Queue()
         p = ctx.Process(target=_worker_main, args=(task, threads, inbox, outbox, max_jobs, next_id, os.getpid()),
                         daemon=True, name=f"gcdata-worker-{next_id}")
-        p.start()
-        pool[next_id] = _Worker(next_id, p, inbox)
+        device = None
+        if devices:
+            device = next(d for d in devices if d not in {w.device for w in pool.values()})
+            # the child inherits the environment at start: CUDA reads it when it initialises, before any task code
+            saved = os.environ.get("CUDA_VISIBLE_DEVICES")
+            os.environ["CUDA_VISIBLE_DEVICES"] = device
+            try:
+                p.start()
+            finally:
+                if saved is None:
+                    os.environ.pop("CUDA_VISIBLE_DEVICES", None)
+                else:
+                    os.environ["CUDA_VISIBLE_DEVICES"] = saved
+        else:
+            p.start()
+        pool[next_id] = _Worker(next_id, p, inbox, device=device)
         next_id += 1
 
     def handle(msg) -> None:

@@ -57,6 +57,26 @@ def _run_one(task, job, threads: int, kernel_cache: str | None):
         return ("failed", describe_failure(e, job), trace)
 
 
+def task_options(task, threads: int, max_jobs: int, retries: int) -> dict:
+    """The ``ray.remote`` options of one asset's task: its CPUs, one GPU when the task needs one (a CUDA variant:
+    Ray then sets the worker's CUDA_VISIBLE_DEVICES to the GPU it was given, and the worker chooses its variant
+    itself), recycling and retries."""
+    return {"num_cpus": threads, "num_gpus": 1 if task.uses_gpu() else 0, "max_calls": max_jobs or 0,
+            "max_retries": retries, "retry_exceptions": False}
+
+
+def tasks_in_flight(workers: int, resources: dict, threads: int, gpu: bool) -> int:
+    """How many tasks the driver keeps submitted: ``workers``, or (0) as many as the cluster's CPUs, or its GPUs for
+    GPU tasks. A GPU task on a cluster without GPUs would wait forever: ConfigError instead."""
+    gpus = int(resources.get("GPU", 0))
+    if gpu and gpus == 0:
+        raise ConfigError("key 'variant': a CUDA variant on --engine ray needs GPUs, and the Ray cluster has none "
+                          "(ray start --num-gpus N on the GPU nodes, or choose an llvm variant)")
+    if workers > 0:
+        return workers
+    return max(1, gpus) if gpu else max(1, int(resources.get("CPU", 1)) // threads)
+
+
 def run_on_ray(todo: list, task, workers: int, max_jobs: int, threads: int, retries: int, address: str | None,
                progress: Callable[[int], None], finish: Callable) -> dict:
     """Run ``todo`` as Ray tasks; ``finish(job, result, failure, trace)`` per job, in completion order. Returns what
@@ -68,10 +88,10 @@ def run_on_ray(todo: list, task, workers: int, max_jobs: int, threads: int, retr
         ray.init(**kw, include_dashboard=False, log_to_driver=False, configure_logging=False)
         started_here = True
     try:
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        in_flight_max = workers if workers > 0 else max(1, cpus // threads)
-        remote = ray.remote(num_cpus=threads, max_calls=max_jobs or 0, max_retries=retries,
-                            retry_exceptions=False)(_run_one)
+        resources = ray.cluster_resources()
+        cpus = int(resources.get("CPU", 1))
+        in_flight_max = tasks_in_flight(workers, resources, threads, task.uses_gpu())
+        remote = ray.remote(**task_options(task, threads, max_jobs, retries))(_run_one)
         task_ref = ray.put(task)
         kernel_cache = os.environ.get("GCDATA_KERNEL_CACHE")
         pending = list(todo)
@@ -96,7 +116,7 @@ def run_on_ray(todo: list, task, workers: int, max_jobs: int, threads: int, retr
                 else:
                     finish(job, None, payload, trace)
         return {"engine": "ray", "ray": ray.__version__, "address": address or "local", "cpus": cpus,
-                "tasks_in_flight": in_flight_max}
+                "gpus": int(resources.get("GPU", 0)), "gpu_per_task": task.uses_gpu(), "tasks_in_flight": in_flight_max}
     finally:
         if started_here:
             ray.shutdown()

@@ -310,6 +310,9 @@ class RenderTask(Task):
         return {"status": "complete", "source": recorded, "views": meta.get("views", []),
                 "warnings": meta.get("warnings", []), "settings_fingerprint": meta.get("settings_fingerprint")}
 
+    def uses_gpu(self) -> bool:
+        return self.cfg.variant.startswith("cuda") or str((self.variant_state or {}).get("variant", "")).startswith("cuda")
+
     def setup_worker(self, threads: int) -> None:
         import drjit as dr
 
@@ -350,9 +353,12 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
         return summary
     ensure_dir(out_dir)
     sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
-    choose_variant(cfg.variant)
+    # a CUDA variant on Ray: each GPU worker chooses it for itself (the driver may have no GPU); else probed once here
+    gpu_workers = cfg.engine == "ray" and cfg.variant.startswith("cuda")
+    if not gpu_workers:
+        choose_variant(cfg.variant)
     render_dir = RenderDir(out_dir)
-    task = RenderTask(out_dir, cfg, probed_state())
+    task = RenderTask(out_dir, cfg, None if gpu_workers else probed_state())
     task.index = _Index(render_dir)
     summary = run_batch(jobs, task, cfg, out_dir, show_progress, summary)
     task.index.flush()
