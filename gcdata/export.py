@@ -58,7 +58,8 @@ PAIR_DEPTHS = ("warped_depth", "anchor_depth", "target_depth")
 RENDER_IMAGES = ("rgb", "mask")
 RENDER_ARRAYS = ("depth", "normal")
 #: fixed tar header fields (webdataset's TarWriter sets name, size, mtime, mode, uname, gname; uid/gid stay 0)
-TAR_HEADER = {"user": "gcdata", "group": "gcdata", "mode": 0o444, "mtime": 0.0}
+#: (an integer mtime: a float one would add a pax header to every member)
+TAR_HEADER = {"user": "gcdata", "group": "gcdata", "mode": 0o444, "mtime": 0}
 #: fixed parquet writer options (same rows -> same bytes with the same pyarrow)
 PARQUET_OPTIONS = {"compression": "zstd", "compression_level": 3, "write_statistics": False, "use_dictionary": False,
                    "data_page_size": 1 << 20}

@@ -49,9 +49,9 @@ class _PairDecoder(PairDataset):
     """PairDataset's item assembly (compositing, masks, layout, pose arrays) over one sample's bytes instead of a
     folder's files: the sample's ``json`` is its index line, and each path the line names is served from the shard."""
 
-    def __init__(self, background: str, layout: str):  # noqa: D107 -- no folder, no index: see decode()
+    def __init__(self, background: str, layout: str, threads: int = 1):  # noqa: D107 -- no folder: see decode()
         self.root = Path("<shard>")
-        self.background, self.layout, self.threads = background, layout, 1
+        self.background, self.layout, self.threads = background, layout, max(1, int(threads))
         self.lines: list[dict] = []
         self._bg = np.asarray(BACKGROUNDS[background], np.float32)
         self._anchor_key = self._anchor = self._pool = None
@@ -156,12 +156,16 @@ def _rank_world(rank: int | None, world: int | None) -> tuple[int, int]:
     return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
 
 
-def _worker() -> tuple[int, int]:
+def _worker_info():
     try:
         from torch.utils.data import get_worker_info
     except ImportError:
-        return 0, 1
-    info = get_worker_info()
+        return None
+    return get_worker_info()
+
+
+def _worker() -> tuple[int, int]:
+    info = _worker_info()
     return (info.id, info.num_workers) if info is not None else (0, 1)
 
 
@@ -170,7 +174,7 @@ class ShardStream(_Base):
 
     def __init__(self, shards: str | Path, split: str = "train", shuffle_buffer: int = 256, seed: int = 0,
                  shuffle_shards: bool = True, background: str = "white", layout: str = "HWC",
-                 rank: int | None = None, world_size: int | None = None):
+                 rank: int | None = None, world_size: int | None = None, threads: int = 4):
         self.root = Path(shards)
         doc = read_json(self.root / MANIFEST)
         if split not in doc.get("splits", {}):
@@ -184,7 +188,7 @@ class ShardStream(_Base):
             raise LayoutError(f"{self.root / missing[0]}: shard listed in {MANIFEST} not found")
         self.split, self.shuffle_buffer, self.seed, self.shuffle_shards = split, int(shuffle_buffer), int(seed), shuffle_shards
         self.background, self.layout = background, layout
-        self.rank, self.world_size = rank, world_size
+        self.rank, self.world_size, self.threads = rank, world_size, threads
         self.epoch = 0
         _PairDecoder(background, layout)  # checks background and layout now, not in a worker
 
@@ -211,7 +215,9 @@ class ShardStream(_Base):
         rank, world = _rank_world(self.rank, self.world_size)
         worker, workers = _worker()
         files = self.assigned_shards(rank, world, worker, workers)
-        dec = _PairDecoder(self.background, self.layout)
+        # as PairDataset: a sample's files decode on a few threads in a plain loop, one thread in a DataLoader worker
+        in_worker = _worker_info() is not None
+        dec = _PairDecoder(self.background, self.layout, threads=1 if in_worker else self.threads)
         decode = dec.decode if self.kind == "pairs" else (lambda m, mem, lab: _decode_render(dec, m, mem, lab))
         samples = self._samples(files)
         if self.shuffle_buffer > 1:
