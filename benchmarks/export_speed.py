@@ -75,9 +75,11 @@ def main() -> None:
     res = {"assets": n_assets, "resolution": args.resolution, "torch": torch.__version__, "batch": args.batch,
            "cpus": os.cpu_count(), "render_s": render_s, "simulate_s": simulate_s,
            "pairs": len(PairDataset(tmp / "pairs")), "folder": dict(zip(("files", "bytes"), tree_size(tmp / "pairs")))}
-    exports = {"webdataset-exr": ExportConfig(format="webdataset", depth="exr"),
-               "webdataset-npy": ExportConfig(format="webdataset", depth="npy"),
-               "hf-exr": ExportConfig(format="hf", depth="exr")}
+    # shards small enough that both DataLoader workers get several
+    per = max(1, res["pairs"] // 8)
+    exports = {"webdataset-npy": ExportConfig(format="webdataset", depth="npy", samples_per_shard=per),
+               "webdataset-exr": ExportConfig(format="webdataset", depth="exr", samples_per_shard=per),
+               "hf-npy": ExportConfig(format="hf", depth="npy", samples_per_shard=per)}
     res["export"] = {}
     for name, cfg in exports.items():
         t0 = time.perf_counter()

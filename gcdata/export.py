@@ -14,8 +14,9 @@ streams (few large files instead of ~70 small ones per asset).
 
 One sample of a pairs dataset holds every file ``PairDataset`` reads for that pair: ``warped_rgb``, ``anchor_rgb``,
 ``target_rgb``, ``anchor_mask``, ``target_mask`` (and ``edit_mask`` on edit pairs) as the stored PNG bytes;
-``warped_depth``, ``anchor_depth``, ``target_depth`` as the stored EXR bytes (``depth: exr``, ZIP-compressed,
-lossless) or as float32 ``.npy`` (``depth: npy``, for readers without OpenEXR); ``json`` = the pair's
+``warped_depth``, ``anchor_depth``, ``target_depth`` as float32 ``.npy`` (``depth: npy``, the default: a
+DataLoader reads them 6x faster than it decodes EXR) or as the stored EXR bytes (``depth: exr``, ZIP-compressed,
+lossless: 5x smaller tar shards); ``json`` = the pair's
 ``index.jsonl`` line (asset, view, step, task, edit, R, T, K, both c2w, the relative paths the files had).
 :mod:`gcdata.stream` turns a sample back into exactly ``PairDataset``'s item. A render sample holds ``rgb.png``,
 ``mask.png``, ``depth``, ``normal`` (EXR or npy) and ``json`` (the view record of ``cameras.json`` plus the asset id).
@@ -73,8 +74,8 @@ class ExportConfig:
                                          "features)")
     samples_per_shard: int = key(256, help="samples (pairs, or views of a render) per shard; the last shard of a "
                                            "split holds the rest")
-    depth: str = key("exr", help="depth (and normal) encoding: exr (the stored files' bytes: small, lossless) or npy "
-                                 "(float32 arrays: for readers without OpenEXR)")
+    depth: str = key("npy", help="depth (and normal) encoding: npy (float32 arrays: 6x faster to read than EXR, 5x "
+                                 "larger in a tar, small in zstd Parquet) or exr (the stored files' bytes, lossless)")
     force: bool = key(False, help="write every shard again although the manifest records it")
 
     def __post_init__(self):

@@ -213,14 +213,34 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
         Image.fromarray(a, mode=mode).save(tmp, format="PNG", compress_level=3)  # 3: ~2x faster than 6, ~10% larger
 
 
+def _spng_decode(data: bytes):
+    """libspng (``pyspng``, 2-3x faster than Pillow here, the same pixels) for the PNGs the toolkit writes: 8-bit
+    grey, RGB or RGBA (IHDR bit depth 8, colour type 0/2/6); None for anything else or without pyspng."""
+    if len(data) < 26 or data[:8] != b"\x89PNG\r\n\x1a\n" or data[24] != 8 or data[25] not in (0, 2, 6):
+        return None
+    try:
+        import pyspng
+    except ImportError:
+        return None
+    try:
+        return pyspng.load(data)
+    except Exception:  # noqa: BLE001 -- damaged: Pillow decodes it again and names the reason
+        return None
+
+
 def read_png(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
     """Read an 8-bit image as uint8 (H,W), (H,W,3) or (H,W,4); palette/LA images are expanded. ``data``: the file's
-    bytes already in memory (a shard member), ``path`` then only names it in errors."""
+    bytes already in memory (a shard member), ``path`` then only names it in errors; those decode with libspng where
+    it is installed (the ``stream`` extra) and the PNG is plain 8-bit, else with Pillow."""
     import io
 
     from PIL import Image, UnidentifiedImageError
 
     path = Path(path)
+    if data is not None:
+        fast = _spng_decode(data)
+        if fast is not None:
+            return fast
     try:
         with Image.open(path if data is None else io.BytesIO(data)) as im:
             im.load()

@@ -58,6 +58,7 @@ class _PairDecoder(PairDataset):
         self._pid = os.getpid()
         self._files: dict[str, tuple[str, bytes]] = {}
         self._anchors: dict[tuple, dict] = {}
+        self._rgb_memo: dict[int, tuple] = {}
 
     def _read(self, rel: str):
         ext, data = self._files[rel]
@@ -66,6 +67,20 @@ class _PairDecoder(PairDataset):
 
     def _pose(self, l: dict) -> dict:
         return l
+
+    def _rgb(self, a: np.ndarray):
+        """PairDataset's compositing; an anchor's result is kept with its decoded anchor (the same for every pair of
+        an asset) and handed out as copies."""
+        hit = self._rgb_memo.get(id(a))
+        if hit is not None and hit[0] is a:
+            return hit[1].copy(), hit[2].copy()
+        rgb, alpha = super()._rgb(a)
+        if self._anchor is not None and a is self._anchor.get("anchor_rgb"):
+            self._rgb_memo[id(a)] = (a, rgb, alpha)
+            while len(self._rgb_memo) > 8:
+                self._rgb_memo.pop(next(iter(self._rgb_memo)))
+            return rgb.copy(), alpha.copy()
+        return rgb, alpha
 
     def decode(self, meta: dict, members: dict[str, tuple[str, bytes]], label: str) -> dict:
         self._label = label

@@ -63,7 +63,7 @@ def _assert_same_items(ref: dict, got: list[dict]) -> None:
                 assert a == b and type(a) is type(b), (k, name, a, b)
 
 
-@pytest.mark.parametrize("fmt,depth,layout", [("webdataset", "exr", "HWC"), ("hf", "npy", "CHW")])
+@pytest.mark.parametrize("fmt,depth,layout", [("webdataset", "npy", "HWC"), ("webdataset", "exr", "CHW"), ("hf", "npy", "CHW")])
 def test_streamed_items_equal_pair_dataset(data, tmp_path, fmt, depth, layout):
     from gcdata.dataset import PairDataset
     from gcdata.stream import ShardStream
