@@ -285,3 +285,22 @@ def test_render_folder_is_nerfstudio_ready(data):
             assert loaded.shape == ours.shape == (t["h"], t["w"]) and loaded.dtype == np.float32
             assert np.array_equal(loaded == 0, ours == 0)
             assert np.allclose(loaded, ours, rtol=2.5e-7, atol=0)
+
+
+def test_source_record_is_relative_with_licence_and_provenance():
+    """A source as datasets record it: relative to the input root, the licence its index.json gives, the nearest
+    PROVENANCE.md and that file's row for the asset's folder (the card's attribution)."""
+    from conftest import ASSETS, require_shared
+    from gcdata.card import portable_command, source_record
+
+    require_shared()
+    rec = source_record(ASSETS / "garments/female_casualsuit01/female_casualsuit01.obj", ASSETS)
+    assert rec["path"] == "garments/female_casualsuit01/female_casualsuit01.obj"
+    assert rec["license"] == "CC0-1.0" and rec["provenance"] == "PROVENANCE.md"
+    assert "MakeHuman" in rec["attribution"] and str(ASSETS) not in str(rec)
+    # given the outfit's own folder, the path is relative to it and nothing above that root is read
+    rec = source_record(ASSETS / "garments/female_casualsuit01/female_casualsuit01.obj",
+                        ASSETS / "garments/female_casualsuit01")
+    assert rec == {"path": "female_casualsuit01.obj"}
+    assert portable_command(["/usr/bin/gcdata", "export", "/home/me/pairs", "--out", "s h"]) == \
+        "gcdata export pairs --out 's h'"
