@@ -199,3 +199,16 @@ def write_card(root: str | Path, kind: str, source: str | Path | None = None, ma
     path = Path(root) / CARD
     write_text_atomic(path, card_text(Path(root), kind, Path(source) if source else None, manifest, command))
     return path
+
+
+def refresh_card(root: str | Path) -> Path | None:
+    """Rewrite an existing card of a render or pairs folder after something changed what it states (``gcdata split``
+    writes ``splits.json``), keeping the command that made the dataset; None where the folder has no card."""
+    path = Path(root) / CARD
+    if not path.is_file():
+        return None
+    text = path.read_text(encoding="utf-8")
+    made = text.split("## Made by", 1)[-1]
+    command = made.split("```text\n", 1)[-1].split("\n```", 1)[0] if "```text\n" in made else None
+    kind = "pairs" if (Path(root) / "index.jsonl").is_file() else "render"
+    return write_card(root, kind, command=command)

@@ -101,4 +101,7 @@ def write_dataset_splits(dataset: str | Path, cfg: SplitConfig) -> tuple[Path, d
         raise LayoutError(f"{root}: no complete asset (a `gcdata render` or `gcdata simulate` output folder)")
     doc = splits_document(ids, cfg)
     write_json(out, doc)
+    from .card import refresh_card
+
+    refresh_card(root)  # the dataset card states the split
     return out, doc

@@ -189,6 +189,12 @@ def test_card_states_counts_splits_and_command(data, tmp_path):
     n = sum(s.samples.values())
     assert f"| pairs | {n} |" in text and "By asset (`splits.json`" in text and "gcdata export pairs --out c" in text
     assert str(tmp_path) not in text and str(data) not in text  # no machine paths
+    # render and simulate wrote theirs: counts, the render settings and lighting, the splits
+    for kind, count in (("render", "| views |"), ("pairs", "| pairs |")):
+        card = (data / kind / "README.md").read_text()
+        head = yaml.safe_load(card.split("---")[1])
+        assert head["pretty_name"] and count in card and "## Render settings" in card and "Lighting: sky" in card
+        assert "train 1, val 0, test 1" in card and str(data) not in card
 
 
 def _cli(*args) -> list[str]:
