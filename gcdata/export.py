@@ -440,10 +440,11 @@ def export_dataset(dataset: str | Path, out: str | Path, cfg: ExportConfig, show
     finally:
         bar.close()
     planned = {rel for shards in plan.values() for rel, _ in shards}
-    for split_dir in sorted(p for p in out.iterdir() if p.is_dir()):  # shards of an earlier, larger plan
-        for p in split_dir.glob(f"{split_dir.name}-*{SHARD_SUFFIX[cfg.format]}"):
-            if f"{split_dir.name}/{p.name}" not in planned:
-                p.unlink()
+    for split_dir in sorted(p for p in out.iterdir() if p.is_dir()):  # shards of an earlier plan or format
+        for suffix in sorted(set(SHARD_SUFFIX.values())):
+            for p in split_dir.glob(f"{split_dir.name}-[0-9]*{suffix}"):
+                if f"{split_dir.name}/{p.name}" not in planned:
+                    p.unlink()
     write_json(manifest_path, manifest())
     from .card import write_card
 
