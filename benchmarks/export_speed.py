@@ -5,7 +5,7 @@ extrapolation to the paper's 4,300 garments.
 
 Usage (torch, webdataset and pyarrow in the venv: pip install -e '.[stream]'):
     .venv/bin/python benchmarks/export_speed.py [--assets ../shared/assets/garments] [--n 4] [--resolution 512]
-        [--rounds 3] [--batch 4]
+        [--rounds 2] [--batch 4]
 The first N outfits are rendered (zigzag + 4 random views, 4 spp: the render's cost is not compared), simulated
 (reconstruction pairs) and exported three ways (webdataset with EXR depth, with npy depth, Hugging Face Parquet).
 Writes benchmarks/results/export_speed.json.
@@ -25,17 +25,22 @@ HERE = Path(__file__).resolve().parent
 PAPER_GARMENTS = 4300
 
 
-def rate(ds, workers: int, batch: int, shuffle: bool = False) -> float:
+def rate(ds, workers: int, batch: int, shuffle: bool = False, epochs: int = 2) -> float:
+    """Pairs per second in steady state: worker processes kept across epochs (persistent_workers) and the first
+    epoch, which starts them, not timed -- with a few dozen pairs their start-up would otherwise be most of it."""
     import torch
     from torch.utils.data import DataLoader
 
     torch.set_num_threads(1)
     kw = {"shuffle": True, "generator": torch.Generator().manual_seed(0)} if shuffle else {}
-    loader = DataLoader(ds, batch_size=batch, num_workers=workers, **kw)
+    loader = DataLoader(ds, batch_size=batch, num_workers=workers, persistent_workers=workers > 0, **kw)
+    for _ in loader:  # warm-up epoch
+        pass
     t0 = time.perf_counter()
     n = 0
-    for b in loader:
-        n += len(b["step"])
+    for _ in range(epochs):
+        for b in loader:
+            n += len(b["step"])
     return n / (time.perf_counter() - t0)
 
 
@@ -49,7 +54,7 @@ def main() -> None:
     ap.add_argument("--assets", type=Path, default=HERE.parent / ".." / "shared" / "assets" / "garments")
     ap.add_argument("--n", type=int, default=4)
     ap.add_argument("--resolution", type=int, default=512)
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--batch", type=int, default=4)
     args = ap.parse_args()
     import torch
