@@ -77,6 +77,7 @@ class CommandLine:
 
     def main(self, argv: list[str] | None = None) -> int:
         """Run the command ``argv`` names; its exit status."""
+        self.argv = list(sys.argv[1:] if argv is None else argv)  # what a dataset card records as its command
         try:
             status = self._main(argv)
             sys.stdout.flush()  # a reader that went away is noticed here, not in the flush at exit

@@ -35,7 +35,7 @@ __all__ = ["Job", "Task", "EngineOptions", "BatchSummary", "run_batch", "run_job
            "RUNTIME_KEYS"]
 ENGINES = ("local", "ray")
 #: engine keys that change where and how fast work runs, never its bytes (left out of output fingerprints)
-RUNTIME_KEYS = ("workers", "worker_max_jobs", "kernel_cache", "engine", "address", "retries")
+RUNTIME_KEYS = ("workers", "worker_max_jobs", "kernel_cache", "engine", "address", "retries", "devices")
 
 
 @dataclass(frozen=True)
@@ -63,10 +63,24 @@ class EngineOptions(Config):
                                          "started on this machine for the run")
     retries: int = key(2, help="ray: times a task whose worker died (crash, out of memory) runs again elsewhere",
                        ge=0)
+    devices: str | None = key(None, help="local: GPUs to pin workers to, comma-separated (e.g. 0,1): one worker "
+                                         "process per device, which sees only it (CUDA_VISIBLE_DEVICES); replaces "
+                                         "workers")
 
     def validate(self) -> None:
         if self.workers < 1 and self.engine != "ray":
             raise ValueError(f"key 'workers': must be >= 1 (0 only with engine ray), got {self.workers}")
+        parse_devices(self.devices)
+
+
+def parse_devices(devices: str | None) -> list[str]:
+    """``"0,1"`` -> ``["0", "1"]`` (device ids or UUIDs as CUDA_VISIBLE_DEVICES takes them; each once)."""
+    if devices is None or str(devices).strip() == "":
+        return []
+    out = [d.strip() for d in str(devices).split(",")]
+    if any(not d or any(c.isspace() for c in d) for d in out) or len(set(out)) != len(out):
+        raise ValueError(f"key 'devices': comma-separated distinct device ids (e.g. 0,1), got {devices!r}")
+    return out
 
 
 class Task(abc.ABC):
@@ -105,6 +119,10 @@ class Task(abc.ABC):
 
     def setup_worker(self, threads: int) -> None:
         """Called once in each worker process (e.g. to size thread pools)."""
+
+    def uses_gpu(self) -> bool:
+        """Whether a job needs a GPU (a CUDA variant): the Ray engine then asks one per task (``num_gpus``)."""
+        return False
 
     def finished(self, job: Job, result: dict | None, failure: str | None) -> None:
         """Called in the driver after each job that ran (dataset indexes)."""
@@ -182,6 +200,14 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
             threads = max(1, (os.cpu_count() or 1) // max(1, options.workers))
             summary.engine = run_on_ray(todo, task, options.workers, options.worker_max_jobs, threads, options.retries,
                                         options.address, progress.units_done, finish)
+        elif parse_devices(getattr(options, "devices", None)) and todo:
+            from .local import run_in_workers
+
+            devices = parse_devices(options.devices)
+            threads = max(1, (os.cpu_count() or 1) // len(devices))
+            run_in_workers(todo, task, len(devices), options.worker_max_jobs, threads, progress.units_done, finish,
+                           devices=devices)
+            summary.engine = {"engine": "local", "devices": devices}
         elif (options.workers <= 1 or len(todo) <= 1) and not task.isolated:
             for job in todo:
                 finish(job, *run_job(task, job, progress.units_done))
