@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import fingerprint, key, to_dict
+from .config import key, to_dict
 from .errors import GcdataError, LayoutError, OutputError
 from .imageio import atomic_path, ensure_dir, read_exr_channel, read_png, sweep_temp_files
 from .layout import dumps, read_json, write_json

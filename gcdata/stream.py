@@ -28,7 +28,7 @@ import numpy as np
 
 from .dataset import PairDataset
 from .errors import LayoutError
-from .export import MANIFEST, SHARD_SUFFIX
+from .export import MANIFEST
 from .imageio import BACKGROUNDS, read_exr_channel, read_png
 from .layout import read_json
 from .layout.render import DEPTH_CHANNEL, NORMAL_CHANNEL

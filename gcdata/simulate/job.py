@@ -132,11 +132,11 @@ def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_
     render.check()
     check_separate([render_dir], out_dir, output_inside_input="refused")
     with output_lock(out_dir):
-        return _simulate_locked(render, Path(render_dir), Path(out_dir), cfg, show_progress)
+        return _simulate_locked(render, Path(render_dir), Path(out_dir), cfg, show_progress, command)
 
 
 def _simulate_locked(render: RenderDir, render_dir: Path, out_dir: Path, cfg: SimulateConfig,
-                     show_progress: bool) -> BatchSummary:
+                     show_progress: bool, command: str | None) -> BatchSummary:
     sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
     task = SimulateTask(Path(out_dir), cfg)
     summary = BatchSummary(Path(out_dir), task.verb, detail=task.detail)
