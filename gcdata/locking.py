@@ -58,8 +58,9 @@ def _alive(pid) -> bool:
 
 @contextmanager
 def output_lock(root: str | os.PathLike, command: str | None = None):
-    """Hold the lock of output folder ``root`` (created if needed: OutputError naming it where it cannot be) for the ``with`` block; :class:`LockedError`
-    naming the holder when another process holds it. Re-entrant within one process for the same folder."""
+    """Hold the lock of output folder ``root`` for the ``with`` block (the folder is made if needed: OutputError
+    naming it where it cannot be); :class:`LockedError` naming the holder when another process holds it.
+    Re-entrant within one process for the same folder (a library call inside another)."""
     import fcntl
 
     root = Path(root)
@@ -88,7 +89,8 @@ def output_lock(root: str | os.PathLike, command: str | None = None):
             fd = None
             break
         try:
-            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            mine, now = os.fstat(fd), os.stat(path)
+            same = (mine.st_dev, mine.st_ino) == (now.st_dev, now.st_ino)
         except FileNotFoundError:
             same = False
         if same:

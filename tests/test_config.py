@@ -63,3 +63,34 @@ def test_variant_probe_picks_a_working_backend():
     assert v in ("cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
     if any("19" in c for c in llvm_candidates()):
         assert v in ("cuda_ad_rgb", "llvm_ad_rgb")
+
+
+def test_every_config_is_checked_when_made():
+    """Every config dataclass derives from Config: bounds and choices declared beside the fields are checked
+    however the config is made (YAML, flags, Python, a nested section given as a mapping)."""
+    from gcdata.config import Config
+    from gcdata.progressive import ProgressiveConfig
+    from gcdata.splits import SplitConfig
+    from gceval.config import EvalConfig, LeaderboardConfig, MethodOptions, ProtocolConfig
+
+    for cls in (RenderConfig, SimulateConfig, SplitConfig, ProgressiveConfig, EvalConfig, LeaderboardConfig,
+                MethodOptions, ProtocolConfig):
+        assert issubclass(cls, Config), cls
+        cls()  # the defaults pass their own constraints
+    with pytest.raises(ConfigError, match=r"SimulateConfig: key 'progressive.outlier_k': must be >= 1, got 0"):
+        SimulateConfig(progressive={"outlier_k": 0})
+    with pytest.raises(ConfigError, match=r"keys 'val' \+ 'test'"):
+        SplitConfig(val=0.5, test=0.5)
+    cfg = RenderConfig(fov_deg=30, random_elevation_deg=[-10, 10])  # converted as from YAML
+    assert cfg.fov_deg == 30.0 and isinstance(cfg.fov_deg, float) and cfg.random_elevation_deg == (-10.0, 10.0)
+    with pytest.raises(ConfigError, match="low end"):
+        RenderConfig(random_elevation_deg=(20.0, -20.0))
+
+
+def test_yaml_anchors_without_aliases_load(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("spp: &n 8\nresolution: 64\n")  # an anchor alone expands nothing
+    assert load_config(RenderConfig, p).spp == 8
+    p.write_text("spp: &n 8\nrandom_views: *n\n")
+    with pytest.raises(ConfigError, match=r"c.yaml: line 2: YAML aliases \(\*n\) are not allowed"):
+        load_config(RenderConfig, p)
