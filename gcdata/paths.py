@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import os
+import reprlib
 from pathlib import Path
 
 from .errors import OutsideRootError
@@ -22,10 +23,16 @@ from .errors import OutsideRootError
 __all__ = ["OutsideRootError", "safe_component", "confine", "is_inside", "check_separate", "short"]
 
 
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxlist, _SHORT.maxtuple, _SHORT.maxdict, _SHORT.maxset = 3, 6, 6, 4, 6
+_SHORT.maxstring = _SHORT.maxother = 80
+
+
 def short(value, limit: int = 80) -> str:
-    """``repr(value)``, cut to ``limit`` characters (error messages quote what a file said, never megabytes of it)."""
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+    """``repr(value)`` bounded (:mod:`reprlib`: a few entries per level, a few levels, long strings cut) and cut to
+    ``limit`` characters: error messages quote what a file said, never megabytes of it, nor the time to print it."""
+    text = _SHORT.repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}..."
 
 
 def safe_component(name, what: str) -> str:

@@ -814,8 +814,17 @@ def test_hostile_render_flags(tmp_path, capsys, name):
     print(f"[fuzz] render {' '.join(RENDER_FLAGS[name])}: {err.strip().splitlines()[-1]}")
 
 
+def _nested(width: int, depth: int) -> list:
+    """What a YAML alias bomb expands to (width ** depth leaves, shared): quoting it in full would take minutes."""
+    x = [0] * width
+    for _ in range(depth - 1):
+        x = [x] * width
+    return x
+
+
 def test_configs_built_in_python_are_checked():
     from gcdata.config import ConfigError
+    from gcdata.paths import short
     from gcdata.render import RenderConfig
     from gceval.config import EvalConfig, ProtocolConfig
 
@@ -825,7 +834,9 @@ def test_configs_built_in_python_are_checked():
                             (RenderConfig, {"spp": float("nan")}, "key 'spp': must be an integer"),
                             (ProtocolConfig, {"chamfer_samples": -5}, "key 'chamfer_samples'"),
                             (EvalConfig, {"name": "../x"}, "key 'name'"),
-                            (EvalConfig, {"method_timeout_s": float("inf")}, "key 'method_timeout_s'")]:
+                            (EvalConfig, {"method_timeout_s": float("inf")}, "key 'method_timeout_s'"),
+                            (RenderConfig, {"seed": _nested(9, 9)}, r"key 'seed': must be an integer, got \[\[\[")]:
         with pytest.raises(ConfigError, match=reason) as e:
             cls(**kw)
-        print(f"[fuzz] {cls.__name__}({', '.join(f'{k}={v!r}' for k, v in kw.items())}): {e.value}")
+        assert len(str(e.value)) < 300
+        print(f"[fuzz] {cls.__name__}({', '.join(f'{k}={short(v)}' for k, v in kw.items())}): {e.value}")
