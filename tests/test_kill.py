@@ -245,3 +245,28 @@ def test_eval_killed_under_other_settings_leaves_no_stale_marker(garment, tmp_pa
     again = json.loads((run / "tshirt/metrics.json").read_text())
     assert {k: again[k] for k in ("reconstruction", "nvs")} == {k: metrics[k] for k in ("reconstruction", "nvs")}
     print("[kill] gceval run X, Y killed mid-asset, X: evaluated again, same files and metrics")
+
+
+def test_output_lock_between_two_processes(tmp_path):
+    """The lock itself, between two plain processes: the second is refused naming the first (pid, host, command,
+    start); once the first is killed, the next holder takes over with a warning and removes the file on release."""
+    code = ("import sys, time; from gcdata.locking import output_lock\n"
+            "with output_lock(sys.argv[1], 'holder-command'):\n    print('held', flush=True); time.sleep(60)\n")
+    a = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert a.stdout.readline().strip() == "held"
+        from gcdata.locking import LOCK_FILE, LockedError, output_lock
+
+        with pytest.raises(LockedError, match=rf"pid {a.pid} on .*`holder-command`, started 20") as e:
+            with output_lock(tmp_path):
+                pass
+        print(f"[kill] lock refused: {e.value}")
+    finally:
+        a.kill()
+        a.wait()
+    probe = ("import sys; from gcdata.locking import output_lock\n"
+             "with output_lock(sys.argv[1]):\n    print('taken')\n")
+    b = subprocess.run([sys.executable, "-c", probe, str(tmp_path)], cwd=ROOT, capture_output=True, text=True)
+    assert b.stdout.strip() == "taken" and f"taking over the output lock of pid {a.pid}" in b.stderr, b.stderr
+    assert "no longer running" in b.stderr and not (tmp_path / LOCK_FILE).exists()
+    print(f"[kill] dead holder: {b.stderr.strip()}")
