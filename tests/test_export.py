@@ -246,29 +246,43 @@ def test_bad_input_one_line_each_and_no_half_written_shard(data, tmp_path, capsy
 
 
 def test_killed_export_resumes_to_the_same_bytes(data, tmp_path):
+    """kill -9 once the first shard is recorded and once half of them are (whatever this machine's speed), then
+    resume: the same bytes as an uninterrupted export, no temporary file left."""
+    import json
+
     ref = tmp_path / "ref"
     flags = ["--samples-per-shard", "1", "--format", "hf", "--quiet"]
     r = subprocess.run(_cli("export", data / "pairs", "--out", ref, *flags), cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+    total = len(list(ref.rglob("*.parquet")))
     kills = 0
-    for i, delay in enumerate((1.2, 1.8)):
+    for i, at in enumerate((1, total // 2)):
         out = tmp_path / f"k{i}"
         p = subprocess.Popen(_cli("export", data / "pairs", "--out", out, *flags), cwd=ROOT,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        try:
-            p.wait(timeout=delay)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
-            kills += 1
+        while p.poll() is None:
+            try:
+                doc = json.loads((out / "manifest.json").read_text())
+                if sum(len(sp["shards"]) for sp in doc["splits"].values()) >= at:
+                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait()
+                    kills += 1
+                    break
+            except (OSError, ValueError):
+                pass
+            time.sleep(0.005)
         r = subprocess.run(_cli("export", data / "pairs", "--out", out, *flags), cwd=ROOT, capture_output=True,
                            text=True)
         assert r.returncode == 0, r.stderr
+        import re
+
+        written, skipped = map(int, re.search(r"(\d+) shards written, (\d+) already complete", r.stdout).groups())
+        assert skipped >= at and written + skipped == total  # the resume kept what was recorded, redid the rest
         a, b = _files(out), _files(ref)
         a.pop("README.md"), b.pop("README.md")  # the card names the output folder in its command
         assert a == b
         assert not [p for p in out.rglob(".*") if p.is_file()]
-    assert kills >= 1
+    assert kills == 2 and total >= 10
 
 
 def test_render_folder_is_nerfstudio_ready(data):
