@@ -91,8 +91,8 @@ def run_ours(normalised, cams, sampler: str, spps: list[int], ref_spp: int, out:
         with WriteBehind() as writer:
             for i, (name, cam) in enumerate(cams):
                 v = renderer.render_view(cam, seed=100 + i, spp=spp)
-                writer.submit(adir.write_view, view_files(name), v.rgba, v.depth, v.mask, v.normals)
-                rgb_s.append(v.rgb_seconds)
+                writer.submit(adir.write_layers, view_files(name), v.layers)
+                rgb_s.append(v.seconds["rgb"])
                 images.append(v.rgba)
         per_view = (time.perf_counter() - t) / len(cams)
         rows.append({"spp": renderer.effective_spp(spp), "spp_requested": spp, "view_s": per_view,
@@ -115,14 +115,14 @@ def sequential_write_ratio(normalised, cams, spp: int, out: Path) -> dict:
         t = time.perf_counter()
         for name, cam in cams:
             v = renderer.render_view(cam, seed=1)
-            adir.write_view(view_files(name), v.rgba, v.depth, v.mask, v.normals)
-            res["rgb"].append(v.rgb_seconds)
+            adir.write_layers(view_files(name), v.layers)
+            res["rgb"].append(v.seconds["rgb"])
         res["inline"].append((time.perf_counter() - t) / len(cams))
         t = time.perf_counter()
         with WriteBehind() as w:
             for name, cam in cams:
                 v = renderer.render_view(cam, seed=1)
-                w.submit(adir.write_view, view_files(name), v.rgba, v.depth, v.mask, v.normals)
+                w.submit(adir.write_layers, view_files(name), v.layers)
         res["behind"].append((time.perf_counter() - t) / len(cams))
     return {"spp": spp, "inline_s": float(np.median(res["inline"])), "behind_s": float(np.median(res["behind"])),
             "rgb_s": float(np.median(res["rgb"]))}

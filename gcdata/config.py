@@ -190,6 +190,19 @@ def config_flags(cls, prefix: str = "") -> list[tuple[str, str, Any, dict]]:
     return out
 
 
+class _ChoiceList(argparse.Action):
+    """A list flag whose values are choices (a ``list[Literal[...]]`` key): commas split values too."""
+
+    allowed: tuple[str, ...] = ()
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        out = [v for value in values for v in str(value).split(",") if v]
+        bad = [v for v in out if v not in self.allowed]
+        if bad:
+            parser.error(f"argument {option_string}: invalid choice: {bad[0]!r} (choose from {', '.join(self.allowed)})")
+        setattr(namespace, self.dest, out)
+
+
 def add_config_flags(parser: argparse.ArgumentParser, cls) -> None:
     """One flag per config key of ``cls`` (see :func:`config_flags`), each saying which key it sets."""
     seen: dict[str, str] = {}
@@ -208,6 +221,13 @@ def add_config_flags(parser: argparse.ArgumentParser, cls) -> None:
             del kw["metavar"]
         elif origin is typing.Literal:
             kw["choices"] = list(args)
+        elif origin is list and args and typing.get_origin(args[0]) is typing.Literal:
+            # a list of choices: space- or comma-separated (--layers rgb,depth or --layers rgb depth), each checked
+            choices = tuple(map(str, typing.get_args(args[0])))
+            kw["nargs"] = "+"
+            kw["action"] = type("ChoiceList", (_ChoiceList,), {"allowed": choices})
+            kw["metavar"] = "NAME"
+            kw["help"] = f"{md.get('help', '')}; choices: {', '.join(choices)} (key: {dotted})"
         elif origin is list:
             kw["nargs"] = "+"
             kw["type"] = args[0] if args and args[0] in (int, float, str) else str

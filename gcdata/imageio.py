@@ -229,6 +229,37 @@ def read_png(path: str | os.PathLike) -> np.ndarray:
         raise ImageReadError(f"{path}: not a readable image ({e})") from None
 
 
+def write_png16(path: str | os.PathLike, image: np.ndarray) -> None:
+    """Write a (H,W) array of integers in [0, 65535] as a 16-bit greyscale PNG (label maps: exact, lossless)."""
+    from PIL import Image
+
+    a = np.asarray(image)
+    if a.ndim != 2 or not np.issubdtype(a.dtype, np.integer) or (a.size and (a.min() < 0 or a.max() > 65535)):
+        raise ValueError(f"a 16-bit PNG takes (H,W) integers in [0, 65535], got {a.dtype} {a.shape} ({path})")
+    with atomic_path(path) as tmp:
+        Image.fromarray(np.ascontiguousarray(a, dtype=np.uint16)).save(tmp, format="PNG", compress_level=3)
+
+
+def read_png16(path: str | os.PathLike) -> np.ndarray:
+    """Read a 16-bit greyscale PNG (:func:`write_png16`) as uint16 (H,W); an 8-bit greyscale one is widened."""
+    from PIL import Image, UnidentifiedImageError
+
+    path = Path(path)
+    try:
+        with Image.open(path) as im:
+            im.load()
+            if im.mode not in ("I;16", "I", "L"):
+                raise ImageReadError(f"{path}: a {im.mode} image, expected a 16-bit greyscale PNG")
+            a = np.asarray(im)
+    except FileNotFoundError:
+        raise ImageReadError(f"{path}: file not found") from None
+    except (UnidentifiedImageError, OSError, SyntaxError) as e:
+        raise ImageReadError(f"{path}: not a readable image ({e})") from None
+    if a.min(initial=0) < 0 or a.max(initial=0) > 65535:
+        raise ImageReadError(f"{path}: values outside [0, 65535]")
+    return a.astype(np.uint16)
+
+
 # The colours transparent pixels are composited over, by name: PairDataset and gceval's image metrics share them,
 # so training inputs and scored images agree (stored sRGB values in [0, 1]).
 BACKGROUNDS = {"white": (1.0, 1.0, 1.0), "black": (0.0, 0.0, 0.0)}

@@ -7,6 +7,7 @@ Angles are degrees (see :mod:`gcdata.camera` for the orbit convention); files ar
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 from .camera import Camera, Intrinsics, orbit_camera
@@ -24,21 +25,39 @@ class Rig:
         return orbit_camera(self.intrinsics, azimuth_deg, elevation_deg, self.distance)
 
 
-@dataclass(frozen=True)
-class ViewFiles:
-    """Paths of one view's rendered files, relative to the asset folder."""
+class ViewFiles(Mapping):
+    """Paths of one view's rendered files, relative to the asset folder, keyed by the layer's file key (``rgb``,
+    ``depth``, ``mask``, ``normal``, ``parts``, ``albedo``, ``rgb_linear``: :data:`gcdata.layout.render.LAYERS`).
+    A view holds the layers it was rendered with; ``files.rgb`` is ``files.get('rgb')`` (None when absent)."""
 
-    rgb: str
-    depth: str
-    mask: str
-    normal: str
-    rgb_linear: str | None = None
+    def __init__(self, paths: Mapping[str, str] | None = None, **more: str):
+        self._paths = {k: str(v) for k, v in {**(paths or {}), **more}.items() if v is not None}
+
+    def __getitem__(self, key: str) -> str:
+        return self._paths[key]
+
+    def __iter__(self):
+        return iter(self._paths)
+
+    def __len__(self) -> int:
+        return len(self._paths)
+
+    def __getattr__(self, key: str):
+        if key.startswith("_"):
+            raise AttributeError(key)
+        return self._paths.get(key)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, ViewFiles) and self._paths == other._paths
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted(self._paths.items())))
+
+    def __repr__(self) -> str:
+        return f"ViewFiles({self._paths!r})"
 
     def to_dict(self) -> dict:
-        d = {"rgb": self.rgb, "depth": self.depth, "mask": self.mask, "normal": self.normal}
-        if self.rgb_linear:
-            d["rgb_linear"] = self.rgb_linear
-        return d
+        return dict(self._paths)
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,7 +87,7 @@ class View:
     def from_dict(cls, d: dict, where: str = "cameras.json") -> "View":
         """Read a ``cameras.json`` entry back; LayoutError naming ``where`` if it is inconsistent."""
         try:
-            files = ViewFiles(**d["files"]) if d.get("files") is not None else None
+            files = ViewFiles(dict(d["files"])) if d.get("files") is not None else None
             return cls(str(d["name"]), str(d["trajectory"]), int(d["index"]), float(d["azimuth_deg"]),
                        float(d["elevation_deg"]), Camera.from_dict(d), None if d.get("seed") is None else int(d["seed"]),
                        files)

@@ -7,11 +7,15 @@ read back.
       index.json                 derived: every complete asset (from its meta.json) and this run's failures;
                                  rebuilt by every run, never the only record of anything
       ASSET/
-        rgb/VIEW.png             8-bit sRGB, straight alpha = pixel coverage
-        rgb_linear/VIEW.exr      optional: linear RGB premultiplied + A (channels R,G,B,A)
-        depth/VIEW.exr           float32 z-depth (channel Z), 0.0 on background
-        mask/VIEW.png            8-bit, 255 where the pixel-centre ray hits the garment
-        normal/VIEW.exr          float32 world-space unit normals facing the camera (channels normal.R/G/B = x/y/z)
+        rgb/VIEW.png             layer rgb: 8-bit sRGB, straight alpha = pixel coverage
+        rgb_linear/VIEW.exr      optional (write_linear_exr): linear RGB premultiplied + A (channels R,G,B,A)
+        depth/VIEW.exr           layer depth: float32 z-depth (channel Z), 0.0 on background
+        mask/VIEW.png            layer mask: 8-bit, 255 where the pixel-centre ray hits the garment
+        normal/VIEW.exr          layer normals: float32 world-space unit normals facing the camera (channels
+                                 normal.R/G/B = x/y/z)
+        parts/VIEW.png           layer parts (not default): 16-bit, 0 = background, k = part k-1 (meta.json
+                                 layers.parts names each value: component and material)
+        albedo/VIEW.png          layer albedo (not default): 8-bit sRGB unlit surface colour, straight alpha
         cameras.json             per view: the view record (gcdata.views.View): angles, seed, K, c2w/w2c, files
         transforms.json          nerfstudio: fl_x, fl_y, cx, cy, w, h, frames[file_path, depth_file_path,
                                  mask_path, transform_matrix (camera-to-world, OpenGL axes)]
@@ -21,16 +25,21 @@ read back.
                                  seeds, settings, versions, timings, status
 
 A folder is self-contained: moving or copying it loses nothing, no later stage opens the source asset again.
+Which images a view has is :data:`LAYERS`' business (``gcdata render --layers``): one entry per layer names its
+folder, file suffix, writer and reader; a view's ``files`` record in ``cameras.json`` lists the layers it holds.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, Iterable, Literal, get_args
 
 import numpy as np
 
 from ..camera import opencv_to_opengl
 from ..errors import AssetError, LayoutError
-from ..imageio import linear_to_srgb, read_exr_channel, read_png, to_uint8, write_exr, write_png
+from ..imageio import (linear_to_srgb, read_exr, read_exr_channel, read_png, read_png16, to_uint8, write_exr, write_png,
+                       write_png16)
 from ..views import View, ViewFiles
 from . import LAYOUT_VERSION, AssetFolder, read_json, write_json
 
@@ -42,12 +51,6 @@ CAMERAS_CONVENTION = ("OpenCV camera axes (x right, y down, z forward); c2w maps
                       "front +Z); pixel centres at +0.5; depth files hold z-depth, 0 = background")
 
 
-def view_files(name: str, linear: bool = False) -> ViewFiles:
-    """Where the files of view ``name`` go, relative to the asset folder."""
-    return ViewFiles(f"rgb/{name}.png", f"depth/{name}.exr", f"mask/{name}.png", f"normal/{name}.exr",
-                     f"rgb_linear/{name}.exr" if linear else None)
-
-
 def encode_rgba(rgba_linear_premult: np.ndarray) -> np.ndarray:
     """Linear premultiplied RGBA float -> the stored 8-bit sRGB with straight alpha (colour 0 where alpha is 0)."""
     alpha = np.clip(rgba_linear_premult[..., 3], 0.0, 1.0)
@@ -56,6 +59,86 @@ def encode_rgba(rgba_linear_premult: np.ndarray) -> np.ndarray:
     out[fg, :3] = to_uint8(linear_to_srgb(rgba_linear_premult[fg, :3] / alpha[fg, None]))
     out[..., 3] = to_uint8(alpha)
     return out
+
+
+def _read_rgba8(path: Path) -> np.ndarray:
+    a = read_png(path)
+    if a.ndim != 3 or a.shape[2] != 4:
+        raise LayoutError(f"{path}: expected an RGBA PNG, got shape {a.shape}")
+    return a.astype(np.float32) / 255.0
+
+
+def _write_parts(path: Path, part: np.ndarray) -> None:
+    write_png16(path, np.asarray(part, dtype=np.int32) + 1)  # -1 (background) -> 0
+
+
+def _write_linear(path: Path, rgba: np.ndarray) -> None:
+    write_exr(path, {"R": rgba[..., 0], "G": rgba[..., 1], "B": rgba[..., 2], "A": rgba[..., 3]})
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One kind of per-view image of a render: what the producer hands its writer, where the file goes and how it is
+    read back. ``key`` names it in a view's ``files`` record (``cameras.json``)."""
+
+    name: str  # as `gcdata render --layers` spells it
+    key: str
+    folder: str
+    suffix: str
+    write: Callable[[Path, np.ndarray], None]
+    read: Callable[[Path], np.ndarray]
+    stored: str  # the file format, for docs and meta.json
+
+    def path(self, view: str) -> str:
+        """The file of view ``view``, relative to the asset folder."""
+        return f"{self.folder}/{view}{self.suffix}"
+
+
+#: Every layer a render folder can hold, in the order they are documented. Arrays handed to the writers (and
+#: returned by the readers): rgb / albedo / rgb_linear (H,W,4) float32 RGBA (written: linear premultiplied; read:
+#: the stored values, sRGB straight alpha for PNGs), depth (H,W) float32 z-depth with 0 on background, mask (H,W)
+#: bool, normals (H,W,3) float32, parts (H,W) int part index with -1 on background.
+LAYERS: dict[str, Layer] = {layer.name: layer for layer in (
+    Layer("rgb", "rgb", "rgb", ".png", lambda p, a: write_png(p, encode_rgba(a)), _read_rgba8,
+          "8-bit sRGB PNG, straight alpha = pixel coverage"),
+    Layer("depth", "depth", "depth", ".exr",
+          lambda p, a: write_exr(p, {DEPTH_CHANNEL: np.asarray(a, dtype=np.float32)}),
+          lambda p: read_exr_channel(p, DEPTH_CHANNEL), "float32 EXR, channel Z: z-depth, 0.0 on background"),
+    Layer("mask", "mask", "mask", ".png", lambda p, a: write_png(p, np.where(a, 255, 0).astype(np.uint8)),
+          lambda p: read_png(p) > 127, "8-bit PNG, 255 where the pixel-centre ray hits the garment"),
+    Layer("normals", "normal", "normal", ".exr",
+          lambda p, a: write_exr(p, {NORMAL_CHANNEL: np.asarray(a, dtype=np.float32)}),
+          lambda p: read_exr_channel(p, NORMAL_CHANNEL),
+          "float32 EXR, channels normal.R/G/B: world-space unit normals facing the camera, 0 on background"),
+    Layer("parts", "parts", "parts", ".png", _write_parts, lambda p: read_png16(p).astype(np.int32) - 1,
+          "16-bit PNG: 0 = background, k = part k-1 (meta.json layers.parts.values)"),
+    Layer("albedo", "albedo", "albedo", ".png", lambda p, a: write_png(p, encode_rgba(a)), _read_rgba8,
+          "8-bit sRGB PNG of the unlit surface colour, straight alpha = coverage of its sub-pixel rays"),
+    Layer("rgb_linear", "rgb_linear", "rgb_linear", ".exr", _write_linear, lambda p: read_exr(p)["RGBA"],
+          "float32 EXR, channels R,G,B,A: linear RGB premultiplied by alpha (write_linear_exr)"),
+)}
+#: what `gcdata render --layers` may name (rgb_linear is switched on by write_linear_exr)
+LayerName = Literal["rgb", "depth", "mask", "normals", "parts", "albedo"]
+LAYER_NAMES: tuple[str, ...] = get_args(LayerName)
+#: the default set: what every render held before layers could be chosen (its outputs are unchanged)
+DEFAULT_LAYERS = ("rgb", "depth", "mask", "normals")
+BY_KEY = {layer.key: layer for layer in LAYERS.values()}
+
+
+def canonical_layers(names: Iterable[str]) -> tuple[str, ...]:
+    """``names`` in the order of :data:`LAYERS`, each once."""
+    wanted = set(names)
+    return tuple(n for n in LAYERS if n in wanted)
+
+
+def view_files(name: str, layers: Iterable[str] = DEFAULT_LAYERS) -> ViewFiles:
+    """Where the files of view ``name`` go, relative to the asset folder: one per layer of ``layers``."""
+    return ViewFiles({LAYERS[n].key: LAYERS[n].path(name) for n in canonical_layers(layers)})
+
+
+def layers_of(files: ViewFiles | None) -> tuple[str, ...]:
+    """The layers a view's files record holds (names as `--layers` spells them)."""
+    return canonical_layers(BY_KEY[k].name for k in (files or {}) if k in BY_KEY)
 
 
 class AssetDir(AssetFolder):
@@ -74,17 +157,12 @@ class AssetDir(AssetFolder):
         return self.root / MESH_FILE
 
     # -- writing -------------------------------------------------------------------------------------------------
-    def write_view(self, files: ViewFiles, rgba_linear_premult: np.ndarray, depth: np.ndarray, mask: np.ndarray,
-                   normals: np.ndarray | None) -> None:
-        """One view's files (``normals`` None: no normals file, e.g. an edit's G' renders)."""
-        write_png(self.root / files.rgb, encode_rgba(rgba_linear_premult))
-        if files.rgb_linear:
-            write_exr(self.root / files.rgb_linear, {"R": rgba_linear_premult[..., 0], "G": rgba_linear_premult[..., 1],
-                                                     "B": rgba_linear_premult[..., 2], "A": rgba_linear_premult[..., 3]})
-        write_exr(self.root / files.depth, {DEPTH_CHANNEL: np.where(mask, depth, BACKGROUND_DEPTH).astype(np.float32)})
-        write_png(self.root / files.mask, np.where(mask, 255, 0).astype(np.uint8))
-        if normals is not None:
-            write_exr(self.root / files.normal, {NORMAL_CHANNEL: normals.astype(np.float32)})
+    def write_layers(self, files: ViewFiles, images: dict[str, np.ndarray]) -> None:
+        """One view's files: each layer's image (``{layer name: array}``, see :data:`LAYERS`) to its path in
+        ``files``."""
+        for name, image in images.items():
+            layer = LAYERS[name]
+            layer.write(self.root / files[layer.key], image)
 
     def write_cameras(self, views: list[View]) -> None:
         write_json(self.cameras_path, {"convention": CAMERAS_CONVENTION, "views": [v.to_dict() for v in views]})
@@ -111,30 +189,46 @@ class AssetDir(AssetFolder):
                 return v
         raise LayoutError(f"{self.cameras_path}: no view named {name!r}")
 
-    def check_files(self, views: list[View]) -> None:
-        """LayoutError naming the first file a view's record lists that is missing."""
+    def check_files(self, views: list[View], layers: Iterable[str] | None = None, needed_by: str | None = None) -> None:
+        """LayoutError naming the first missing file a view's record lists, or (``layers``) the first of those layers a
+        view was not rendered with, and what needs it (``needed_by``)."""
         for v in views:
             if v.files is None:
                 raise LayoutError(f"{self.cameras_path}: view {v.name!r} lists no files")
+            for name in layers or ():
+                if LAYERS[name].key not in v.files:
+                    raise LayoutError(self._no_layer(v.name, v.files, name, needed_by))
             for rel in v.files.to_dict().values():
                 if not (self.root / rel).is_file():
                     raise LayoutError(f"{self.root / rel}: file not found (view {v.name!r} of {self.cameras_path})")
 
+    def _no_layer(self, view: str | None, files: ViewFiles, name: str, needed_by: str | None) -> str:
+        has = ", ".join(layers_of(files)) or "none"
+        which = f"view {view!r}" if view else "a view"
+        return (f"{self.cameras_path}: {which} has no {name!r} layer{f', which {needed_by} needs' if needed_by else ''} "
+                f"(rendered layers: {has}); render with `gcdata render --layers {','.join(canonical_layers((*layers_of(files), name)))}`")
+
+    def read_layer(self, name: str, files: ViewFiles) -> np.ndarray:
+        """The image of layer ``name`` (see :data:`LAYERS` for the array each gives) of a view with ``files``;
+        LayoutError naming the layer if the view has none."""
+        layer = LAYERS[name]
+        rel = files.get(layer.key)
+        if rel is None:
+            raise LayoutError(self._no_layer(None, files, name, None))
+        return layer.read(self.root / rel)
+
     def read_rgba(self, files: ViewFiles) -> np.ndarray:
         """(H,W,4) float in [0,1]: sRGB colour as stored and straight alpha."""
-        a = read_png(self.root / files.rgb)
-        if a.ndim != 3 or a.shape[2] != 4:
-            raise LayoutError(f"{self.root / files.rgb}: expected an RGBA PNG, got shape {a.shape}")
-        return a.astype(np.float32) / 255.0
+        return self.read_layer("rgb", files)
 
     def read_depth(self, files: ViewFiles) -> np.ndarray:
-        return read_exr_channel(self.root / files.depth, DEPTH_CHANNEL)
+        return self.read_layer("depth", files)
 
     def read_mask(self, files: ViewFiles) -> np.ndarray:
-        return read_png(self.root / files.mask) > 127
+        return self.read_layer("mask", files)
 
     def read_normals(self, files: ViewFiles) -> np.ndarray:
-        return read_exr_channel(self.root / files.normal, NORMAL_CHANNEL)
+        return self.read_layer("normals", files)
 
     def load_mesh(self):
         """The ground-truth mesh in the normalised frame (a :class:`gcdata.asset.GarmentAsset`), from ``mesh.glb``,
@@ -168,7 +262,8 @@ def nerfstudio_transforms(views: list[View]) -> dict:
     for v in views:
         if v.camera.intrinsics != k:
             raise ValueError("nerfstudio transforms.json needs the same intrinsics for every view")
-        frames.append({"file_path": v.files.rgb, "depth_file_path": v.files.depth, "mask_path": v.files.mask,
+        frame = {"file_path": v.files.rgb, "depth_file_path": v.files.depth, "mask_path": v.files.mask}
+        frames.append({**{k: p for k, p in frame.items() if p is not None},
                        "transform_matrix": opencv_to_opengl(v.camera.c2w).tolist(), "name": v.name})
     return {"camera_model": "OPENCV", "fl_x": k.fx, "fl_y": k.fy, "cx": k.cx, "cy": k.cy, "w": k.width, "h": k.height,
             "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0, "frames": frames}

@@ -8,6 +8,7 @@ do not depend on its id, its batch or where the command runs.
 from __future__ import annotations
 
 import platform
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +25,7 @@ from ..exchange import SUPPORTED_SUFFIXES, find_assets, load_asset
 from ..identity import AssetSource, assign_ids
 from ..imageio import WriteBehind, sweep_temp_files
 from ..layout import LAYOUT_VERSION
-from ..layout.render import AssetDir, RenderDir, view_files
+from ..layout.render import DEFAULT_LAYERS, LAYERS, AssetDir, LayerName, RenderDir, canonical_layers, view_files
 from ..normalize import normalization_matrix, random_rotation
 from ..seeding import asset_rng, asset_seed
 from ..trajectory import TRAJECTORIES, build_views, count_views
@@ -66,6 +67,10 @@ class RenderConfig(EngineOptions):
     envmap_rotation_deg: float = key(0.0, help="lighting envmap: turn of the map about +Y, degrees")
     random_lighting: bool = key(False, help="per-asset seeded lighting changes (key direction, brightness; a map's "
                                             "turn), recorded in meta.json: augmentation")
+    layers: list[LayerName] = key(help="the images each view gets, comma- or space-separated (docs/conventions.md; "
+                                       "parts: 16-bit part index, albedo: unlit colour); a layer not named is "
+                                       "neither rendered nor written",
+                                  factory=lambda: list(DEFAULT_LAYERS))
     write_linear_exr: bool = key(False, help="also write linear RGBA EXR per view", flag="--linear-exr")
     variant: str = key("auto", help="Mitsuba variant; 'auto' probes cuda_ad_rgb > llvm_ad_rgb > scalar_rgb")
     samples: bool = key(False, help="first write the embedded sample garments into the (single) input folder")
@@ -97,12 +102,26 @@ class RenderConfig(EngineOptions):
             raise ValueError(f"key 'env_radiance': must be positive, got {self.env_radiance}")
         if not (0.0 <= self.max_rotation_deg <= 45.0):
             raise ValueError(f"key 'max_rotation_deg': must be in [0, 45], got {self.max_rotation_deg}")
+        if not self.layers:
+            raise ValueError("key 'layers': name at least one layer")
+        if len(set(self.layers)) != len(self.layers):
+            raise ValueError(f"key 'layers': a layer named twice in {self.layers}")
+
+    def render_layers(self) -> tuple[str, ...]:
+        """The layers every view gets, in the layout's order (with rgb_linear when write_linear_exr)."""
+        return canonical_layers([*self.layers, *(["rgb_linear"] if self.write_linear_exr else [])])
 
     def output_settings(self) -> dict:
         """The keys that change the rendered bytes (workers/force/samples/variant do not)."""
         d = to_dict(self)
         for k in (*RUNTIME_KEYS, "force", "samples", "variant", "texture_policy"):
             d.pop(k)
+        # the layer set is part of what a render holds (resume redoes an asset rendered with other layers); the
+        # default set is left out, so renders made before layers could be chosen keep their settings and bytes
+        if set(self.layers) == set(DEFAULT_LAYERS):
+            d.pop("layers")
+        else:
+            d["layers"] = list(canonical_layers(self.layers))
         return d
 
     def rig(self) -> Rig:
@@ -153,19 +172,24 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
                                                         cfg.env_radiance, light))
     planned = build_views(cfg.trajectories, cfg.rig(), asset_rng(cfg.seed, seed_key, "random-views"),
                           cfg.zigzag_step_deg, cfg.random_views, tuple(cfg.random_elevation_deg))
+    layers = cfg.render_layers()
+    for name, layer in LAYERS.items():  # a layer an earlier render of this folder wrote and this one does not
+        if name not in layers and (adir.root / layer.folder).is_dir():
+            shutil.rmtree(adir.root / layer.folder)
     views, timings, warnings = [], [], list(asset.warnings)
     with WriteBehind() as writer:  # view i's files are written while view i+1 renders
         for view in planned:
             seed = asset_seed(cfg.seed, seed_key, f"view-noise:{view.name}")
-            r = renderer.render_view(view.camera, seed)
-            files = view_files(view.name, cfg.write_linear_exr)
-            writer.submit(adir.write_view, files, r.rgba, r.depth, r.mask, r.normals)
+            r = renderer.render_view(view.camera, seed, layers=layers)
+            files = view_files(view.name, layers)
+            writer.submit(adir.write_layers, files, r.layers)
             views.append(view.rendered(seed, files))
-            timings.append({"view": view.name, "rgb_s": round(r.rgb_seconds, 4), "geometry_s": round(r.geometry_seconds, 4),
-                            "foreground_pixels": int(r.mask.sum())})
-            if r.mask.sum() == 0:
+            fg = r.foreground()
+            timings.append({"view": view.name, **{f"{k}_s": round(t, 4) for k, t in r.seconds.items()},
+                            "foreground_pixels": int(fg.sum())})
+            if fg.sum() == 0:
                 warnings.append(f"{path}: view {view.name} shows no garment pixels")
-            if r.mask[0, :].any() or r.mask[-1, :].any() or r.mask[:, 0].any() or r.mask[:, -1].any():
+            if fg[0, :].any() or fg[-1, :].any() or fg[:, 0].any() or fg[:, -1].any():
                 warnings.append(f"{path}: view {view.name}: the garment touches the image border "
                                 f"(increase camera_distance or fov_deg)")
             if progress:
@@ -201,12 +225,36 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
         "views": [v.name for v in views],
         "depth": {"kind": "z-depth (planar)", "background_value": 0.0, "units": "normalised"},
     }
+    if set(cfg.layers) != set(DEFAULT_LAYERS):  # the default set's meta.json is as it always was
+        meta["layers"] = layer_records(layers, normalised)
     # timings are the one field that differs between otherwise byte-identical re-renders
     meta["timings"] = {"load_s": round(t_load - t_start, 3), "total_s": round(time.perf_counter() - t_start, 3),
                        "views": timings}
     adir.write_meta(meta)
     return {"status": "complete", "source": meta["source"], "views": meta["views"], "warnings": warnings,
             "settings_fingerprint": meta["settings_fingerprint"], "timings": meta["timings"]}
+
+
+def layer_records(layers: tuple[str, ...], asset) -> dict:
+    """meta.json ``layers``: per layer its files and format; the part index table of ``parts`` (value k = part k-1
+    of ``meta.json`` parts and of ``mesh.glb``, named by component and material); the albedo pass's rays."""
+    from .scene import ALBEDO_LAYER_SAMPLES
+
+    out = {}
+    for name in layers:
+        layer = LAYERS[name]
+        out[name] = {"files": layer.path("VIEW"), "format": layer.stored}
+    if "parts" in out:
+        out["parts"]["values"] = [{"value": 0, "name": "background"}] + [
+            {"value": i + 1, "part": i, "component": p.name, "material": p.material.name}
+            for i, p in enumerate(asset.parts)]
+        out["parts"]["source"] = "the part hit by the pixel-centre ray (the depth/mask ray); 0 where none"
+    if "albedo" in out:
+        out["albedo"]["samples_per_pixel"] = ALBEDO_LAYER_SAMPLES ** 2
+        out["albedo"]["source"] = (f"diffuse reflectance (texture, vertex colour or material colour; no lighting) at "
+                                   f"{ALBEDO_LAYER_SAMPLES}x{ALBEDO_LAYER_SAMPLES} rays on a regular sub-pixel grid, "
+                                   f"box-filtered; alpha = fraction that hit")
+    return out
 
 
 # -- batch ---------------------------------------------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""Mitsuba 3 ground-truth renderer: RGB with alpha from coverage, plus exact per-pixel depth, mask and normals.
+"""Mitsuba 3 ground-truth renderer: RGB with alpha from coverage, plus exact per-pixel depth, mask, normals and part
+index, and the unlit albedo -- the producers of a render's layers (:data:`LAYER_SOURCES`).
 
 * RGB: Mitsuba path tracing (``direct`` integrator by default) of a two-sided diffuse garment under an environment
   fixed in the world frame (:mod:`gcdata.render.lighting`: the sky preset, a uniform white one, or a user's map) that
@@ -29,15 +30,50 @@ from .lighting import Lighting, emitter
 OPENCV_TO_MITSUBA = np.diag([-1.0, -1.0, 1.0, 1.0])
 
 
+#: The pass of :class:`SceneRenderer` that produces each layer (:data:`gcdata.layout.render.LAYERS`) and the output
+#: of that pass it is: the geometry pass is one ray cast per pixel centre giving depth, mask, normals and the part
+#: index together; a pass no asked-for layer needs is not run.
+LAYER_SOURCES = {"rgb": ("rgb", "rgba"), "rgb_linear": ("rgb", "rgba"), "depth": ("geometry", "depth"),
+                 "mask": ("geometry", "mask"), "normals": ("geometry", "normals"), "parts": ("geometry", "part"),
+                 "albedo": ("albedo", "albedo")}
+#: sub-pixel rays per axis of the albedo layer's pass (a box filter over the pixel, as the RGB pass's)
+ALBEDO_LAYER_SAMPLES = 4
+
+
 @dataclass
 class ViewRender:
-    rgba: np.ndarray  # (H,W,4) float32, linear RGB premultiplied by alpha, alpha = coverage
-    depth: np.ndarray  # (H,W) float32 z-depth, 0 on background
-    mask: np.ndarray  # (H,W) bool, pixel centre ray hits the garment
-    normals: np.ndarray  # (H,W,3) float32 world-space unit normals facing the camera, 0 on background
-    part: np.ndarray  # (H,W) int16 index of the mesh part hit, -1 on background
-    rgb_seconds: float
-    geometry_seconds: float
+    """The layers of one view, as produced: ``{layer name: array}`` (arrays as :data:`gcdata.layout.render.LAYERS`
+    takes them: rgb/rgb_linear/albedo (H,W,4) float32 linear premultiplied RGBA, depth (H,W) float32 z-depth 0 on
+    background, mask (H,W) bool, normals (H,W,3) float32, parts (H,W) int16 part index -1 on background), and the
+    seconds each pass took ({'rgb': s, 'geometry': s, 'albedo': s})."""
+
+    layers: dict[str, np.ndarray]
+    seconds: dict[str, float]
+
+    @property
+    def rgba(self) -> np.ndarray:
+        return self.layers["rgb"]
+
+    @property
+    def depth(self) -> np.ndarray:
+        return self.layers["depth"]
+
+    @property
+    def mask(self) -> np.ndarray:
+        return self.layers["mask"]
+
+    @property
+    def normals(self) -> np.ndarray:
+        return self.layers["normals"]
+
+    def foreground(self) -> np.ndarray:
+        """(H,W) bool: pixels that show the garment, from whichever layer was produced (mask, else coverage)."""
+        for name, fg in (("mask", lambda a: a), ("parts", lambda a: a >= 0), ("depth", lambda a: a > 0),
+                         ("rgb", lambda a: a[..., 3] > 0), ("albedo", lambda a: a[..., 3] > 0),
+                         ("rgb_linear", lambda a: a[..., 3] > 0)):
+            if name in self.layers:
+                return fg(self.layers[name])
+        raise ValueError("a view rendered with no layers")
 
 
 # Mitsuba's sample generators; all are deterministic given the seed. Some take only certain counts (stratified and
@@ -305,10 +341,19 @@ class SceneRenderer:
         alpha = np.array(hits, dtype=np.float32).reshape(h, w, 1)
         return np.concatenate([rgb, alpha], axis=-1) / float(n * n)
 
-    def render_view(self, camera: Camera, seed: int, spp: int | None = None) -> ViewRender:
-        t0 = time.perf_counter()
-        rgba = self.render_rgba(camera, seed, spp)
-        t1 = time.perf_counter()
-        depth, mask, normals, part = self.render_geometry(camera)
-        t2 = time.perf_counter()
-        return ViewRender(rgba, depth, mask, normals, part, t1 - t0, t2 - t1)
+    def render_view(self, camera: Camera, seed: int, spp: int | None = None,
+                    layers: tuple[str, ...] = ("rgb", "depth", "mask", "normals")) -> ViewRender:
+        """The ``layers`` of one view (names of :data:`LAYER_SOURCES`), running only the passes they need."""
+        unknown = [n for n in layers if n not in LAYER_SOURCES]
+        if unknown:
+            raise ValueError(f"unknown layer(s) {', '.join(unknown)}; known: {', '.join(LAYER_SOURCES)}")
+        passes = {"rgb": lambda: {"rgba": self.render_rgba(camera, seed, spp)},
+                  "geometry": lambda: dict(zip(("depth", "mask", "normals", "part"), self.render_geometry(camera))),
+                  "albedo": lambda: {"albedo": self.render_albedo(camera, ALBEDO_LAYER_SAMPLES)}}
+        outputs, seconds = {}, {}
+        for name in passes:  # in this order: the RGB pass first, as always
+            if any(LAYER_SOURCES[n][0] == name for n in layers):
+                t0 = time.perf_counter()
+                outputs[name] = passes[name]()
+                seconds[name] = time.perf_counter() - t0
+        return ViewRender({n: outputs[LAYER_SOURCES[n][0]][LAYER_SOURCES[n][1]] for n in layers}, seconds)

@@ -189,12 +189,16 @@ def edit_region_mask(renderer, camera, removed: np.ndarray, first_faces: np.ndar
 EDIT_MARKER = "edit.json"
 
 
+#: the layers of G''s renders that an edit writes (``edits/eK/known/``)
+KNOWN_LAYERS = ("rgb", "depth", "mask")
+
+
 def _known_observation(renderer, view, region: np.ndarray):
-    """G''s render of ``view`` (with its seed): (rgba linear premultiplied, depth, mask, normals) and the known
+    """G''s render of ``view`` (with its seed; the :class:`ViewRender` of :data:`KNOWN_LAYERS`) and the known
     observation (stored sRGB rgb, depth, mask outside ``region``)."""
     from ..layout.render import encode_rgba
 
-    r = renderer.render_view(view.camera, view.seed)
+    r = renderer.render_view(view.camera, view.seed, layers=KNOWN_LAYERS)
     known = r.mask & ~region
     rgb = encode_rgba(r.rgba)[..., :3].astype(np.float32) / 255.0
     return r, (rgb, np.where(known, r.depth, 0.0).astype(np.float32), known)
@@ -304,7 +308,7 @@ def simulate_edits(render, out, cfg, anchor, steps, gt, anchor_paths: dict, meta
         regions, known_obs, region_paths = {}, {}, {}
 
         def write_known(name, r, region):
-            known_dir.write_view(view_files(name), r.rgba, r.depth, r.mask, None)
+            known_dir.write_layers(view_files(name, KNOWN_LAYERS), {n: r.layers[n] for n in KNOWN_LAYERS})
             write_png(edir.root / "region" / f"{name}.png", np.where(region, 255, 0).astype(np.uint8))
 
         with WriteBehind() as files:  # G''s files are written while its next view renders
