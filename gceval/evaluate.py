@@ -75,7 +75,8 @@ def protocol_views(gt: AssetDir) -> tuple:
                           f"(has {len(e12)} and {len(e6)})")
     if abs(e12[0].azimuth_deg) > 1e-9 or abs(e12[0].elevation_deg) > 1e-9:
         raise LayoutError(f"{gt.cameras_path}: eval12_000 is not the frontal view")
-    gt.check_files(e12 + e6)
+    gt.check_files(e12 + e6, ("rgb",), "gceval (every scored view)")
+    gt.check_files(e12[:1], ("rgb", "depth", "mask"), "gceval (the input view, warped for CVCS)")
     return e12[0], e12, e6
 
 

@@ -43,11 +43,15 @@ class GroundTruthCompletion:
         return self.load(step.view.name)
 
 
+#: the render layers a simulated view reads (the completion's rgb, depth and mask)
+SIMULATE_LAYERS = ("rgb", "depth", "mask")
+
+
 def loop_views(asset: AssetDir, trajectory: str, random_views: int) -> tuple[View, list[View], list[View]]:
     """The anchor, the ordered step views (the rendered ``trajectory`` after its first view, then up to
     ``random_views`` rendered random views) and every view record, as ``cameras.json`` holds them."""
     views = asset.views()
-    asset.check_files(views)
+    asset.check_files(views, SIMULATE_LAYERS, "gcdata simulate")
     traj = sorted((v for v in views if v.trajectory == trajectory), key=lambda v: v.index)
     if len(traj) < 2:
         have = sorted({v.trajectory for v in views})
