@@ -81,10 +81,6 @@ class CommandLine:
             cfg = None
             if c.config is not None:
                 cfg = load_config(c.config, args.config, overrides_from_args(args, c.config))
-                if getattr(cfg, "kernel_cache", None):
-                    from .render.variant import use_kernel_cache
-
-                    use_kernel_cache(cfg.kernel_cache)  # before anything imports Dr.Jit
             return int(c.run(args, cfg) or 0)
         except ConfigError as e:
             print(f"{self.prog} {c.name}: config error: {e}", file=sys.stderr)

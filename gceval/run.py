@@ -122,8 +122,9 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
 class EvalTask(Task):
     verb = "evaluated"
 
-    def __init__(self, cfg: EvalConfig, gt_root: Path, run: RunDir):
+    def __init__(self, cfg: EvalConfig, gt_root: Path, run: RunDir, backend: dict | None = None):
         self.cfg, self.gt_root, self.run_dir = cfg, Path(gt_root), run
+        self.backend = backend  # the driver's gcdata.render.variant.setup_backend() state
         self.name = cfg.run_name()
         self._method = None
 
@@ -148,19 +149,13 @@ class EvalTask(Task):
         return m if m.get("settings_fingerprint") == self.fingerprint(AssetDir(self.gt_root / job.key)) else None
 
     def setup_worker(self, threads: int) -> None:
-        import drjit as dr
+        from gcdata.render.variant import setup_backend
 
-        from gcdata.render.variant import choose_variant
-
-        choose_variant()
-        dr.set_thread_count(threads)
+        setup_backend("auto", self.cfg.kernel_cache, threads, state=self.backend)
 
     def run(self, job: Job, progress) -> dict:
-        from gcdata.render.variant import choose_variant
-
         from .evaluate import evaluate_asset
 
-        choose_variant()
         gt = AssetDir(self.gt_root / job.key)
         return evaluate_asset(gt, self.method(), self.name, self.cfg, self.run_dir.asset(job.key), self.fingerprint(gt))
 
@@ -240,16 +235,16 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
 
 def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary, dict]:
     """Evaluate ``cfg.method`` under the protocol; returns the batch summary and the written summary.json."""
-    from gcdata.render.variant import choose_variant
+    from gcdata.render.variant import setup_backend
 
     t0 = time.perf_counter()
+    backend = setup_backend("auto", cfg.kernel_cache)  # before this process's first Dr.Jit import
     method = METHODS.build(cfg.method, cfg.options)  # a bad name, spec or option fails here, before any work
-    choose_variant()
     ensure_dir(cfg.out)
     gt_root, ids, failed = prepare_ground_truth(cfg, show_progress)
     run = RunDir(Path(cfg.out) / cfg.run_name())
     ensure_dir(run.root)
-    task = EvalTask(cfg, gt_root, run)
+    task = EvalTask(cfg, gt_root, run, backend)
     jobs = [Job(aid, str(Path(gt_root) / aid), ()) for aid in ids]
     summary = BatchSummary(run.root, task.verb, detail=task.detail)
     summary.failed.update(failed)

@@ -145,3 +145,17 @@ def test_progress_off_a_terminal_is_plain_lines(tmp_path, capsys):
     p.write("warning: w")
     p.close()
     assert quiet.getvalue() == "warning: w\n"
+
+
+def test_engine_knows_nothing_of_the_renderer():
+    """gcdata.engine never imports gcdata.render (backend set-up is each task's setup_worker), and a toy batch in
+    worker processes does not load Mitsuba or Dr.Jit."""
+    import ast
+
+    for path in sorted((Path(__file__).resolve().parents[1] / "gcdata" / "engine").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                name = ("." * node.level) + (node.module or "")
+                assert not (name.startswith("..render") or name.startswith("gcdata.render")), f"{path.name}: {name}"
+            elif isinstance(node, ast.Import):
+                assert not any(a.name.startswith(("gcdata.render", "mitsuba", "drjit")) for a in node.names), path.name

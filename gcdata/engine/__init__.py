@@ -89,7 +89,9 @@ class Task(abc.ABC):
         """Do the job; return its result (JSON-able; a ``warnings`` list is collected into the summary)."""
 
     def setup_worker(self, threads: int) -> None:
-        """Called once in each worker process (e.g. to size thread pools)."""
+        """Called once in each worker process, before its first job: a task that renders sets its backend up here
+        (:func:`gcdata.render.variant.setup_backend`: kernel cache, variant, ``threads``); the engine itself knows
+        nothing of it. In-process runs (``workers: 1``) rely on the driver's own set-up."""
 
     def finished(self, job: Job, result: dict | None, failure: str | None) -> None:
         """Called in the driver after each job that ran (dataset indexes)."""
@@ -110,11 +112,9 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
               summary: BatchSummary | None = None) -> BatchSummary:
     """Run ``jobs`` with ``task`` under ``options``; never raises for a job's failure (KeyboardInterrupt stops the
     batch, finished work is kept)."""
-    from ..render.variant import use_kernel_cache
     from .progress import Progress
 
     t0 = time.perf_counter()
-    use_kernel_cache(options.kernel_cache)  # before any Dr.Jit import here; workers inherit GCDATA_KERNEL_CACHE
     summary = summary or BatchSummary(Path(out_dir), task.verb, detail=task.detail)
     todo = []
     for job in jobs:

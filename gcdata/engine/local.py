@@ -35,10 +35,7 @@ def _worker_main(task, threads: int, inbox, outbox, max_jobs: int, wid: int, par
     from ..engine import describe_failure
     from ..errors import GcdataError
 
-    from ..render.variant import use_kernel_cache
-
     _die_with_parent(parent_pid)
-    use_kernel_cache()  # the driver's folder, from GCDATA_KERNEL_CACHE
     task.setup_worker(threads)
     done = 0
     while max_jobs == 0 or done < max_jobs:

@@ -1,7 +1,7 @@
 """Ray backend of :func:`gcdata.engine.run_batch` (``--engine ray [--address ADDRESS]``; ``pip install '.[ray]'``).
 
 The same :class:`gcdata.engine.Task` objects as the local engine: one Ray task per asset, run by a worker that sets
-itself up once (variant, thread count, kernel cache) and writes the asset's files with the same atomic writes, so both
+itself up once (the task's ``setup_worker``: variant, thread count, kernel cache) and writes the asset's files with the same atomic writes, so both
 engines give the same bytes. The driver submits at most ``workers`` tasks at a time (``workers: 0`` = as many as the
 cluster has CPUs for), shows progress per finished asset and collects every failure into the same summary.
 
@@ -18,7 +18,6 @@ cluster has CPUs for), shows progress per finished asset and collects every fail
 """
 from __future__ import annotations
 
-import os
 import traceback
 from typing import Callable
 
@@ -36,18 +35,14 @@ def _import_ray():
     return ray
 
 
-def _run_one(task, job, threads: int, kernel_cache: str | None):
-    """Body of the Ray task: set the worker up once, do the job, return ('done', result) or ('failed', why, trace)."""
+def _run_one(task, job, threads: int):
+    """Body of the Ray task: set the worker up once (the task's own set-up: it carries what it needs, e.g. the
+    kernel cache folder), do the job, return ('done', result) or ('failed', why, trace)."""
     global _setup_done
     from ..errors import GcdataError
     from . import describe_failure
 
     if not _setup_done:
-        from ..render.variant import use_kernel_cache
-
-        if kernel_cache:
-            os.environ["GCDATA_KERNEL_CACHE"] = kernel_cache
-        use_kernel_cache()
         task.setup_worker(threads)
         _setup_done = True
     try:
@@ -73,13 +68,12 @@ def run_on_ray(todo: list, task, workers: int, max_jobs: int, threads: int, retr
         remote = ray.remote(num_cpus=threads, max_calls=max_jobs or 0, max_retries=retries,
                             retry_exceptions=False)(_run_one)
         task_ref = ray.put(task)
-        kernel_cache = os.environ.get("GCDATA_KERNEL_CACHE")
         pending = list(todo)
         running: dict = {}
         while pending or running:
             while pending and len(running) < in_flight_max:
                 job = pending.pop(0)
-                running[remote.remote(task_ref, job, threads, kernel_cache)] = job
+                running[remote.remote(task_ref, job, threads)] = job
             done, _ = ray.wait(list(running), num_returns=1)
             for ref in done:
                 job = running.pop(ref)

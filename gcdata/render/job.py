@@ -321,10 +321,10 @@ class _Index:
 class RenderTask(Task):
     verb = "rendered"
 
-    def __init__(self, out_dir: Path, cfg: RenderConfig, variant_state: dict | None = None):
+    def __init__(self, out_dir: Path, cfg: RenderConfig, backend: dict | None = None):
         self.out_dir = Path(out_dir)
         self.cfg = cfg
-        self.variant_state = variant_state
+        self.backend = backend  # the driver's gcdata.render.variant.setup_backend() state
         self.fingerprint = fingerprint(cfg.output_settings())
         self.index: _Index | None = None  # driver only
 
@@ -358,13 +358,9 @@ class RenderTask(Task):
                 "warnings": meta.get("warnings", []), "settings_fingerprint": meta.get("settings_fingerprint")}
 
     def setup_worker(self, threads: int) -> None:
-        import drjit as dr
+        from .variant import setup_backend
 
-        from .variant import adopt
-
-        if self.variant_state and self.variant_state.get("variant"):
-            adopt(self.variant_state)
-        dr.set_thread_count(threads)
+        setup_backend(self.cfg.variant, self.cfg.kernel_cache, threads, state=self.backend)
 
     def run(self, job: Job, progress) -> dict:
         return render_asset(Path(job.args[0]), self.out_dir, self.cfg, job.key, progress=progress, root=Path(job.args[1]))
@@ -380,7 +376,7 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
     collected, never raised (a variant that does not work here, or an output folder that cannot be made, is a
     GcdataError before any asset is touched)."""
     from ..imageio import ensure_dir
-    from .variant import choose_variant, probed_state
+    from .variant import setup_backend
 
     out_dir = Path(out_dir)
     summary = BatchSummary(out_dir, "rendered")
@@ -395,9 +391,9 @@ def render_dataset(inputs: list[Path], out_dir: Path, cfg: RenderConfig, show_pr
         return summary
     ensure_dir(out_dir)
     sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
-    choose_variant(cfg.variant)
+    backend = setup_backend(cfg.variant, cfg.kernel_cache)  # before this process's first Dr.Jit import
     render_dir = RenderDir(out_dir)
-    task = RenderTask(out_dir, cfg, probed_state())
+    task = RenderTask(out_dir, cfg, backend)
     task.index = _Index(render_dir)
     summary = run_batch(jobs, task, cfg, out_dir, show_progress, summary)
     task.index.flush()

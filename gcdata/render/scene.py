@@ -126,6 +126,10 @@ class SceneRenderer:
     def __init__(self, asset: GarmentAsset, settings: RenderSettings = RenderSettings()):
         import mitsuba as mi
 
+        from .variant import require_backend
+
+        require_backend()  # the process's kernel cache and variant were set up (gcdata.render.variant.setup_backend)
+
         self.mi = mi
         self.settings = settings
         self.asset = asset

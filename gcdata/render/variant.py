@@ -1,4 +1,10 @@
-"""Choose the Mitsuba variant: ``cuda_ad_rgb`` where a GPU works, ``llvm_ad_rgb`` where a working LLVM is found,
+"""The one place Mitsuba and Dr.Jit are set up in a process: kernel cache, variant and thread count
+(:func:`setup_backend`). A command's driver calls it once before its first Dr.Jit import and hands the state it
+returns to its task; each task's ``setup_worker`` calls it again with that state in every worker process (local or
+Ray), so no worker probes again; the engine and the CLI never touch Mitsuba. :class:`gcdata.render.scene.
+SceneRenderer` refuses to build a scene in a process where this was not done (:func:`require_backend`).
+
+Choose the Mitsuba variant: ``cuda_ad_rgb`` where a GPU works, ``llvm_ad_rgb`` where a working LLVM is found,
 else ``scalar_rgb`` with a warning.
 
 Dr.Jit 1.5 aborts the whole process (``LLVM ERROR: Cannot select ... fmaximum``) when it JIT-compiles with Debian's
@@ -200,7 +206,7 @@ def probed_state() -> dict:
 def adopt(state: dict) -> str:
     """Use the variant another process of this run probed (:func:`probed_state`)."""
     global _chosen
-    use_kernel_cache()
+    use_kernel_cache(state.get("kernel_cache"))
     import mitsuba as mi
 
     if state.get("DRJIT_LIBLLVM_PATH"):
@@ -218,3 +224,33 @@ def _find_working_llvm(variant: str) -> str | None:
             os.environ["DRJIT_LIBLLVM_PATH"] = lib  # read by drjit when the LLVM backend first initialises
             return lib
     return None
+
+
+def setup_backend(variant: str = "auto", kernel_cache: str | os.PathLike | None = None, threads: int | None = None,
+                  state: dict | None = None) -> dict:
+    """Set up Mitsuba and Dr.Jit in this process; returns the state a worker process needs to do the same.
+
+    Without ``state`` (a command's driver): Dr.Jit's kernels go to ``kernel_cache`` (:func:`use_kernel_cache`: it
+    must come before the process's first Dr.Jit import) and ``variant`` is probed (:func:`choose_variant`). With the
+    ``state`` a driver returned (a task's ``setup_worker``): its kernel cache and variant, without probing.
+    ``threads``: Dr.Jit's worker threads (None: its default, every core). Idempotent."""
+    if state is not None and state.get("variant"):
+        adopt(state)
+    else:
+        use_kernel_cache(kernel_cache if state is None else state.get("kernel_cache"))
+        choose_variant(variant)
+    if threads:
+        import drjit as dr
+
+        dr.set_thread_count(int(threads))
+    return {**probed_state(), "kernel_cache": _kernel_cache}
+
+
+def require_backend() -> str:
+    """The variant :func:`setup_backend` (or :func:`choose_variant`) set in this process; a ConfigError if none did."""
+    import mitsuba as mi
+
+    if _chosen is None or mi.variant() != _chosen:
+        raise ConfigError("Mitsuba is not set up in this process: call gcdata.render.variant.setup_backend() before "
+                          "building a SceneRenderer (a task's setup_worker does it in each worker process)")
+    return _chosen

@@ -88,10 +88,17 @@ def load_simulate_config(path=None, overrides: dict | None = None) -> SimulateCo
 class SimulateTask(Task):
     verb = "simulated"
 
-    def __init__(self, out_dir: Path, cfg: SimulateConfig):
+    def __init__(self, out_dir: Path, cfg: SimulateConfig, backend: dict | None = None):
         self.pairs = PairsDir(out_dir)
         self.cfg = cfg
         self.fingerprint = fingerprint(cfg.output_settings())
+        self.backend = backend  # the driver's gcdata.render.variant.setup_backend() state; None: no Mitsuba used
+
+    def setup_worker(self, threads: int) -> None:
+        if self.backend is not None:  # only the edit task renders (G')
+            from ..render.variant import setup_backend
+
+            setup_backend("auto", self.cfg.kernel_cache, threads, state=self.backend)
 
     def units(self, job: Job) -> int:
         return 0
@@ -134,7 +141,12 @@ def simulate_dataset(render_dir: Path, out_dir: Path, cfg: SimulateConfig, show_
     render.check()
     ensure_dir(out_dir)
     sweep_temp_files(out_dir, recursive=False)  # an index write a kill interrupted
-    task = SimulateTask(Path(out_dir), cfg)
+    backend = None
+    if "edit" in cfg.tasks():
+        from ..render.variant import setup_backend
+
+        backend = setup_backend("auto", cfg.kernel_cache)  # before this process's first Dr.Jit import
+    task = SimulateTask(Path(out_dir), cfg, backend)
     summary = BatchSummary(Path(out_dir), task.verb, detail=task.detail)
     complete = []
     for a in render.asset_dirs():  # a damaged marker is reported by name, not skipped in silence
