@@ -15,17 +15,17 @@ def no_probe(*a, **k):
     raise AssertionError("a worker probed the variant again")
 
 state = eval(sys.argv[1])
-v._probe = no_probe
-from gcdata.render import RenderTask, load_render_config
-from gceval.run import EvalTask
-from gceval.config import EvalConfig
-from gcdata.simulate import SimulateTask, load_simulate_config
+v._probe = v.choose_variant = no_probe  # a worker adopts the driver's variant
 kind = sys.argv[2]
 if kind == "render":
+    from gcdata.render import RenderTask, load_render_config
     RenderTask(Path("o"), load_render_config(None, {}), state).setup_worker(3)
 elif kind == "eval":
+    from gceval.config import EvalConfig
+    from gceval.run import EvalTask
     EvalTask(EvalConfig(), Path("gt"), None, state).setup_worker(3)
 else:
+    from gcdata.simulate import SimulateTask, load_simulate_config
     SimulateTask(Path("p"), load_simulate_config(None, {"task": "edit"}), state).setup_worker(3)
 import drjit as dr, mitsuba as mi
 print(mi.variant(), v._kernel_cache, dr.thread_count())

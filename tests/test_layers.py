@@ -35,7 +35,7 @@ def samples(tmp_path_factory):
 def all_layers(samples, tmp_path_factory):
     """The multi-part sample garments (t-shirt: collar, sleeves, body; trousers: 4 parts) with every layer."""
     out = tmp_path_factory.mktemp("all_layers")
-    _render(out, [samples / "tshirt", samples / "trousers"], layers=ALL)
+    _render(out, [samples / "tshirt", samples / "trousers"], layers=ALL, zigzag_step_deg=90.0)
     return out
 
 
@@ -84,11 +84,11 @@ def test_albedo_is_the_texture_at_the_hit_point(tmp_path):
     from test_render import _expected_colour
 
     entry = next(e for e in shared_assets() if e["id"] == "female_casualsuit01")
-    _render(tmp_path, [ASSETS / entry["path"]], layers=["albedo"])
+    _render(tmp_path, [ASSETS / entry["path"]], layers=["albedo"], zigzag_step_deg=180.0)  # front and back
     adir = AssetDir(tmp_path / "female_casualsuit01")
     mesh = adir.load_mesh()
     v, f, _ = mesh.merged()
-    for view in adir.views()[:2]:
+    for view in adir.views():
         stored = adir.read_layer("albedo", view.files)  # sRGB values as stored, straight alpha
         expected, full = _expected_colour(view.camera, v, f, mesh.parts[0].uv, mesh.parts[0].material.texture)
         sel = full & (stored[..., 3] == 1.0)
@@ -109,7 +109,7 @@ def test_default_layers_keep_their_bytes_and_other_sets_resume_by_layers(samples
     from gcdata.render import load_render_config
 
     out = tmp_path / "default"
-    _render(out, [samples / "tshirt"])
+    _render(out, [samples / "tshirt"], zigzag_step_deg=90.0)
     adir = AssetDir(out / "tshirt")
     meta = adir.meta()
     assert "layers" not in meta and "layers" not in meta["settings"]
@@ -123,10 +123,10 @@ def test_default_layers_keep_their_bytes_and_other_sets_resume_by_layers(samples
     assert load_render_config(None, {"layers": ["normals", "mask", "depth", "rgb"]}).output_settings() == \
         load_render_config(None, {}).output_settings()
 
-    s = _render(out, [samples / "tshirt"], layers=["rgb", "parts"])
+    s = _render(out, [samples / "tshirt"], layers=["rgb", "parts"], zigzag_step_deg=90.0)
     assert s.done == ["tshirt"] and adir.meta()["settings"]["layers"] == ["rgb", "parts"]
     assert sorted(p.name for p in adir.root.iterdir() if p.is_dir()) == ["parts", "rgb"]
-    assert _render(out, [samples / "tshirt"], layers=["parts", "rgb"]).skipped == ["tshirt"]
+    assert _render(out, [samples / "tshirt"], layers=["parts", "rgb"], zigzag_step_deg=90.0).skipped == ["tshirt"]
 
 
 def test_simulate_and_gceval_name_the_layer_a_render_lacks(samples, tmp_path):
