@@ -130,10 +130,15 @@ def test_default_layers_keep_their_bytes_and_other_sets_resume_by_layers(samples
 
 
 def test_simulate_and_gceval_name_the_layer_a_render_lacks(samples, tmp_path):
+    """A render with the layers a stage reads works (no normals: simulate does not read them); one without a layer
+    it reads is refused, naming the layer."""
     from gcdata.errors import LayoutError
     from gcdata.simulate import load_simulate_config, simulate_dataset
     from gceval.evaluate import protocol_views
 
+    _render(tmp_path / "enough", [samples / "skirt"], layers=["rgb", "depth", "mask"], resolution=32)
+    s = simulate_dataset(tmp_path / "enough", tmp_path / "p0", load_simulate_config(None, {}), show_progress=False)
+    assert s.ok, s.text()
     _render(tmp_path / "r", [samples / "skirt"], layers=["rgb", "mask"], resolution=32,
             trajectories=["zigzag", "random", "eval12", "eval6"])
     s = simulate_dataset(tmp_path / "r", tmp_path / "p", load_simulate_config(None, {}), show_progress=False)

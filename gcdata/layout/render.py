@@ -22,7 +22,8 @@ read back.
         mesh.glb                 the ground-truth mesh in the normalised frame, as rendered (one mesh and material
                                  per part, textures embedded): what later stages score against
         meta.json                written last: source (as given, absolute, sha256), normalisation, random rotation,
-                                 seeds, settings, versions, timings, status
+                                 seeds, settings, versions, timings, status; a non-default layer set adds
+                                 layers (per layer its files and format; the part index table)
 
 A folder is self-contained: moving or copying it loses nothing, no later stage opens the source asset again.
 Which images a view has is :data:`LAYERS`' business (``gcdata render --layers``): one entry per layer names its
