@@ -136,7 +136,8 @@ def test_simulate_and_gceval_name_the_layer_a_render_lacks(samples, tmp_path):
     from gcdata.simulate import load_simulate_config, simulate_dataset
     from gceval.evaluate import protocol_views
 
-    _render(tmp_path / "enough", [samples / "skirt"], layers=["rgb", "depth", "mask"], resolution=32)
+    _render(tmp_path / "enough", [samples / "skirt"], layers=["rgb", "depth", "mask"], resolution=32,
+            trajectories=["zigzag", "random"])
     s = simulate_dataset(tmp_path / "enough", tmp_path / "p0", load_simulate_config(None, {}), show_progress=False)
     assert s.ok, s.text()
     _render(tmp_path / "r", [samples / "skirt"], layers=["rgb", "mask"], resolution=32,
