@@ -199,7 +199,8 @@ class _ChoiceList(argparse.Action):
         out = [v for value in values for v in str(value).split(",") if v]
         bad = [v for v in out if v not in self.allowed]
         if bad:
-            parser.error(f"argument {option_string}: invalid choice: {bad[0]!r} (choose from {', '.join(self.allowed)})")
+            parser.error(f"argument {option_string}: invalid choice: {bad[0]!r} "
+                         f"(choose from {', '.join(self.allowed)})")
         setattr(namespace, self.dest, out)
 
 

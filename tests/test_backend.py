@@ -36,7 +36,8 @@ def test_every_task_sets_up_a_worker_the_same_way(tmp_path):
     from gcdata.render.variant import setup_backend
 
     cache = tmp_path / "kernels"
-    code = "import sys; from gcdata.render.variant import setup_backend; print(repr(setup_backend(kernel_cache=sys.argv[1])))"
+    code = ("import sys; from gcdata.render.variant import setup_backend; "
+            "print(repr(setup_backend(kernel_cache=sys.argv[1])))")
     r = subprocess.run([sys.executable, "-c", code, str(cache)], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     state = r.stdout.strip().splitlines()[-1]

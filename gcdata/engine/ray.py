@@ -2,8 +2,9 @@
 
 The same :class:`gcdata.engine.Task` objects as the local engine: one Ray task per asset, run by a worker that sets
 itself up once (the task's ``setup_worker``: variant, thread count, kernel cache) and writes the asset's files with
-the same atomic writes, so both engines give the same bytes. The driver submits at most ``workers`` tasks at a time (``workers: 0`` = as many as the
-cluster has CPUs for), shows progress per finished asset and collects every failure into the same summary.
+the same atomic writes, so both engines give the same bytes. The driver submits at most ``workers`` tasks at a time
+(``workers: 0`` = as many as the cluster has CPUs for), shows progress per finished asset and collects every failure
+into the same summary.
 
 * Recycling: a worker process exits after ``worker_max_jobs`` tasks (Ray's ``max_calls``): Mitsuba leaks memory across
   many scene loads (its issues #1890 and #703).

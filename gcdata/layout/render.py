@@ -206,8 +206,10 @@ class AssetDir(AssetFolder):
     def _no_layer(self, view: str | None, files: ViewFiles, name: str, needed_by: str | None) -> str:
         has = ", ".join(layers_of(files)) or "none"
         which = f"view {view!r}" if view else "a view"
-        return (f"{self.cameras_path}: {which} has no {name!r} layer{f', which {needed_by} needs' if needed_by else ''} "
-                f"(rendered layers: {has}); render with `gcdata render --layers {','.join(canonical_layers((*layers_of(files), name)))}`")
+        need = f", which {needed_by} needs" if needed_by else ""
+        fix = ",".join(canonical_layers((*layers_of(files), name)))
+        return (f"{self.cameras_path}: {which} has no {name!r} layer{need} (rendered layers: {has}); render with "
+                f"`gcdata render --layers {fix}`")
 
     def read_layer(self, name: str, files: ViewFiles) -> np.ndarray:
         """The image of layer ``name`` (see :data:`LAYERS` for the array each gives) of a view with ``files``;

@@ -24,6 +24,7 @@ import numpy as np
 from ..asset import GarmentAsset, MeshPart
 from ..camera import Camera
 from ..imageio import srgb_to_linear
+from ..layout.render import DEFAULT_LAYERS
 from .lighting import Lighting, emitter
 
 # Mitsuba's camera frame is x left, y up, z forward; OpenCV's is x right, y down, z forward.
@@ -346,7 +347,7 @@ class SceneRenderer:
         return np.concatenate([rgb, alpha], axis=-1) / float(n * n)
 
     def render_view(self, camera: Camera, seed: int, spp: int | None = None,
-                    layers: tuple[str, ...] = ("rgb", "depth", "mask", "normals")) -> ViewRender:
+                    layers: tuple[str, ...] = DEFAULT_LAYERS) -> ViewRender:
         """The ``layers`` of one view (names of :data:`LAYER_SOURCES`), running only the passes they need."""
         unknown = [n for n in layers if n not in LAYER_SOURCES]
         if unknown:
