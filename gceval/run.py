@@ -135,8 +135,9 @@ class EvalTask(Task):
     verb = "evaluated"
     isolated = True  # the method may be anyone's plug-in: its crash or os._exit fails its asset, not the run
 
-    def __init__(self, cfg: EvalConfig, gt_root: Path, run: RunDir):
+    def __init__(self, cfg: EvalConfig, gt_root: Path, run: RunDir, backend: dict | None = None):
         self.cfg, self.gt_root, self.run_dir = cfg, Path(gt_root), run
+        self.backend = backend  # the driver's gcdata.render.variant.setup_backend() state
         self.name = cfg.run_name()
         self._method = None
 
@@ -164,19 +165,13 @@ class EvalTask(Task):
         return self.run_dir.asset(job.key)
 
     def setup_worker(self, threads: int) -> None:
-        import drjit as dr
+        from gcdata.render.variant import setup_backend
 
-        from gcdata.render.variant import choose_variant
-
-        choose_variant()
-        dr.set_thread_count(threads)
+        setup_backend("auto", self.cfg.kernel_cache, threads, state=self.backend)
 
     def run(self, job: Job, progress) -> dict:
-        from gcdata.render.variant import choose_variant
-
         from .evaluate import evaluate_asset
 
-        choose_variant()
         gt = AssetDir(self.gt_root / job.key)
         return evaluate_asset(gt, self.method(), self.name, self.cfg, self.run_dir.asset(job.key), self.fingerprint(gt))
 
@@ -288,17 +283,17 @@ def with_resolved_paths(cfg: EvalConfig) -> EvalConfig:
 
 def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary, dict]:
     """Evaluate ``cfg.method`` under the protocol; returns the batch summary and the written summary.json."""
-    from gcdata.render.variant import choose_variant
+    from gcdata.render.variant import setup_backend
 
     from gcdata.locking import output_lock
 
     t0 = time.perf_counter()
     cfg = with_resolved_paths(cfg)
     run = RunDir(run_folder(cfg))  # a name that would leave --out fails here, before any work
+    backend = setup_backend("auto", cfg.kernel_cache)  # before this process's first Dr.Jit import
     method = METHODS.build(cfg.method, cfg.options)  # a bad name, spec or option fails here, before any work
-    choose_variant()
     with output_lock(cfg.out):
-        return _run_locked(cfg, run, method, show_progress, t0)
+        return _run_locked(cfg, run, method, show_progress, t0, backend)
 
 
 def run_folder(cfg: EvalConfig) -> Path:
@@ -314,7 +309,8 @@ def run_folder(cfg: EvalConfig) -> Path:
     return Path(cfg.out) / name
 
 
-def _run_locked(cfg: EvalConfig, run: RunDir, method, show_progress: bool, t0: float) -> tuple[BatchSummary, dict]:
+def _run_locked(cfg: EvalConfig, run: RunDir, method, show_progress: bool, t0: float,
+                backend: dict) -> tuple[BatchSummary, dict]:
     bench = None
     if cfg.benchmark:  # every file checked against the test-set manifest before anything is rendered or scored
         from .benchmark import check_benchmark
@@ -322,7 +318,7 @@ def _run_locked(cfg: EvalConfig, run: RunDir, method, show_progress: bool, t0: f
         bench = check_benchmark(cfg.benchmark, assets_folder(cfg), cfg.protocol)
     gt_root, ids, failed = prepare_ground_truth(cfg, show_progress)
     ensure_dir(run.root)
-    task = EvalTask(cfg, gt_root, run)
+    task = EvalTask(cfg, gt_root, run, backend)
     jobs = [Job(aid, str(Path(gt_root) / aid), ()) for aid in ids]
     summary = BatchSummary(run.root, task.verb, detail=task.detail)
     summary.failed.update(failed)

@@ -1,9 +1,10 @@
 """Ray backend of :func:`gcdata.engine.run_batch` (``--engine ray [--address ADDRESS]``; ``pip install '.[ray]'``).
 
 The same :class:`gcdata.engine.Task` objects as the local engine: one Ray task per asset, run by a worker that sets
-itself up once (variant, thread count, kernel cache) and writes the asset's files with the same atomic writes, so both
-engines give the same bytes. The driver submits at most ``workers`` tasks at a time (``workers: 0`` = as many as the
-cluster has CPUs for), shows progress per finished asset and collects every failure into the same summary.
+itself up once (the task's ``setup_worker``: variant, thread count, kernel cache) and writes the asset's files with
+the same atomic writes, so both engines give the same bytes. The driver submits at most ``workers`` tasks at a time
+(``workers: 0`` = as many as the cluster has CPUs for), shows progress per finished asset and collects every failure
+into the same summary.
 
 * Recycling: a worker process exits after ``worker_max_jobs`` tasks (Ray's ``max_calls``): Mitsuba leaks memory across
   many scene loads (its issues #1890 and #703).
@@ -18,7 +19,6 @@ cluster has CPUs for), shows progress per finished asset and collects every fail
 """
 from __future__ import annotations
 
-import os
 from typing import Callable
 
 from ..errors import ConfigError
@@ -35,17 +35,13 @@ def _import_ray():
     return ray
 
 
-def _run_one(task, job, threads: int, kernel_cache: str | None):
-    """Body of the Ray task: set the worker up once, do the job, return ('done', result) or ('failed', why, trace)."""
+def _run_one(task, job, threads: int):
+    """Body of the Ray task: set the worker up once (the task's own set-up: it carries what it needs, e.g. the
+    kernel cache folder), do the job, return ('done', result) or ('failed', why, trace)."""
     global _setup_done
     from . import run_job
 
     if not _setup_done:
-        from ..render.variant import use_kernel_cache
-
-        if kernel_cache:
-            os.environ["GCDATA_KERNEL_CACHE"] = kernel_cache
-        use_kernel_cache()
         task.setup_worker(threads)
         _setup_done = True
     result, failure, trace = run_job(task, job, lambda n=1: None)  # a failure is reported, not retried
@@ -88,13 +84,12 @@ def run_on_ray(todo: list, task, workers: int, max_jobs: int, threads: int, retr
         in_flight_max = tasks_in_flight(workers, resources, threads, task.uses_gpu())
         remote = ray.remote(**task_options(task, threads, max_jobs, retries))(_run_one)
         task_ref = ray.put(task)
-        kernel_cache = os.environ.get("GCDATA_KERNEL_CACHE")
         pending = list(todo)
         running: dict = {}
         while pending or running:
             while pending and len(running) < in_flight_max:
                 job = pending.pop(0)
-                running[remote.remote(task_ref, job, threads, kernel_cache)] = job
+                running[remote.remote(task_ref, job, threads)] = job
             done, _ = ray.wait(list(running), num_returns=1)
             for ref in done:
                 job = running.pop(ref)
