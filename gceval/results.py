@@ -28,7 +28,8 @@ from gcdata.layout import AssetFolder, read_json, write_json
 class ResultAssetDir(AssetFolder):
     """One asset's results (finished when ``metrics.json`` says complete)."""
 
-    ENTRIES = ("metrics.json", "points.ply", "mesh.ply", "nvs", "renders", "method.json", "work", "method_error.txt")
+    ENTRIES = ("metrics.json", "points.ply", "mesh.ply", "mesh.glb", "nvs", "renders", "method.json", "work",
+               "method_error.txt")
     COMPLETE_FIELDS = {"reconstruction": "object", "nvs": "object", "settings_fingerprint": "string"}
 
     @property

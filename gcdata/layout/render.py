@@ -157,7 +157,7 @@ def layers_of(files: ViewFiles | None) -> tuple[str, ...]:
 class AssetDir(AssetFolder):
     """Reads and writes one asset's folder of a rendered dataset."""
 
-    ENTRIES = ("meta.json", "cameras.json", "transforms.json", MESH_FILE, "rgb", "rgb_linear", "depth", "mask", "normal")
+    ENTRIES = ("meta.json", "cameras.json", "transforms.json", MESH_FILE, *(layer.folder for layer in LAYERS.values()))
     #: what later stages read from a complete render's meta.json (simulate, gceval run, the oracle)
     COMPLETE_FIELDS = {"source": "object", "source.sha256": "string", "seeding.asset_key": "string",
                        "settings": "object", "settings_fingerprint": "string", "parts": "list[object]",
