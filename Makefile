@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps report-deps demo test test-blas wheel-check bench clean method-env
+.PHONY: setup system-deps report-deps demo test test-blas lint wheel-check bench clean method-env
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -52,6 +52,10 @@ test: setup method-env
 # tolerances must absorb the rest. Any x86-64 with AVX2 runs both; elsewhere the target says so and does nothing.
 METRIC_TESTS := tests/test_metrics_image.py tests/test_cli_metrics.py tests/test_metrics_chamfer.py tests/test_cvcs.py
 BLAS_KERNELS := Haswell Sandybridge
+# ruff (configured in pyproject.toml): pyflakes and pycodestyle's error classes over the whole tree
+lint: setup
+	$(BIN)/ruff check .
+
 test-blas: setup
 	@if [ "$$(uname -m)" != x86_64 ]; then echo "test-blas: not an x86-64 machine, skipped"; exit 0; fi; \
 	for k in $(BLAS_KERNELS); do \

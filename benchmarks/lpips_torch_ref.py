@@ -51,7 +51,7 @@ def main():
     with torch.no_grad():
         for a, b in zip(np.load(cfg["a"]), np.load(cfg["b"])):
             out["values"].append(float(model(t(a), t(b), normalize=True)))
-        a = t(np.load(cfg["a"])[0]); b = t(np.load(cfg["b"])[0])
+        a, b = t(np.load(cfg["a"])[0]), t(np.load(cfg["b"])[0])
         model(a, b, normalize=True)
 
         def timed(n):

@@ -1,6 +1,7 @@
 """Image and geometry metrics. Every result dict carries the options and conventions it was computed with."""
 from __future__ import annotations
 
+from gcdata.imageio import BACKGROUNDS  # one background convention for training data and scoring
 
 from .chamfer import CHAMFER_CONVENTION, MeshDistance, chamfer, point_to_mesh_distance, sample_surface
 from .image import PSNR_CONVENTION, SSIM_CONVENTION, check_mask, check_pair, psnr, ssim
@@ -9,8 +10,6 @@ from .lpips import LPIPS, LPIPS_CONVENTION, LPIPSWeightsError
 from .inputs import FrameMismatch, is_path, read_image, read_mask
 
 _LPIPS = None
-
-from gcdata.imageio import BACKGROUNDS  # one background convention for training data and scoring
 
 
 def default_lpips() -> LPIPS:
