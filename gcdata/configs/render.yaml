@@ -27,7 +27,7 @@ env_radiance: 1.0        # brightness: uniform radiance; the sky's brightest irr
 envmap: null             # lighting envmap: EXR/HDR latitude-longitude map, +Y up
 envmap_rotation_deg: 0.0 # lighting envmap: turn about +Y, degrees
 random_lighting: false   # per-asset seeded key direction / brightness (augmentation), recorded in meta.json
-layers: [rgb, depth, mask, normals]   # per view; also parts (16-bit part index), albedo (unlit colour)
+layers: [rgb, depth, depth_ns, mask, normals]   # per view (depth_ns: depth for nerfstudio); also parts, albedo
 write_linear_exr: false
 variant: auto            # cuda_ad_rgb > llvm_ad_rgb > scalar_rgb, probed safely
 samples: false           # write the embedded sample garments into the input folder first

@@ -35,6 +35,7 @@ OPENCV_TO_MITSUBA = np.diag([-1.0, -1.0, 1.0, 1.0])
 #: of that pass it is: the geometry pass is one ray cast per pixel centre giving depth, mask, normals and the part
 #: index together; a pass no asked-for layer needs is not run.
 LAYER_SOURCES = {"rgb": ("rgb", "rgba"), "rgb_linear": ("rgb", "rgba"), "depth": ("geometry", "depth"),
+                 "depth_ns": ("geometry", "depth"),
                  "mask": ("geometry", "mask"), "normals": ("geometry", "normals"), "parts": ("geometry", "part"),
                  "albedo": ("albedo", "albedo")}
 #: sub-pixel rays per axis of the albedo layer's pass (a box filter over the pixel, as the RGB pass's)
