@@ -22,7 +22,7 @@ $(BIN)/python:
 	$(BIN)/pip install -q --upgrade pip
 
 setup: system-deps $(BIN)/python
-	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/pip install -q -e '.[test,train]'
 	$(BIN)/pip install -q -r requirements-nodeps.txt --no-deps
 
 demo: setup
@@ -44,7 +44,9 @@ wheel-check: setup
 	cd build/wheel-check && venv/bin/gcdata render --samples assets render --resolution 64 --spp 4 --quiet \
 	  && venv/bin/gcdata simulate render pairs --quiet \
 	  && venv/bin/gceval image-metrics render/tshirt/rgb/zigzag_000.png render/tshirt_glb/rgb/zigzag_000.png \
-	  && venv/bin/gceval run --method ours --resolution 64 --spp 4 --poisson-depth 6 --random-views 1 --quiet
+	  && venv/bin/gceval run --method ours --resolution 64 --spp 4 --poisson-depth 6 --random-views 1 --quiet \
+	  && venv/bin/gceval run --method ours --completer learned --resolution 64 --spp 4 --poisson-depth 6 \
+	     --random-views 1 --quiet
 	@echo "wheel-check: OK"
 
 bench: setup

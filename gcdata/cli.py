@@ -85,6 +85,29 @@ def cmd_split(args, cfg: SplitConfig) -> int:
     return 0
 
 
+from .variants import VariantsConfig  # noqa: E402  (dataclass only)
+
+CONFIGS["variants"] = VariantsConfig
+
+
+def _variants_args(p) -> None:
+    p.add_argument("inputs", nargs="+", type=Path, help="asset files or folders (the sources), then the output folder")
+
+
+@cli.command("variants", "many garments from few: procedural fabrics in the UVs, smooth deformations, plane cuts "
+             "(GLB files for training data)", config=VariantsConfig, arguments=_variants_args)
+def cmd_variants(args, cfg: VariantsConfig) -> int:
+    from .variants import write_variants
+
+    if len(args.inputs) < 2:
+        print("gcdata variants: give at least one input (file or folder) and the output folder", file=sys.stderr)
+        return 2
+    *inputs, out = args.inputs
+    paths = write_variants(inputs, out, cfg, log=lambda line: None)
+    print(f"{len(paths)} variants in {out} ({out / 'variants.json'})")
+    return 0
+
+
 def _preview_args(p) -> None:
     p.add_argument("pair_dir", type=Path, help="PAIRS/ASSET folder written by `gcdata simulate`")
     p.add_argument("--out", type=Path, default=None, help="PNG path (default: PAIR_DIR/preview.png)")
@@ -100,7 +123,7 @@ def cmd_preview(args, cfg) -> int:
     return 0
 
 
-@cli.command("config", "print a packaged default config (render, simulate) to copy and edit",
+@cli.command("config", "print a packaged default config (render, simulate, variants) to copy and edit",
              arguments=lambda p: p.add_argument("name", choices=sorted(CONFIGS)))
 def cmd_config(args, cfg) -> int:
     return print_config(CONFIGS, args.name)

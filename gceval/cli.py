@@ -100,7 +100,7 @@ def cmd_chamfer(args, cfg) -> int:
 # -- run / methods / config --------------------------------------------------------------------------------------
 from gceval.config import EvalConfig  # noqa: E402  (light: dataclasses only)
 
-CONFIGS = {"eval": EvalConfig}
+CONFIGS = {"eval": EvalConfig}  # + train (below)
 
 
 @cli.command("run", "evaluate a method under the protocol: RESULTS/NAME/summary.json and per-asset results",
@@ -148,6 +148,23 @@ def cmd_leaderboard(args, cfg: LeaderboardConfig) -> int:
     return 0
 
 
+from gceval.train.trainer import TrainConfig  # noqa: E402  (dataclass only: torch is imported when training starts)
+
+
+def _train_args(p) -> None:
+    p.add_argument("pairs", nargs="+", type=Path, help="`gcdata simulate` output folders (their train split trains, "
+                                                       "their val split validates)")
+
+
+@cli.command("train-completers", "train the learned completers f_img and f_depth on gcdata pairs, export ONNX "
+             "(needs the train extra: torch)", config=TrainConfig, arguments=_train_args)
+def cmd_train_completers(args, cfg: TrainConfig) -> int:
+    from gceval.train.trainer import train_completers
+
+    train_completers(args.pairs, cfg, log=lambda line: print(line, flush=True))
+    return 0
+
+
 @cli.command("methods", "list the methods and completers that can be named, a line each")
 def cmd_methods(args, cfg) -> int:
     from gceval.completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS
@@ -159,12 +176,15 @@ def cmd_methods(args, cfg) -> int:
     return 0
 
 
-@cli.command("config", "print the packaged default config (eval) to copy and edit",
+@cli.command("config", "print a packaged default config (eval, train) to copy and edit",
              arguments=lambda p: p.add_argument("name", choices=sorted(CONFIGS)))
 def cmd_config(args, cfg) -> int:
     from gcdata.clitools import print_config
 
     return print_config(CONFIGS, args.name)
+
+
+CONFIGS["train"] = TrainConfig
 
 
 def main(argv=None) -> int:

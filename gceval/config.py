@@ -56,11 +56,14 @@ class ProtocolConfig:
 class MethodOptions:
     """Options the built-in methods take (a plug-in method gets them too and uses what it wants)."""
 
-    completer: str = key("classical", help="completer family of `ours`: classical or oracle (sets the three below)")
+    completer: str = key("classical", help="completer family of `ours`: classical, learned or oracle (sets the three "
+                                           "below)")
     image_completer: str | None = key(None, help="image completer f_img: a name or module:Class (default: the "
                                                  "family's)")
     depth_completer: str | None = key(None, help="depth completer f_depth: a name or module:Class")
     depth_estimator: str | None = key(None, help="initial depth estimator I0 -> D0: a name or module:Class")
+    learned_weights: str | None = key(None, help="learned completers: folder holding f_img.onnx and f_depth.onnx "
+                                                 "(default: the weights shipped with gceval)")
     trajectory: str = key("zigzag", help="`ours`: zigzag or circular")
     step_deg: float = key(60.0, help="`ours`: trajectory step, degrees (30, 60, 90, 120)")
     random_views: int = key(4, help="`ours`: random views completed after the trajectory")
@@ -123,6 +126,8 @@ class EvalConfig(EngineOptions):
         if base == "ours":
             if o.completer != d.completer:
                 parts.append(o.completer)
+            if o.learned_weights:
+                parts.append(f"weights-{Path(o.learned_weights).name}")
             for k in ("image_completer", "depth_completer", "depth_estimator"):
                 v = getattr(o, k)
                 if v:

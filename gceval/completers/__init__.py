@@ -14,7 +14,8 @@ known mask as a SplatResult; ``anchor_rgb``: I_0; ``R``, ``T``: the pose pi_0 ->
 Images are stored sRGB in [0, 1] (H,W,3), depths z-depth in normalised units, masks bool.
 
 Built-in families (``--completer``): ``classical`` (no learning: a silhouette-inflation shape prior and library
-routines, :mod:`.classical`) and ``oracle`` (the ground truth, :mod:`.oracle`). To add a trained model, write a class
+routines, :mod:`.classical`), ``learned`` (small U-Nets trained on gcdata's pairs, run as ONNX with onnxruntime,
+:mod:`.learned`) and ``oracle`` (the ground truth, :mod:`.oracle`). To add a trained model, write a class
 with the method(s) below and name it ``--image-completer mypkg.module:MyDiffusion`` (or register it in the
 entry-point group ``gceval.image_completers``; likewise ``gceval.depth_completers``, ``gceval.depth_estimators``);
 ``examples/plugin_completer.py`` is a complete example that the tests run.
@@ -31,16 +32,19 @@ from gcdata.progressive import Completion, StepInput
 
 from ..registry import Registry
 
-FAMILIES = ("classical", "oracle")
+FAMILIES = ("classical", "oracle", "learned")
 IMAGE_COMPLETERS = Registry("image completer", "gceval.image_completers", {
     "classical": "gceval.completers.classical:ClassicalImageCompleter",
-    "oracle": "gceval.completers.oracle:GroundTruthImageCompleter"})
+    "oracle": "gceval.completers.oracle:GroundTruthImageCompleter",
+    "learned": "gceval.completers.learned:LearnedImageCompleter"})
 DEPTH_COMPLETERS = Registry("depth completer", "gceval.depth_completers", {
     "classical": "gceval.completers.classical:ClassicalDepthCompleter",
-    "oracle": "gceval.completers.oracle:GroundTruthDepthCompleter"})
+    "oracle": "gceval.completers.oracle:GroundTruthDepthCompleter",
+    "learned": "gceval.completers.learned:LearnedDepthCompleter"})
 DEPTH_ESTIMATORS = Registry("depth estimator", "gceval.depth_estimators", {
     "classical": "gceval.completers.classical:InflationDepthEstimator",
-    "oracle": "gceval.completers.oracle:GroundTruthDepthEstimator"})
+    "oracle": "gceval.completers.oracle:GroundTruthDepthEstimator",
+    "learned": "gceval.completers.learned:LearnedDepthEstimator"})
 
 
 @dataclass

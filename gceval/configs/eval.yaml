@@ -15,10 +15,11 @@ force: false                  # re-evaluate assets whose results are complete
 seed: 0                       # seeds the methods' random choices and the metric samples
 method_timeout_s: 1800.0      # a method call running longer fails its asset, seconds
 options:                     # options of the methods
-  completer: classical        # completer family of `ours`: classical or oracle (sets the three below)
+  completer: classical        # completer family of `ours`: classical, learned or oracle (sets the three below)
   image_completer: null       # image completer f_img: a name or module:Class (default: the family's)
   depth_completer: null       # depth completer f_depth: a name or module:Class
   depth_estimator: null       # initial depth estimator I0 -> D0: a name or module:Class
+  learned_weights: null       # learned completers: folder with f_img.onnx, f_depth.onnx (null: the shipped weights)
   trajectory: zigzag          # `ours`: zigzag or circular
   step_deg: 60.0              # `ours`: trajectory step, degrees (30, 60, 90, 120)
   random_views: 4             # `ours`: random views completed after the trajectory

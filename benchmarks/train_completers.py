@@ -1,0 +1,143 @@
+"""The recipe of the shipped learned completers: training data from nothing but what the project may use, training,
+export, and the model card -- into ``gceval/completers/weights/``.
+
+    .venv/bin/python benchmarks/train_completers.py [--work benchmarks/results/train_completers] [--steps N] ...
+
+1. sources: the ``train`` assets of ``benchmarks/learned_split.json`` (the split of the shared assets, decided once,
+   by asset; its ``test`` outfits and every format copy of them are never used here) and the embedded sample
+   garments (``gcdata samples``: T-shirt, trousers, skirt);
+2. ``gcdata variants``: ``--variants`` garments made from those (procedural fabrics, smooth deformations, plane cuts);
+3. ``gcdata render`` of sources and variants at ``--resolution`` under uniform light with ``--random-lighting``
+   (the protocol's ground truth is lit uniformly), random object rotations (the render default, 5 degrees);
+4. ``gcdata split`` (a val split by asset), ``gcdata simulate`` (reconstruction pairs);
+5. ``gceval train-completers`` (configs/train.yaml, the flags below), the ONNX export;
+6. the ONNX files, ``MODEL_CARD.md`` and ``model_card.json`` into the package.
+
+Each stage is the toolkit's own command and resumes (a killed recipe re-run continues); the card records every
+stage's wall time and the machine.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+SPLIT = ROOT / "benchmarks" / "learned_split.json"
+WEIGHTS = ROOT / "gceval" / "completers" / "weights"
+
+
+def run(cmd: list, log: list) -> float:
+    t = time.perf_counter()
+    print("$", " ".join(map(str, cmd)), flush=True)
+    subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
+    dt = time.perf_counter() - t
+    log.append({"command": " ".join(map(str, cmd)), "wall_s": round(dt, 1)})
+    return dt
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "results" / "train_completers")
+    ap.add_argument("--assets", type=Path, default=ROOT.parent / "shared" / "assets")
+    ap.add_argument("--variants", type=int, default=80)
+    ap.add_argument("--resolution", type=int, default=192)
+    ap.add_argument("--spp", type=int, default=8)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--train-args", default="", help="more `gceval train-completers` flags, one string")
+    ap.add_argument("--no-ship", action="store_true", help="leave the package's weights as they are")
+    ap.add_argument("--note", default="", help="a line for the model card (e.g. what an earlier, resumed run did)")
+    a = ap.parse_args()
+    t_all = time.perf_counter()
+    work = a.work.resolve()
+    log: list = []
+    split = json.loads(SPLIT.read_text())
+    index = {e["id"]: e for e in json.loads((a.assets / "index.json").read_text())}
+    train_ids = split["splits"]["train"]
+    held_out = set(split["splits"]["test"]) | set(split.get("held_out_copies", []))
+    assert not held_out & set(train_ids), "a held-out asset in the train list"
+    sources = [a.assets / index[i]["path"] for i in train_ids]
+    from gcdata.samples import write_samples
+
+    samples = write_samples(work / "samples", seed=a.seed, names=["tshirt", "trousers", "skirt"])
+    inputs = sources + samples
+    run([BIN / "gcdata", "variants", *inputs, work / "variants", "--count", a.variants, "--seed", a.seed], log)
+    run([BIN / "gcdata", "render", *inputs, work / "variants", work / "render", "--resolution", a.resolution,
+         "--spp", a.spp, "--lighting", "uniform", "--random-lighting", "--workers", a.workers, "--seed", a.seed,
+         "--quiet"], log)
+    run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", a.seed], log)
+    run([BIN / "gcdata", "simulate", work / "render", work / "pairs", "--report-samples", 0, "--workers", a.workers,
+         "--quiet"], log)
+    run([BIN / "gceval", "train-completers", work / "pairs", "--out", work / "run", "--steps", a.steps,
+         "--device", a.device, "--seed", a.seed, *a.train_args.split()], log)
+    total = time.perf_counter() - t_all
+    doc = json.loads((work / "run" / "export" / "training.json").read_text())
+    rendered = sorted(p.parent.name for p in (work / "render").glob("*/meta.json"))
+    card = {"schema": "gceval-model-card/1", "networks": doc["parameters"], "format": doc["format"],
+            "input_size": doc["config"]["input_size"], "training": {k: doc[k] for k in (
+                "steps", "seed", "train_pairs", "train_assets", "anchor_views", "val_pairs", "train_s", "validation",
+                "final_train", "data_fingerprint")},
+            "config": doc["config"], "machine": doc["machine"],
+            "data": {"sources": [str(p.relative_to(a.assets)) if a.assets in p.parents else p.name for p in sources]
+                     + [f"gcdata samples: {p.parent.name}" for p in samples],
+                     "variants": a.variants, "render_resolution": a.resolution, "spp": a.spp,
+                     "lighting": "uniform, --random-lighting", "rendered_assets": len(rendered),
+                     "split_file": str(SPLIT.relative_to(ROOT)), "held_out": sorted(held_out)},
+            "recipe": {"command": "benchmarks/train_completers.py " + " ".join(sys.argv[1:]), "stages": log,
+                       "total_wall_s": round(total, 1), "note": a.note}}
+    (work / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
+    md = model_card_markdown(card)
+    (work / "MODEL_CARD.md").write_text(md)
+    shutil.copy(work / "run" / "loss_curve.png", work / "loss_curve.png")
+    if not a.no_ship:
+        WEIGHTS.mkdir(exist_ok=True)
+        for m in ("f_img", "f_depth"):
+            shutil.copy(work / "run" / "export" / f"{m}.onnx", WEIGHTS / f"{m}.onnx")
+        shutil.copy(work / "model_card.json", WEIGHTS / "model_card.json")
+        (WEIGHTS / "MODEL_CARD.md").write_text(md)
+        shutil.copy(work / "run" / "loss_curve.png", ROOT / "docs" / "learned_loss_curve.png")
+    print(md)
+    print(f"recipe: {total / 60:.1f} min end to end")
+    return 0
+
+
+def model_card_markdown(card: dict) -> str:
+    t, d, m = card["training"], card["data"], card["machine"]
+    val = t["validation"] or {}
+    lines = [
+        "# Model card: gceval's learned completers (f_img, f_depth)", "",
+        "Small fully convolutional U-Nets (`gceval/train/nets.py`) run with onnxruntime by "
+        "`gceval run --method ours --completer learned` (`gceval/completers/learned.py`).", "",
+        f"- Networks: f_img {card['networks'].get('f_img', 0):,} parameters, f_depth "
+        f"{card['networks'].get('f_depth', 0):,}; internal size {card['input_size']} px; format {card['format']}.",
+        f"- Data: {t['train_pairs']} training pairs from {t['train_assets']} garments ({t['anchor_views']} anchor "
+        f"views for D_0), {t['val_pairs']} validation pairs; rendered at {d['render_resolution']} px, {d['spp']} spp, "
+        f"{d['lighting']}. Sources: {', '.join(d['sources'])}; plus {d['variants']} `gcdata variants` of them.",
+        f"- Never trained on (split `{d['split_file']}`, by asset): {', '.join(d['held_out'])}.",
+        f"- Training: {t['steps']} steps per network, seed {t['seed']}, batch {card['config']['batch_size']}, "
+        f"lr {card['config']['lr']}, device {card['config']['device']}; {t['train_s'] / 60:.1f} min of training.",
+        f"- Machine: {m['platform']}, {m['cpus']} CPUs, torch {m['torch']}"
+        + (f", GPU {m['cuda']}" if m.get("cuda") else "") + ".",
+        f"- Recipe: `{card['recipe']['command']}`, {card['recipe']['total_wall_s'] / 60:.1f} min end to end "
+        "(data, training, export; stages that an earlier run finished are skipped and take seconds)."
+        + (f" {card['recipe']['note']}" if card["recipe"].get("note") else ""), "",
+        "Validation losses (the val split's pairs; val garments are variants of training sources):", "",
+        "| network | loss | value |", "| --- | --- | --- |"]
+    for net, losses in val.items():
+        if isinstance(losses, dict):
+            lines += [f"| {net} | {k} | {v:.4f} |" for k, v in losses.items()]
+    lines += ["", "Stages (wall time):", ""]
+    lines += [f"- `{s['command'].replace(str(ROOT) + '/', '')}`: {s['wall_s']:.0f} s" for s in card["recipe"]["stages"]]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

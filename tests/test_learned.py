@@ -1,0 +1,242 @@
+"""Learned completers: training on a tiny pairs set (loss falls, seeded, resumable), ONNX export equal to torch, the
+torch LPIPS equal to the numpy one, onnxruntime inference behind the completer interfaces, bad weights and bad
+PAIRS named in one line, and the garment variants generator."""
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcdata.config import load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {"input_size": 32, "widths": [8, 16, 32], "steps": 24, "batch_size": 4, "log_every": 100, "checkpoint_every": 5,
+        "val_every": 0, "max_val_pairs": 8, "warmup_steps": 5, "threads": 1, "lr": 0.01}
+
+
+@pytest.fixture(scope="module")
+def pairs(tmp_path_factory):
+    """The embedded samples rendered at 48 px (zigzag + 2 random views) and simulated; one asset is val."""
+    from gcdata.render import load_render_config, render_dataset
+    from gcdata.samples import write_samples
+    from gcdata.simulate import load_simulate_config, simulate_dataset
+    from gcdata.splits import SplitConfig, write_dataset_splits
+
+    root = tmp_path_factory.mktemp("learned")
+    write_samples(root / "assets", names=["tshirt", "trousers", "skirt"])
+    cfg = load_render_config(None, {"resolution": 48, "spp": 2, "random_views": 2, "lighting": "uniform"})
+    assert render_dataset([root / "assets"], root / "render", cfg, show_progress=False).ok
+    write_dataset_splits(root / "render", SplitConfig(val=0.34, test=0.0))
+    s = simulate_dataset(root / "render", root / "pairs", load_simulate_config(None, {"report_samples": 0, "random_views": 2}),
+                         show_progress=False)
+    assert s.ok
+    return root / "pairs"
+
+
+def _cfg(out, **kw):
+    from gceval.train.trainer import TrainConfig
+
+    return load_config(TrainConfig, None, {**TINY, "out": str(out), **kw})
+
+
+def _weights(run: Path) -> dict:
+    import torch
+
+    st = torch.load(run / "checkpoint.pt", weights_only=False)
+    return {f"{m}.{k}": v for m, sd in st["models"].items() for k, v in sd.items()}
+
+
+@pytest.fixture(scope="module")
+def trained(pairs, tmp_path_factory):
+    pytest.importorskip("torch")
+    from gceval.train.trainer import train_completers
+
+    run = tmp_path_factory.mktemp("run")
+    doc = train_completers([pairs], _cfg(run), log=lambda s: None)
+    return run, doc
+
+
+def test_loss_falls_and_outputs(trained):
+    run, doc = trained
+    hist = json.loads((run / "history.json").read_text())["train"]
+    for m in ("f_img", "f_depth"):
+        first = np.mean([r[m]["total"] for r in hist[:6]])
+        last = np.mean([r[m]["total"] for r in hist[-6:]])
+        assert last < 0.9 * first, (m, first, last)
+    assert doc["train_pairs"] > 0 and doc["val_pairs"] > 0 and doc["validation"]["f_depth"]
+    for f in ("loss_curve.png", "export/f_img.onnx", "export/f_depth.onnx", "export/training.json"):
+        assert (run / f).is_file(), f
+
+
+def test_same_seed_same_weights_and_resume(pairs, trained, tmp_path):
+    """A second run with the seed gives the same weights; a run interrupted at step 13 (checkpoints every 5) and
+    resumed ends with the same weights as the uninterrupted one."""
+    from gceval.train.trainer import train_completers
+
+    run, _ = trained
+    ref = _weights(run)
+
+    def stop(step):
+        if step == 13:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train_completers([pairs], _cfg(tmp_path / "b"), log=lambda s: None, on_step=stop)
+    import torch
+
+    assert torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["step"] == 10
+    lines = []
+    train_completers([pairs], _cfg(tmp_path / "b"), log=lines.append)
+    assert any("resumed" in l and "step 10" in l for l in lines)
+    got = _weights(tmp_path / "b")
+    assert ref.keys() == got.keys()
+    assert all(torch.equal(ref[k], got[k]) for k in ref)
+
+
+def test_onnx_equals_torch(trained, pairs):
+    import torch
+
+    from gceval.completers.learned import load_model
+    from gceval.train.nets import DepthNet, ImageNet
+    from gceval.train.trainer import load_samples
+
+    run, _ = trained
+    st = torch.load(run / "checkpoint.pt", weights_only=False)
+    data = load_samples([pairs], "train", 32)
+    x_img = np.concatenate([data.img_x[:2], np.broadcast_to(data.pose[:2, :, None, None], (2, 12, 32, 32))], 1)
+    for name, net, x in (("f_img", ImageNet((8, 16, 32)), x_img), ("f_depth", DepthNet((8, 16, 32)), data.dep_x[:2])):
+        net.load_state_dict(st["models"][name])
+        with torch.no_grad():
+            ref = net.eval()(torch.from_numpy(np.ascontiguousarray(x))).numpy()
+        model = load_model(name, run / "export")
+        got = np.stack([model(xi) for xi in x])
+        assert np.abs(got - ref).max() < 1e-4, name
+
+
+def test_torch_lpips_equals_numpy(pairs):
+    torch = pytest.importorskip("torch")
+    from gcdata.dataset import PairDataset
+    from gceval.metrics.lpips import LPIPS
+    from gceval.train.lpips_torch import TorchLPIPS
+
+    it = PairDataset(pairs)[2]
+    a, b = it["anchor_rgb"], it["target_rgb"]  # two real views of a garment
+    a, b = np.kron(a, np.ones((2, 2, 1))).astype(np.float32), np.kron(b, np.ones((2, 2, 1))).astype(np.float32)
+    ref = LPIPS()(a, b)
+    t = lambda x: torch.from_numpy(x.transpose(2, 0, 1)[None].copy())
+    with torch.no_grad():
+        got = float(TorchLPIPS()(t(a), t(b))[0])
+    assert ref > 0.01 and abs(got - ref) < 1e-4, (got, ref)
+
+
+def test_learned_completers_keep_known_pixels(pairs):
+    """The shipped f_img, f_depth and D_0 behind the interfaces on a 48 px pair (resized to their internal size and
+    back): known pixels kept, depth positive, the same output twice."""
+    from gcdata.camera import Camera, Intrinsics
+    from gcdata.dataset import PairDataset
+    from gcdata.progressive import SplatResult, StepInput
+    from gcdata.views import View
+    from gceval.completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS, Anchor, CompletionPipeline
+    from gceval.config import MethodOptions
+
+    opts = MethodOptions()
+    it = PairDataset(pairs)[1]
+    k = it["K"].astype(np.float64)
+    intr = Intrinsics(k[0, 0], k[1, 1], k[0, 2], k[1, 2], 48, 48)
+    cam_a, cam_t = (Camera(intr, it[c].astype(np.float64)) for c in ("anchor_c2w", "target_c2w"))
+    image = np.concatenate([it["anchor_rgb"], it["anchor_alpha"][..., None]], -1)
+    anchor = Anchor(image, cam_a, 0)
+    est = DEPTH_ESTIMATORS.build("learned", opts)
+    d0, m0 = est.estimate(anchor)
+    assert d0.shape == (48, 48) and (d0[m0] > 0).all()
+    known = it["known_mask"]
+    warped = SplatResult(np.where(known[..., None], it["warped_rgb"], 0.0).astype(np.float32),
+                         it["warped_depth"], known, known.astype(np.float32))
+    step = StepInput(1, View("v", "zigzag", 1, 60.0, 0.0, cam_t), warped, it["anchor_rgb"], it["R"], it["T"])
+    pipe = CompletionPipeline(IMAGE_COMPLETERS.build("learned", opts), DEPTH_COMPLETERS.build("learned", opts))
+    pipe.begin(anchor)
+    a, b = pipe.complete(step), pipe.complete(step)
+    assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth, b.depth)
+    assert np.allclose(a.rgb[known], warped.rgb[known]) and np.allclose(a.depth[known], warped.depth[known])
+    assert a.mask[known].all() and (a.depth[a.mask] > 0).all()
+
+
+def _corrupt_variants(export: Path, tmp: Path):
+    """Copies of f_img.onnx whose metadata says another input size, or another format version."""
+    onnx = pytest.importorskip("onnx")
+    for key_, value, name in (("input_size", "64", "size"), ("format", "gceval-learned-completer/0", "version")):
+        p = onnx.load(str(export / "f_img.onnx"))
+        for m in p.metadata_props:
+            if m.key == key_:
+                m.value = value
+        d = tmp / name
+        d.mkdir()
+        onnx.save(p, str(d / "f_img.onnx"))
+        yield d, {"size": "takes", "version": "another format version"}[name]
+
+
+def test_bad_weights_named(tmp_path):
+    from gceval.completers.learned import WEIGHTS_DIR, WeightsError, load_model
+
+    with pytest.raises(WeightsError, match=r"missing.*f_img.onnx: weights file not found"):
+        load_model("f_img", tmp_path / "missing")
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "f_depth.onnx").write_bytes(b"not a model")
+    with pytest.raises(WeightsError, match=r"f_depth.onnx: not a readable ONNX model"):
+        load_model("f_depth", tmp_path / "bad")
+    for folder, reason in _corrupt_variants(WEIGHTS_DIR, tmp_path):
+        with pytest.raises(WeightsError, match=reason) as e:
+            load_model("f_img", folder)
+        assert str(folder / "f_img.onnx") in str(e.value) and "\n" not in str(e.value)
+
+
+def test_bad_pairs_and_missing_torch_named(tmp_path, capsys, monkeypatch):
+    from gceval.cli import main
+
+    (tmp_path / "empty").mkdir()
+    assert main(["train-completers", str(tmp_path / "empty"), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "empty: no pairs here" in err
+    assert not (tmp_path / "run").exists()
+    monkeypatch.setitem(sys.modules, "torch", None)
+    from gceval.train import TrainingError, require_torch
+
+    with pytest.raises(TrainingError, match=r"torch.*train\]"):
+        require_torch()
+
+
+def test_variants_deterministic(tmp_path):
+    from gcdata.samples import write_samples
+    from gcdata.variants import VariantsConfig, write_variants
+
+    src = write_samples(tmp_path / "src", names=["skirt"])
+    cfg = replace(VariantsConfig(count=2, texture_size=32), cut_probability=1.0, fabric_probability=1.0)
+    a = write_variants(src, tmp_path / "a", cfg, log=lambda s: None)
+    b = write_variants(src, tmp_path / "b", cfg, log=lambda s: None)
+    assert [p.read_bytes() for p in a] == [p.read_bytes() for p in b]
+    doc = json.loads((tmp_path / "a" / "variants.json").read_text())
+    assert all("cut" in v and all("fabric" in p for p in v["parts"]) for v in doc["variants"])
+    from gcdata.exchange import load_asset
+
+    v = load_asset(a[0])
+    orig = load_asset(src[0])
+    assert v.face_count < orig.face_count  # the cut removed faces
+
+
+def test_shipped_weights_load():
+    """The packaged weights load (their layout and size match this gceval) and the model card names them."""
+    from gceval.completers.learned import WEIGHTS_DIR, load_model
+
+    card = json.loads((WEIGHTS_DIR / "model_card.json").read_text())
+    for m in ("f_img", "f_depth"):
+        model = load_model(m)
+        assert model.size == card["input_size"]
+        assert json.loads(model.metadata["steps"]) == card["training"]["steps"]
+    held = set(card["data"]["held_out"])
+    split = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())
+    assert held == set(split["splits"]["test"]) | set(split["held_out_copies"])
+    assert not held & set(split["splits"]["train"])
