@@ -91,7 +91,9 @@ def main() -> int:
                      "variants": a.variants, "render_resolution": a.resolution, "spp": a.spp,
                      "lighting": "uniform, --random-lighting", "rendered_assets": len(rendered),
                      "split_file": str(SPLIT.relative_to(ROOT)), "held_out": sorted(held_out)},
-            "recipe": {"command": "benchmarks/train_completers.py " + " ".join(sys.argv[1:]), "stages": log,
+            "recipe": {"command": "benchmarks/train_completers.py " + " ".join(
+                x for i, x in enumerate(sys.argv[1:]) if x != "--note" and (i == 0 or sys.argv[i] != "--note")),
+                "stages": log,
                        "total_wall_s": round(total, 1), "note": a.note}}
     (work / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
     md = model_card_markdown(card)
