@@ -103,6 +103,12 @@ def resize_masked(values: np.ndarray, mask: np.ndarray, size: int) -> tuple[np.n
     return np.where(keep, v / np.maximum(m, 1e-6), 0.0).astype(np.float32), keep
 
 
+def resize_masked_rgb(rgb: np.ndarray, mask: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`resize_masked` of every channel of (H,W,3) colours: ((size,size,3), mask (size,size))."""
+    chans = [resize_masked(rgb[..., c], mask, size) for c in range(rgb.shape[-1])]
+    return np.stack([c[0] for c in chans], -1), chans[0][1]
+
+
 # -- ONNX models -----------------------------------------------------------------------------------------------------
 def _metadata(sess) -> dict:
     return dict(sess.get_modelmeta().custom_metadata_map)
@@ -219,8 +225,7 @@ class LearnedImageCompleter(ImageCompleter):
         h, w = cam.height, cam.width
         s = self.model.size
         known = step.warped.mask
-        channels = [resize_masked(step.warped.rgb[..., c], known, s) for c in range(3)]
-        warped_s, known_s = np.stack([c[0] for c in channels], -1), channels[0][1]
+        warped_s, known_s = resize_masked_rgb(step.warped.rgb, known, s)
         pose = pose_channels(step.R, step.T, _camera_distance(self.anchor.camera))
         out = self.model(image_inputs(warped_s, known_s, self._anchor_s, pose))
         rgb = resize(out[:3].transpose(1, 2, 0), h)

@@ -37,7 +37,8 @@ from gcdata.config import key, to_dict
 from gcdata.errors import GcdataError
 
 from ..completers.learned import (DEPTH_INPUTS, DEPTH_OUTPUTS, FORMAT, IMAGE_INPUTS, IMAGE_OUTPUTS, depth_inputs,
-                                  image_inputs, pose_channels, reference_depth, resize, resize_masked)
+                                  image_inputs, pose_channels, reference_depth, resize, resize_masked,
+                                  resize_masked_rgb)
 from ..config import CONFIGS
 from . import TrainingError, require_torch
 
@@ -126,8 +127,7 @@ def _shrink(item: dict, size: int) -> dict:
     for k in ("anchor_mask", "target_mask"):
         out[k] = resize(item[k].astype(np.float32), size) >= 0.5
     known = item["known_mask"]
-    chans = [resize_masked(item["warped_rgb"][..., c], known, size) for c in range(3)]
-    out["warped_rgb"], out["known_mask"] = np.stack([c[0] for c in chans], -1), chans[0][1]
+    out["warped_rgb"], out["known_mask"] = resize_masked_rgb(item["warped_rgb"], known, size)
     out["warped_depth"], _ = resize_masked(item["warped_depth"], known, size)
     for k, m in (("target_depth", "target_mask"), ("anchor_depth", "anchor_mask")):
         out[k], _ = resize_masked(item[k], item[m], size)
