@@ -124,3 +124,8 @@ def test_wheel_installs_and_runs_from_an_unrelated_directory(tmp_path):
             "--quiet")
     assert r.returncode == 0 and "mirror over 4 assets" in r.stdout, r.stdout + r.stderr
     assert (work / "results" / "mirror" / "summary.json").is_file()
+    # the shipped learned completers come with the wheel and load there (onnxruntime, no torch needed)
+    r = subprocess.run([str(py), "-c", "from gceval.completers.learned import WEIGHTS_DIR, load_model; "
+                        "print(WEIGHTS_DIR, load_model('f_img').size, load_model('f_depth').size)"],
+                       cwd=work, env=env, capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith(str(venv)), r.stdout + r.stderr
