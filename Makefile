@@ -32,7 +32,7 @@ $(BIN)/python:
 	$(BIN)/pip install -q --upgrade pip
 
 setup: system-deps $(BIN)/python
-	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/pip install -q -e '.[test,train]'
 
 demo: setup
 	$(BIN)/gcdata render --samples $(OUT)/assets $(OUT)/render
@@ -74,7 +74,9 @@ wheel-check: setup
 	cd build/wheel-check && venv/bin/gcdata render --samples assets render --resolution 64 --spp 4 --quiet \
 	  && venv/bin/gcdata simulate render pairs --quiet \
 	  && venv/bin/gceval image-metrics render/tshirt/rgb/zigzag_000.png render/tshirt_glb/rgb/zigzag_000.png \
-	  && venv/bin/gceval run --method ours --resolution 64 --spp 4 --poisson-depth 6 --random-views 1 --quiet
+	  && venv/bin/gceval run --method ours --resolution 64 --spp 4 --poisson-depth 6 --random-views 1 --quiet \
+	  && venv/bin/gceval run --method ours --completer learned --resolution 64 --spp 4 --poisson-depth 6 \
+	     --random-views 1 --quiet
 	@# usd-core is the `usd` extra, not installed here: a USDZ asset fails alone, in one line naming the extra
 	@if [ -f "$(WHEEL_CHECK_USDZ)" ]; then \
 	  cd build/wheel-check && ! venv/bin/gcdata render "$(WHEEL_CHECK_USDZ)" usd-render --quiet >usd.log 2>&1 \

@@ -130,6 +130,11 @@ def test_wheel_installs_and_runs_from_an_unrelated_directory(tmp_path):
     assert (work / "results" / "mirror" / "summary.json").is_file()
     r = run("gceval", "leaderboard", "results", "--out", "rep")  # the report's package data: schema, template, three.js
     assert r.returncode == 0 and 'type="importmap"' in (work / "rep" / "leaderboard.html").read_text(), r.stdout + r.stderr
+    # the shipped learned completers come with the wheel and load there (onnxruntime, no torch needed)
+    r = subprocess.run([str(py), "-c", "from gceval.completers.learned import WEIGHTS_DIR, load_model; "
+                        "print(WEIGHTS_DIR, load_model('f_img').size, load_model('f_depth').size)"],
+                       cwd=work, env=env, capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith(str(venv)), r.stdout + r.stderr
 
 
 def test_top_level_exports_are_lazy_and_versions_agree():
