@@ -98,7 +98,7 @@ def main() -> int:
     ratio = vals["learned"]["time"] / vals["classical"]["time"]
     print("\nmethod time learned / classical per asset: " + ", ".join(f"{x} {r:.2f}" for x, r in zip(assets, ratio))
           + f"; max {ratio.max():.2f}, mean {ratio.mean():.2f}")
-    L, C, M = vals["learned"], vals["classical"], vals["mirror"]
+    L, C = vals["learned"], vals["classical"]
     goals = [
         ("Chamfer <= 0.7x classical", L[("reconstruction", "chamfer")].mean()
          <= 0.7 * C[("reconstruction", "chamfer")].mean(),

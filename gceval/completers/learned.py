@@ -222,7 +222,7 @@ class LearnedImageCompleter(ImageCompleter):
 
     def complete_image(self, step):
         cam = step.view.camera
-        h, w = cam.height, cam.width
+        h = cam.height
         s = self.model.size
         known = step.warped.mask
         warped_s, known_s = resize_masked_rgb(step.warped.rgb, known, s)
