@@ -60,7 +60,8 @@ class _PairDecoder(PairDataset):
         self._anchors: dict[tuple, dict] = {}
         self._rgb_memo: dict[int, tuple] = {}
 
-    def _read(self, rel: str):
+    def _read(self, key_rel: tuple[str, str]):
+        rel = key_rel[1]  # (index key, path): PairDataset's reader signature; the bytes come from the shard
         ext, data = self._files[rel]
         name = f"{self._label}:{rel}"
         return read_png(name, data) if ext == "png" else _decode_array(name, ext, data, DEPTH_CHANNEL)

@@ -289,9 +289,9 @@ def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary,
 
     t0 = time.perf_counter()
     cfg = with_resolved_paths(cfg)
-    run = RunDir(run_folder(cfg))  # a name that would leave --out fails here, before any work
     backend = setup_backend("auto", cfg.kernel_cache)  # before this process's first Dr.Jit import
     method = METHODS.build(cfg.method, cfg.options)  # a bad name, spec or option fails here, before any work
+    run = RunDir(run_folder(cfg))  # a name that would leave --out fails here, before any work
     with output_lock(cfg.out):
         return _run_locked(cfg, run, method, show_progress, t0, backend)
 

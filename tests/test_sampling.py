@@ -41,7 +41,9 @@ def test_sampler_and_rendered_count_are_recorded(tshirt, tmp_path):
 def test_unknown_sampler_is_a_config_error_naming_the_key(tshirt, tmp_path):
     r = subprocess.run([sys.executable, "-m", "gcdata.cli", "render", str(tshirt), str(tmp_path / "o"), "--sampler",
                         "sobol"], capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 2 and "key 'sampler'" in r.stderr and "multijitter" in r.stderr, r.stderr
+    # the flag lists the choices (argparse refuses the value, naming the flag and every valid sampler)
+    assert r.returncode == 2 and "--sampler" in r.stderr and "invalid choice: 'sobol'" in r.stderr \
+        and "multijitter" in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
 def test_multijitter_is_cleaner_than_independent_at_equal_spp(tshirt):
