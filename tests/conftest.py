@@ -78,3 +78,12 @@ def small_render_dir(tmp_path_factory):
     summary = render_dataset([ASSETS], out, cfg, show_progress=False)
     assert summary.ok, summary.text()
     return out
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests on the 512 px simulation of every shared asset (the simulator's goals: warp geometry, CVCS, coverage,
+    edits) take ~4 minutes together: they are the ``goals`` set, which `make test` leaves out and `make test-goals`
+    (and so CI) runs."""
+    for item in items:
+        if "gt_512" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.goals)

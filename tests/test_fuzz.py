@@ -751,8 +751,13 @@ def test_derived_run_name_stays_in_out(tmp_path):
     from gceval.config import load_eval_config
     from gceval.run import run_eval
 
+    from gcdata.errors import ConfigError
+    from gceval.run import run_folder
+
     cfg = load_eval_config(None, {"method": "ours", "options.image_completer": "../../../x", "out": str(tmp_path / "o")})
     with pytest.raises(OutsideRootError, match="key 'name'.*path separator"):
+        run_folder(cfg)
+    with pytest.raises(ConfigError):  # run_eval names the unknown completer first; either way nothing is written
         run_eval(cfg, show_progress=False)
     assert not (tmp_path / "o").exists()
     print("[fuzz] derived run name with ../: refused")

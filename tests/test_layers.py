@@ -102,7 +102,7 @@ def test_albedo_is_the_texture_at_the_hit_point(tmp_path):
 
 
 def test_default_layers_keep_their_bytes_and_other_sets_resume_by_layers(samples, all_layers, tmp_path):
-    """The default set writes the four old layers, no new key in meta.json or its settings; a layer's bytes do not
+    """The default set writes the four old layers and the nerfstudio depth, no new key in meta.json or its settings; a layer's bytes do not
     depend on which other layers are rendered; a re-run with another layer set renders again (and drops the folders
     of layers no longer asked for), the same set is skipped."""
     from gcdata.config import fingerprint
@@ -114,13 +114,13 @@ def test_default_layers_keep_their_bytes_and_other_sets_resume_by_layers(samples
     meta = adir.meta()
     assert "layers" not in meta and "layers" not in meta["settings"]
     assert meta["settings_fingerprint"] == fingerprint(meta["settings"])
-    assert sorted(p.name for p in adir.root.iterdir() if p.is_dir()) == ["depth", "mask", "normal", "rgb"]
+    assert sorted(p.name for p in adir.root.iterdir() if p.is_dir()) == ["depth", "depth_ns", "mask", "normal", "rgb"]
     full = AssetDir(all_layers / "tshirt")
     for view in adir.views():
-        assert set(view.files) == {"rgb", "depth", "mask", "normal"}
+        assert set(view.files) == {"rgb", "depth", "depth_ns", "mask", "normal"}
         for rel in view.files.values():
             assert (adir.root / rel).read_bytes() == (full.root / rel).read_bytes(), rel
-    assert load_render_config(None, {"layers": ["normals", "mask", "depth", "rgb"]}).output_settings() == \
+    assert load_render_config(None, {"layers": ["normals", "mask", "depth_ns", "depth", "rgb"]}).output_settings() == \
         load_render_config(None, {}).output_settings()
 
     s = _render(out, [samples / "tshirt"], layers=["rgb", "parts"], zigzag_step_deg=90.0)
