@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps report-deps demo test test-goals test-blas lint wheel-check bench clean method-env
+.PHONY: setup system-deps report-deps demo test test-slow test-blas lint wheel-check bench clean method-env
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -47,9 +47,10 @@ method-env: setup
 test: setup method-env
 	$(BIN)/python -m pytest -q
 
-# The simulator's goals at 512 px on every shared asset (~4 min; left out of `make test` to keep it under 10 min)
-test-goals: setup
-	$(BIN)/python -m pytest -q -m goals tests/test_simulate.py
+# The slow set (~5 min: the simulator's goals at 512 px on every shared asset, the wheel in a fresh venv), left out
+# of `make test` to keep it under 10 minutes
+test-slow: setup
+	$(BIN)/python -m pytest -q -m slow
 
 # The metric tests under two OpenBLAS kernels (numpy's OpenBLAS picks its kernels per CPU, so CI's CPU decides which
 # one the plain run gets): the exact contracts (LPIPS of an image with itself 0, PSNR inf) must hold on each, and the

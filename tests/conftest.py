@@ -82,8 +82,8 @@ def small_render_dir(tmp_path_factory):
 
 def pytest_collection_modifyitems(config, items):
     """Tests on the 512 px simulation of every shared asset (the simulator's goals: warp geometry, CVCS, coverage,
-    edits) take ~4 minutes together: they are the ``goals`` set, which `make test` leaves out and `make test-goals`
+    edits) take ~4 minutes together: they join the ``slow`` set, which `make test` leaves out and `make test-slow`
     (and so CI) runs."""
     for item in items:
         if "gt_512" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.goals)
+            item.add_marker(pytest.mark.slow)

@@ -82,6 +82,7 @@ def test_every_key_has_a_flag_that_sets_it(cls):
     assert obj is False
 
 
+@pytest.mark.slow  # a fresh venv and the wheel's dependencies: ~40 s (make test-slow; CI)
 def test_wheel_installs_and_runs_from_an_unrelated_directory(tmp_path):
     """Build the wheel, install it (no editable install) into a fresh venv, and run `gcdata render --samples`,
     `gcdata simulate` and `gceval image-metrics` from a directory that is not the checkout.
