@@ -47,7 +47,8 @@ method-env: setup
 test: setup method-env
 	$(BIN)/python -m pytest -q
 
-# The slow set (~5 min: the simulator's goals at 512 px on every shared asset, the wheel in a fresh venv), left out
+# The slow set (~6 min: the simulator's goals at 512 px on every shared asset, the wheel in a fresh venv, every
+# README block in order), left out
 # of `make test` to keep it under 10 minutes
 test-slow: setup
 	$(BIN)/python -m pytest -q -m slow

@@ -383,8 +383,9 @@ def export_dataset(dataset: str | Path, out: str | Path, cfg: ExportConfig, show
         raise LayoutError(f"{root}: no samples to export (no complete asset in any split)")
     plan = plan_shards(samples, cfg.samples_per_shard, cfg.format)
     ensure_dir(out)
+    sweep_temp_files(out, recursive=False)  # what a killed export left: a manifest or card write in flight
     for split in plan:
-        sweep_temp_files(out / split, recursive=False)  # what a killed export left
+        sweep_temp_files(out / split, recursive=False)  # ... and a shard in flight
     settings = {**cfg.output_settings(), "kind": kind}
     manifest_path = out / MANIFEST
     old: dict[str, dict] = {}

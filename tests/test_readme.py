@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from conftest import ROOT
 
 BLOCK = re.compile(r"^```(bash|python)\n(.*?)^```", re.S | re.M)
@@ -31,6 +33,7 @@ def test_setup_block_is_what_ci_runs():
         assert f"make {t}" in ci, f".ci/run does not run make {t}"
 
 
+@pytest.mark.slow  # every README block in order, ~90 s (make test-slow; CI)
 def test_usage_blocks_run_as_written(tmp_path):
     blocks = [(lang, b) for lang, b in readme_blocks() if not b.lstrip().startswith("make ")]
     assert sum(lang == "bash" for lang, _ in blocks) >= 2 and sum(lang == "python" for lang, _ in blocks) >= 1
