@@ -66,9 +66,9 @@ def safe_stem(name: str) -> str:
 
 def inside(root: Path, path: Path) -> Path:
     """``path``, checked to lie inside ``root`` once resolved (LayoutError otherwise): every report file goes there."""
-    r, p = Path(root).resolve(), Path(path).resolve()
-    if p != r and r not in p.parents:
-        raise LayoutError(f"{path}: outside the report folder {root}; not written")
+    from gcdata.paths import confine  # the one confinement rule (an OutsideRootError is a LayoutError)
+
+    confine(root, Path(path).resolve(), f"{path}: a report file (not written)")
     return Path(path)
 
 
