@@ -73,7 +73,8 @@ def main() -> int:
     run([BIN / "gcdata", "render", *inputs, work / "variants", work / "render", "--resolution", a.resolution,
          "--spp", a.spp, "--lighting", "uniform", "--random-lighting", "--workers", a.workers, "--seed", a.seed,
          "--quiet"], log)
-    run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", a.seed], log)
+    # --force: the split is drawn again (seeded: the same assets give the same split) when --variants grows
+    run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", a.seed, "--force"], log)
     run([BIN / "gcdata", "simulate", work / "render", work / "pairs", "--report-samples", 0, "--workers", a.workers,
          "--quiet"], log)
     run([BIN / "gceval", "train-completers", work / "pairs", "--out", work / "run", "--steps", a.steps,
@@ -84,7 +85,7 @@ def main() -> int:
     card = {"schema": "gceval-model-card/1", "networks": doc["parameters"], "format": doc["format"],
             "input_size": doc["config"]["input_size"], "training": {k: doc[k] for k in (
                 "steps", "seed", "train_pairs", "train_assets", "anchor_views", "val_pairs", "train_s", "validation",
-                "final_train", "data_fingerprint")},
+                "final_train", "data_fingerprint")}, "validation_classical": doc.get("validation_classical"),
             "config": doc["config"], "machine": doc["machine"],
             "data": {"sources": [str(p.relative_to(a.assets)) if a.assets in p.parents else p.name for p in sources]
                      + [f"gcdata samples: {p.parent.name}" for p in samples],
@@ -117,7 +118,10 @@ def model_card_markdown(card: dict) -> str:
     lines = [
         "# Model card: gceval's learned completers (f_img, f_depth)", "",
         "Small fully convolutional U-Nets (`gceval/train/nets.py`) run with onnxruntime by "
-        "`gceval run --method ours --completer learned` (`gceval/completers/learned.py`).", "",
+        "`gceval run --method ours --completer learned` (`gceval/completers/learned.py`). Each network corrects "
+        "the classical completer: the classical answer for the view (the inflated-silhouette prior's colours, "
+        "silhouette and depth) is an input, and the network's output is a residual added to it where nothing is "
+        "known; the output head starts at zero, so step 0 is the classical completer.", "",
         f"- Networks: f_img {card['networks'].get('f_img', 0):,} parameters, f_depth "
         f"{card['networks'].get('f_depth', 0):,}; internal size {card['input_size']} px; format {card['format']}.",
         f"- Data: {t['train_pairs']} training pairs from {t['train_assets']} garments ({t['anchor_views']} anchor "
@@ -131,11 +135,15 @@ def model_card_markdown(card: dict) -> str:
         f"- Recipe: `{card['recipe']['command']}`, {card['recipe']['total_wall_s'] / 60:.1f} min end to end "
         "(data, training, export; stages that an earlier run finished are skipped and take seconds)."
         + (f" {card['recipe']['note']}" if card["recipe"].get("note") else ""), "",
-        "Validation losses (the val split's pairs; val garments are variants of training sources):", "",
-        "| network | loss | value |", "| --- | --- | --- |"]
+        "Validation losses (the val split's pairs; val garments are variants of training sources), before training "
+        "(step 0: the classical completers) and after:", "",
+        "| network | loss | classical (step 0) | trained |", "| --- | --- | --- | --- |"]
+    base = card.get("validation_classical") or {}
     for net, losses in val.items():
         if isinstance(losses, dict):
-            lines += [f"| {net} | {k} | {v:.4f} |" for k, v in losses.items()]
+            b = base.get(net) or {}
+            lines += [f"| {net} | {k} | {b[k]:.4f} | {v:.4f} |" if k in b else f"| {net} | {k} | – | {v:.4f} |"
+                      for k, v in losses.items()]
     lines += ["", "Stages (wall time):", ""]
     lines += [f"- `{s['command'].replace(str(ROOT) + '/', '')}`: {s['wall_s']:.0f} s" for s in card["recipe"]["stages"]]
     return "\n".join(lines) + "\n"

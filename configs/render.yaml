@@ -13,7 +13,8 @@ devices: null            # local: GPUs to pin one worker each to (0,1,...: CUDA_
 force: false             # re-render assets already complete
 fov_deg: 40.0            # horizontal field of view, degrees
 camera_distance: 2.0     # camera distance from the origin, normalised units
-trajectories: [zigzag, random]   # any of zigzag, circular, random, eval12, eval6
+trajectories: [zigzag, random]   # any of zigzag, circular, random, or a table of view_tables
+view_tables: {}                  # named angle tables {NAME: [[azimuth, elevation], ...]} (degrees): views NAME_000, ... where trajectories names NAME
 zigzag_step_deg: 60.0    # 0, +60, -60, +120, -120, 180 (also the circular step)
 random_views: 4
 random_elevation_deg: [-30.0, 60.0]

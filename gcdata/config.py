@@ -111,6 +111,11 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
         inner = args[0] if args else Any
         out = [_check_type(v, inner, f"{where}[{i}]") for i, v in enumerate(value)]
         return tuple(out) if origin is tuple else out
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: must be a mapping, got {_quote(value)}")
+        kt, vt = args if args else (Any, Any)
+        return {_check_type(k, kt, f"{where} (a name)"): _check_type(v, vt, f"{where}.{k}") for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
             return value
@@ -190,7 +195,10 @@ def from_mapping(cls: type[T], data: dict, source: str = "config", prefix: str =
     try:
         obj = cls(**kwargs)
     except (TypeError, ValueError) as e:
-        raise ConfigError(f"{source}: {e}") from None
+        msg = str(e)
+        if prefix and msg.startswith("key '"):  # a nested section's rule: name the key with its section
+            msg = f"key '{prefix}{msg[5:]}"
+        raise ConfigError(f"{source}: {msg}") from None
     if not isinstance(obj, Config):  # a plain dataclass: its own validate(), if it has one
         validate = getattr(obj, "validate", None)
         if validate is not None:

@@ -1,8 +1,10 @@
-"""Camera trajectories: zigzag (GarmentCrafter's progressive order), circular, random and evaluation views.
+"""Camera trajectories: zigzag (GarmentCrafter's progressive order), circular, random, and named angle tables.
 
 Every trajectory is a list of :class:`gcdata.views.View` on a :class:`gcdata.views.Rig` (angles in degrees, see
 :mod:`gcdata.camera` for the convention). Random views draw from a ``numpy.random.Generator`` passed in
-explicitly, and the drawn angles are part of the views, so they are recorded with the cameras.
+explicitly, and the drawn angles are part of the views, so they are recorded with the cameras. A named angle table
+(``tables``: {name: [(azimuth, elevation), ...]}) is a trajectory too: an evaluation protocol's view sets are tables
+that the protocol owns (:mod:`gceval.protocol`) and hands to the render (the render key ``view_tables``).
 """
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import numpy as np
 
 from .views import Rig, View
 
-TRAJECTORIES = ("zigzag", "circular", "random", "eval12", "eval6")
+TRAJECTORIES = ("zigzag", "circular", "random")  # built in; any other name is a table of angles
 
 
 def _views(rig: Rig, trajectory: str, angles: list[tuple[float, float]]) -> list[View]:
@@ -58,23 +60,30 @@ def random_views(rig: Rig, rng: np.random.Generator, count: int = 4,
     return _views(rig, "random", list(zip(az.tolist(), el.tolist())))
 
 
-EVAL12_ANGLES = [(i * 30.0, 0.0 if i % 2 == 0 else 20.0) for i in range(12)]
-EVAL6_ANGLES = [(i * 60.0, 20.0) for i in range(6)]
+def table_views(rig: Rig, name: str, angles) -> list[View]:
+    """The views of a named angle table, in its order: ``NAME_000``, ``NAME_001``, ..."""
+    return _views(rig, name, [(float(az), float(el)) for az, el in angles])
 
 
-def eval12(rig: Rig) -> list[View]:
-    """12 evaluation views: azimuth every 30 degrees, elevation alternating 0 and 20 degrees."""
-    return _views(rig, "eval12", EVAL12_ANGLES)
-
-
-def eval6(rig: Rig) -> list[View]:
-    """6 evaluation views at 20 degrees elevation, azimuth every 60 degrees."""
-    return _views(rig, "eval6", EVAL6_ANGLES)
+def check_trajectories(names: list[str], tables: dict | None = None) -> None:
+    """ValueError naming a trajectory that is neither built in nor a table, or a table that repeats a built-in."""
+    tables = tables or {}
+    for t in tables:
+        if t in TRAJECTORIES:
+            raise ValueError(f"view table {t!r}: the name of a built-in trajectory")
+        if not t or not t.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"view table {t!r}: a name of letters, digits, '-' and '_'")
+    for n in names:
+        if n not in TRAJECTORIES and n not in tables:
+            raise ValueError(f"unknown trajectory {n!r}; known: {', '.join([*TRAJECTORIES, *tables])} (a view table "
+                             f"is given by the key view_tables)")
 
 
 def build_views(names: list[str], rig: Rig, rng: np.random.Generator, step_deg: float = 60.0, random_count: int = 4,
-                random_elevation_deg: tuple[float, float] = (-30.0, 60.0)) -> list[View]:
-    """All views of the named trajectories, in order; view names are unique across trajectories."""
+                random_elevation_deg: tuple[float, float] = (-30.0, 60.0), tables: dict | None = None) -> list[View]:
+    """All views of the named trajectories (built in, or tables of ``tables``), in order; view names are unique
+    across trajectories."""
+    check_trajectories(names, tables)
     out: list[View] = []
     for name in names:
         if name == "zigzag":
@@ -83,16 +92,13 @@ def build_views(names: list[str], rig: Rig, rng: np.random.Generator, step_deg: 
             out += circular(rig, step_deg)
         elif name == "random":
             out += random_views(rig, rng, random_count, random_elevation_deg)
-        elif name == "eval12":
-            out += eval12(rig)
-        elif name == "eval6":
-            out += eval6(rig)
         else:
-            raise ValueError(f"unknown trajectory {name!r}; known: {', '.join(TRAJECTORIES)}")
+            out += table_views(rig, name, (tables or {})[name])
     return out
 
 
-def count_views(names: list[str], step_deg: float = 60.0, random_count: int = 4) -> int:
+def count_views(names: list[str], step_deg: float = 60.0, random_count: int = 4, tables: dict | None = None) -> int:
     """How many views :func:`build_views` makes (for progress bars, without building cameras)."""
-    sizes = {"zigzag": len(zigzag_azimuths(step_deg)), "random": random_count, "eval12": 12, "eval6": 6}
+    sizes = {"zigzag": len(zigzag_azimuths(step_deg)), "random": random_count,
+             **{k: len(v) for k, v in (tables or {}).items()}}
     return sum(len(circular_azimuths(step_deg)) if n == "circular" else sizes[n] for n in names)

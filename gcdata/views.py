@@ -63,7 +63,7 @@ class ViewFiles(Mapping):
 @dataclass(frozen=True, eq=False)
 class View:
     name: str  # unique within an asset: TRAJECTORY_NNN
-    trajectory: str  # zigzag, circular, random, eval12, eval6
+    trajectory: str  # zigzag, circular, random, or the name of an angle table (a protocol's eval12, eval6)
     index: int  # position along its trajectory
     azimuth_deg: float
     elevation_deg: float

@@ -11,12 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcdata.config import key, to_dict
+from gcdata.config import key
 from gcdata.errors import ConfigError
 from gcdata.imageio import write_bytes_atomic
 from gcdata.manifest import ManifestError, build_manifest, manifest_bytes, read_manifest, verify
 
-from .config import PROTOCOL_NAME, ProtocolConfig
+from .config import ProtocolConfig
 
 BUILTIN = {"samples": Path(__file__).resolve().parent / "benchmarks" / "samples.json"}
 
@@ -39,7 +39,7 @@ class BenchmarkConfig:
 
 
 def protocol_record(protocol: ProtocolConfig) -> dict:
-    return {"name": PROTOCOL_NAME, **to_dict(protocol)}
+    return {"name": protocol.definition().name, **protocol.settings()}
 
 
 def create_benchmark(assets: str | Path, cfg: BenchmarkConfig) -> tuple[Path, dict]:

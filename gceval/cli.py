@@ -224,6 +224,23 @@ def cmd_methods(args, cfg) -> int:
     return 0
 
 
+@cli.command("protocols", "list the evaluation protocols; with NAME or FILE.yaml, print that protocol as YAML (a "
+             "file of your own starts as a copy of it)",
+             arguments=lambda p: p.add_argument("protocol", nargs="?", help="a registered name or a protocol YAML "
+                                                                            "file (validated)"))
+def cmd_protocols(args, cfg) -> int:
+    import yaml
+
+    from gceval.protocol import describe_protocols, get_protocol, to_dict
+
+    if not args.protocol:
+        print("\n".join(describe_protocols()))
+        return 0
+    doc = to_dict(get_protocol(args.protocol))
+    print(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100), end="")
+    return 0
+
+
 @cli.command("config", "print a packaged default config (eval, train) to copy and edit",
              arguments=lambda p: p.add_argument("name", choices=sorted(CONFIGS)))
 def cmd_config(args, cfg) -> int:

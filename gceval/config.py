@@ -4,6 +4,7 @@ Every ``gceval run`` flag sets one of these keys (flags are derived from the dat
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Literal
@@ -14,13 +15,16 @@ from gcdata.progressive import ProgressiveConfig
 from gcdata.render.scene import SAMPLERS
 
 CONFIGS = Path(__file__).resolve().parent / "configs"
-PROTOCOL_NAME = "garmentcrafter-v1"
 
 
 @dataclass
 class ProtocolConfig(Config):
-    """The conditions of the benchmark (GarmentCrafter's Table 1 and NVS table), recorded in every summary."""
+    """The conditions of the benchmark (GarmentCrafter's Table 1 and NVS table), recorded in every summary; ``name``
+    selects the protocol's views (:mod:`gceval.protocol`)."""
 
+    name: str = key("garmentcrafter-v1", flag="--protocol",
+                    help="the protocol: a registered name (`gceval protocols`) or a protocol YAML file (its input "
+                         "view and view sets)")
     resolution: int = key(512, help="ground-truth and scored image size, pixels", ge=16, le=4096)
     spp: int = key(24, help="samples per pixel of the ground truth (multijitter at 24: two seeds agree to >= 43 dB "
                             "PSNR on the shared assets; independent at 64, the earlier choice, to >= 41.6 at 1.8x the "
@@ -35,13 +39,36 @@ class ProtocolConfig(Config):
     chamfer_samples: int = key(100_000, help="surface samples of the Chamfer distance", ge=1)
     fscore_threshold: float = key(0.01, help="F-score distance threshold, normalised units", gt=0)
 
+    def validate(self) -> None:
+        self.definition()  # an unknown name, or a bad file, is named now
+
+    def definition(self):
+        """The :class:`gceval.protocol.Protocol` that ``name`` selects."""
+        from .protocol import get_protocol
+
+        return get_protocol(self.name)
+
     def render_settings(self) -> dict:
         """The `gcdata render` keys of the protocol's ground truth (everything else at the render defaults). Its
         lighting is the uniform white environment, whatever the training renders use: the protocol's figures were
         measured under it, and it does not favour a method that bakes one lighting into its colours."""
+        tables = self.definition().view_tables()
         return {"resolution": self.resolution, "spp": self.spp, "sampler": self.sampler, "fov_deg": self.fov_deg,
-                "camera_distance": self.camera_distance, "trajectories": ["eval12", "eval6"], "random_views": 0,
-                "max_rotation_deg": 0.0, "lighting": "uniform", "random_lighting": False}
+                "camera_distance": self.camera_distance, "trajectories": list(tables), "view_tables": tables,
+                "random_views": 0, "max_rotation_deg": 0.0, "lighting": "uniform", "random_lighting": False}
+
+    def settings(self) -> dict:
+        """What scores depend on (the resume fingerprint, the summary): the keys, with the protocol's views in place
+        of its name for a file protocol (the default protocol's record stays as it was before protocols could be
+        chosen, so earlier results resume)."""
+        from .protocol import DEFAULT_PROTOCOL
+
+        d = to_dict(self)
+        name = d.pop("name")
+        if name != DEFAULT_PROTOCOL:
+            p = self.definition()
+            d["protocol"] = {"name": p.name, "input_view": p.input_view, "view_tables": p.view_tables()}
+        return json.loads(json.dumps(d))  # tuples as lists: the same before and after a JSON round trip
 
 
 @dataclass
@@ -153,8 +180,12 @@ class EvalConfig(EngineOptions):
 
     def method_settings(self) -> dict:
         """What the results of a run depend on, beyond the assets (for resume checks and the summary)."""
-        out = {"method": self.method, "options": to_dict(self.options), "protocol": to_dict(self.protocol),
-               "seed": self.seed}
+        from .metrics.table import TABLE_NAMES, table_keys
+
+        out = {"method": self.method, "options": to_dict(self.options), "protocol": self.protocol.settings(),
+               "seed": self.seed,
+               # the metric set: a finished asset scored without a metric added since is evaluated again
+               "metrics": {t: list(table_keys(t)) for t in TABLE_NAMES}}
         if self.align != "none" or self.frame:  # only then, so that earlier runs' results stay valid
             from .align import read_frame_file
 
@@ -176,12 +207,9 @@ class LeaderboardConfig(Config):
     bootstrap: int = key(2000, help="bootstrap resamples of the confidence intervals (paired tests use 5x)", ge=100)
     ground_truth: str | None = key(None, help="the protocol render the pictures are drawn from (default: the one the "
                                               "first run's summary names)")
-    views: list[str] = key(help="views of the comparison figures and error maps (protocol view names)",
-                           factory=lambda: ["eval6_001", "eval6_003", "eval6_005"])
+    views: list[str] = key(help="views of the comparison figures and error maps (protocol view names; default: "
+                                "every other novel view from the second -- eval6_001, eval6_003, eval6_005)",
+                           factory=list)
     latex_ci: Literal["pm", "brackets"] = key("pm", help="confidence intervals in leaderboard.tex: pm (± the larger "
                                                           "half-width) or brackets ([low, high])")
     viewer_asset: str | None = key(None, help="asset shown in the page's 3D viewer (default: the first common one)")
-
-    def validate(self) -> None:
-        if not self.views:
-            raise ValueError("key 'views': at least one view")

@@ -1,7 +1,10 @@
 """Scoring one asset under the protocol: run the method on the input view, write what it made, and score it from
 those files (so a run's saved outputs, read back by ``precomputed``, give the same numbers).
 
-* Input: the protocol render's ``eval12_000`` view (azimuth 0, elevation 0: the frontal view I_0), RGBA and camera.
+Views come from the protocol (:mod:`gceval.protocol`); the default protocol's are named here.
+
+* Input: the protocol render's input view (``eval12_000``: azimuth 0, elevation 0, the frontal view I_0), RGBA and
+  camera.
 * Reconstruction (GarmentCrafter Table 1): the method's mesh -- or, for a point-only method, its points meshed by
   Screened Poisson -- rendered *unlit* (its colours are the surface colours it saw, shading included; see
   :meth:`gcdata.render.scene.SceneRenderer.render_albedo`) at the 12 ``eval12`` views; LPIPS, PSNR, SSIM per view
@@ -36,9 +39,8 @@ from .config import EvalConfig
 from .methods import Method, MethodInput, Reconstruction
 from .metrics import chamfer, default_lpips, image_metrics
 from .metrics.cvcs import cvcs
+from .metrics.table import IMAGE_METRICS  # the per-view image metrics, from the one metric table
 from .results import ResultAssetDir
-
-IMAGE_METRICS = ("lpips", "psnr", "ssim")
 
 
 class MethodError(GcdataError):
@@ -65,19 +67,26 @@ def time_limit(seconds: float, what: str):
         signal.signal(signal.SIGALRM, previous)
 
 
-def protocol_views(gt: AssetDir) -> tuple:
-    """(input view, eval12 views, eval6 views) of a protocol render, as its cameras.json holds them."""
+def protocol_views(gt: AssetDir, protocol) -> tuple:
+    """(input view, reconstruction views, novel views) of a protocol render, as its cameras.json holds them, checked
+    against the :class:`gceval.protocol.Protocol`'s view sets (names, count and angles)."""
     views = gt.views()
-    e12 = sorted((v for v in views if v.trajectory == "eval12"), key=lambda v: v.index)
-    e6 = sorted((v for v in views if v.trajectory == "eval6"), key=lambda v: v.index)
-    if len(e12) != 12 or len(e6) != 6:
-        raise LayoutError(f"{gt.cameras_path}: a protocol render needs the eval12 and eval6 views "
-                          f"(has {len(e12)} and {len(e6)})")
-    if abs(e12[0].azimuth_deg) > 1e-9 or abs(e12[0].elevation_deg) > 1e-9:
-        raise LayoutError(f"{gt.cameras_path}: eval12_000 is not the frontal view")
-    gt.check_files(e12 + e6, ("rgb",), "gceval (every scored view)")
-    gt.check_files(e12[:1], ("rgb", "depth", "mask"), "gceval (the input view, warped for CVCS)")
-    return e12[0], e12, e6
+    found = []
+    for table, vs in protocol.view_sets().items():
+        got = sorted((v for v in views if v.trajectory == vs.trajectory), key=lambda v: v.index)
+        if len(got) != len(vs.angles):
+            raise LayoutError(f"{gt.cameras_path}: protocol {protocol.name} needs {len(vs.angles)} {vs.trajectory} "
+                              f"views ({table}), the render has {len(got)}")
+        for v, (az, el) in zip(got, vs.angles):
+            if abs(v.azimuth_deg - az) > 1e-6 or abs(v.elevation_deg - el) > 1e-6:
+                raise LayoutError(f"{gt.cameras_path}: {v.name} is at azimuth {v.azimuth_deg:g}, elevation "
+                                  f"{v.elevation_deg:g}; protocol {protocol.name} puts it at {az:g}, {el:g}")
+        found.append(got)
+    recon, nvs = found
+    inp = next(v for v in recon + nvs if v.name == protocol.input_view)
+    gt.check_files(recon + nvs, ("rgb",), "gceval (every scored view)")
+    gt.check_files([inp], ("rgb", "depth", "mask"), "gceval (the input view, warped for CVCS)")
+    return inp, recon, nvs
 
 
 def _check_array(a, name: str, shape_tail: tuple, lo=None, hi=None) -> np.ndarray:
@@ -182,7 +191,8 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
     proto = cfg.protocol
     meta = gt.complete_meta()
     key = meta["seeding"]["asset_key"]
-    inp_view, e12, e6 = protocol_views(gt)
+    protocol = cfg.protocol.definition()
+    inp_view, e12, e6 = protocol_views(gt, protocol)
     out.workdir.mkdir(parents=True, exist_ok=True)
     sweep_temp_files(out.root)
     truth = None
@@ -191,7 +201,7 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
 
         truth = GroundTruthRenderer(gt, proto.spp, asset_seed(cfg.seed, key, "oracle"))
     inp = MethodInput(gt.asset_id, gt.read_rgba(inp_view.files), inp_view.camera, asset_seed(cfg.seed, key, "method"),
-                      out.workdir, truth, {v.name: v.camera for v in e12 + e6}, cfg.method_timeout_s)
+                      out.workdir, truth, {v.name: v.camera for v in e12 + e6}, cfg.method_timeout_s, protocol)
 
     def call(what: str, fn, *args):
         try:

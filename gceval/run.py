@@ -22,12 +22,26 @@ from gcdata.imageio import ensure_dir
 from gcdata.layout.render import AssetDir, RenderDir
 
 from . import __version__
-from .config import PROTOCOL_NAME, EvalConfig
+from .config import EvalConfig
+from .protocol import protocol_source
 from .methods import METHODS
 from .results import RunDir
 
 GT_FOLDER = "ground_truth"
 SAMPLES_FOLDER = "samples"
+# the evaluation views renders made before protocols owned their views were given (gcdata's eval12 and eval6)
+LEGACY_VIEW_TABLES = {"eval12": [(i * 30.0, 0.0 if i % 2 == 0 else 20.0) for i in range(12)],
+                      "eval6": [(i * 60.0, 20.0) for i in range(6)]}
+
+
+def gt_folder(cfg: EvalConfig) -> str:
+    """RESULTS/ground_truth for the default protocol; RESULTS/ground_truth-NAME for another (its own views)."""
+    from gcdata.paths import safe_component
+
+    from .protocol import DEFAULT_PROTOCOL
+
+    name = cfg.protocol.definition().name
+    return GT_FOLDER if name == DEFAULT_PROTOCOL else safe_component(f"{GT_FOLDER}-{name}", "key 'protocol.name'")
 
 
 def protocol_mismatches(meta: dict, cfg: EvalConfig) -> list[str]:
@@ -38,8 +52,14 @@ def protocol_mismatches(meta: dict, cfg: EvalConfig) -> list[str]:
         # renders made before lighting and sampler were settings: uniform environment, independent samples
         got = have.get(k, {"lighting": "uniform", "random_lighting": False, "sampler": "independent"}.get(k))
         if k == "trajectories":
-            if not {"eval12", "eval6"} <= set(got or []):
-                out.append(f"trajectories: rendered {got}, protocol needs eval12 and eval6")
+            if not set(want) <= set(got or []):
+                out.append(f"trajectories: rendered {got}, protocol needs {' and '.join(want)}")
+        elif k == "view_tables":
+            tables = have.get("view_tables") or LEGACY_VIEW_TABLES
+            for t, angles in want.items():
+                if t in tables and (len(tables[t]) != len(angles) or
+                                    not np.allclose(np.asarray(tables[t], float), np.asarray(angles, float))):
+                    out.append(f"view_tables.{t}: rendered at other angles than the protocol's")
         elif k == "random_views":
             continue
         elif got is None or (isinstance(want, float) and not math.isclose(float(got), want)) or \
@@ -124,11 +144,11 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
     assets = assets_folder(cfg)
     rcfg = load_render_config(None, {**cfg.protocol.render_settings(), "workers": cfg.workers,
                                      **{k: getattr(cfg, k) for k in RUNTIME_KEYS}})
-    summary = render_dataset([assets], out / GT_FOLDER, rcfg, show_progress=show_progress, only=test)
+    summary = render_dataset([assets], out / gt_folder(cfg), rcfg, show_progress=show_progress, only=test)
     failed = {k: f"ground truth not rendered: {v}" for k, v in summary.failed.items()}
     for aid in sorted((test or set()) - set(summary.done + summary.skipped) - set(failed)):
         failed[aid] = f"in the test split of {splits} but not among the assets of {assets}"
-    return out / GT_FOLDER, sorted(summary.done + summary.skipped), failed
+    return out / gt_folder(cfg), sorted(summary.done + summary.skipped), failed
 
 
 class EvalTask(Task):
@@ -176,20 +196,11 @@ class EvalTask(Task):
         return evaluate_asset(gt, self.method(), self.name, self.cfg, self.run_dir.asset(job.key), self.fingerprint(gt))
 
     def detail(self, key: str, r: dict) -> str | None:
-        rc, nv = r.get("reconstruction", {}), r.get("nvs", {})
-        f = lambda x, p=3: "-" if x is None else f"{x:.{p}f}"
-        return (f"recon PSNR {f(rc.get('psnr'), 2)} SSIM {f(rc.get('ssim'))} LPIPS {f(rc.get('lpips'))} "
-                f"Chamfer {f(rc.get('chamfer'), 4)} F {f(rc.get('fscore'))} | NVS PSNR {f(nv.get('psnr'), 2)} "
-                f"CVCS {f(nv.get('cvcs'), 4)}")
+        from .metrics.table import format_value, table_metrics
 
-
-def protocol_views_table() -> dict:
-    from gcdata.trajectory import EVAL6_ANGLES, EVAL12_ANGLES
-
-    table = lambda name, angles: [{"name": f"{name}_{i:03d}", "azimuth_deg": az, "elevation_deg": el}
-                                  for i, (az, el) in enumerate(angles)]
-    return {"input": "eval12_000 (azimuth 0, elevation 0): RGBA and camera, nothing else",
-            "reconstruction": table("eval12", EVAL12_ANGLES), "nvs": table("eval6", EVAL6_ANGLES)}
+        line = lambda t, label: f"{label} " + " ".join(f"{m.label} {format_value(m.key, (r.get(t) or {}).get(m.key))}"
+                                                      for m in table_metrics(t))
+        return f"{line('reconstruction', 'recon')} | {line('nvs', 'NVS')}"
 
 
 def _split_record(cfg: EvalConfig) -> dict | None:
@@ -230,10 +241,11 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
     from gcdata import __version__ as gcdata_version
     from gcdata.render.job import versions
 
-    from .metrics import CHAMFER_CONVENTION, CVCS_CONVENTION, LPIPS_CONVENTION, PSNR_CONVENTION, SSIM_CONVENTION
+    from .metrics.table import conventions, table_keys
 
     done = {k: results[k] for k in ids if k in results}
-    recon_keys, nvs_keys = ("lpips", "psnr", "ssim", "chamfer", "fscore"), ("lpips", "psnr", "ssim", "cvcs")
+    prot = cfg.protocol.definition()
+    recon_keys, nvs_keys = table_keys("reconstruction"), table_keys("nvs")
     spec = METHODS.resolve(cfg.method)
     return {
         "schema": "gceval-summary/1",
@@ -241,15 +253,14 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
                    "options": to_dict(cfg.options), "describe": method.describe(),
                    "uses_ground_truth": bool(getattr(method, "uses_ground_truth", False)),
                    "seed": cfg.seed},
-        "protocol": {"name": PROTOCOL_NAME, **to_dict(cfg.protocol), "views": protocol_views_table(),
+        "protocol": {**to_dict(cfg.protocol), "name": prot.name, "file": protocol_source(cfg.protocol.name),
+                     "description": prot.description, "citation": prot.citation, "views": prot.record(),
                      "ground_truth": {"renderer": "gcdata render (Mitsuba 3, direct lighting under a uniform white "
                                                   "environment)", "settings": cfg.protocol.render_settings()},
                      "reconstruction_rendering": "the method's mesh rendered unlit (surface colour only, "
                                                  f"{cfg.protocol.albedo_samples}x{cfg.protocol.albedo_samples} rays "
                                                  "per pixel, box filter); its colours carry the shading it saw",
-                     "metric_conventions": {"lpips": LPIPS_CONVENTION, "psnr": PSNR_CONVENTION,
-                                            "ssim": SSIM_CONVENTION, "chamfer": CHAMFER_CONVENTION,
-                                            "cvcs": CVCS_CONVENTION,
+                     "metric_conventions": {**conventions(),
                                             "images": f"stored sRGB composited over {cfg.protocol.background}, "
                                                       "full frame; per-asset values are means over views, run "
                                                       "values means over assets"}},
@@ -302,8 +313,8 @@ def run_folder(cfg: EvalConfig) -> Path:
     from gcdata.paths import confine, safe_component
 
     name = safe_component(cfg.run_name(), "key 'name' (the run's results folder under --out)")
-    if name in (GT_FOLDER, SAMPLES_FOLDER):
-        raise ConfigError(f"key 'name': {name!r} is the folder of the shared {name.replace('_', ' ')} under --out; "
+    if name in (GT_FOLDER, SAMPLES_FOLDER) or name.startswith(GT_FOLDER + "-"):
+        raise ConfigError(f"key 'name': {name!r} is the folder of the shared {name.split('-')[0].replace('_', ' ')} under --out; "
                           f"give the run another name")
     confine(cfg.out, name, "key 'name' (the run's results folder under --out)")  # a symbolic link out of it
     return Path(cfg.out) / name

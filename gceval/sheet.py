@@ -81,7 +81,9 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
     """One asset's part of the sheet."""
     gt = AssetDir(Path(gt_root) / aid)
     res = run.asset(aid)
-    inp, e12, e6 = protocol_views(gt)
+    from .protocol import protocol_of_summary
+
+    inp, e12, e6 = protocol_views(gt, protocol_of_summary(summary))
     bg = (summary.get("protocol") or {}).get("background", "white")
     m = summary["assets"][aid]
     rec, nvs = m["reconstruction"], m["nvs"]
@@ -98,10 +100,10 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
 
     nvs_src = res.nvs_path if nvs.get("source") == "synthesized" else res.render_path
     parts = [
-        _section("Reconstruction: the method's mesh rendered unlit at the 12 reconstruction views", e12,
+        _section(f"Reconstruction: the method's mesh rendered unlit at the {len(e12)} reconstruction views", e12,
                  [truth[v.name] for v in e12], [f(res.render_path(v.name)) for v in e12],
                  [scores(rec, v) for v in e12], box, bg),
-        _section(f"Novel views ({nvs.get('source', '?')}) at the 6 novel views", e6, [truth[v.name] for v in e6],
+        _section(f"Novel views ({nvs.get('source', '?')}) at the {len(e6)} novel views", e6, [truth[v.name] for v in e6],
                  [f(nvs_src(v.name)) for v in e6], [scores(nvs, v, cvcs=True) for v in e6], box, bg),
     ]
     geo = Image.new("RGB", (LABEL_W + 5 * (TILE + GAP), 24 + HEAD_H + TILE + GAP), "white")
@@ -109,7 +111,7 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
     text(d, (4, 2), "The input, and the method's mesh shaded by its normals", 15, bold=True)
     cols = [("input", inp, inp_rgba)]
     if res.mesh_path.is_file():
-        cols += [(f"mesh at {v.name}", v, _geometry(res.mesh_path, v.camera)) for v in e12[::3]]
+        cols += [(f"mesh at {v.name}", v, _geometry(res.mesh_path, v.camera)) for v in e12[::max(1, len(e12) // 4)][:4]]
     for j, (label, v, img) in enumerate(cols):
         x = LABEL_W + j * (TILE + GAP)
         text(d, (x + 2, 24), label, 12)
@@ -117,7 +119,7 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
         geo.paste(tile(crop(composite(img, bg), box), TILE), (x, 24 + HEAD_H))
     parts.append(geo)
     head_h = 46
-    width = max(p.width for p in parts)
+    width = max(max(p.width for p in parts), 860)  # the score line above needs ~850 px however few the views
     block = Image.new("RGB", (width, head_h + sum(p.height + GAP for p in parts)), "white")
     d = ImageDraw.Draw(block)
     text(d, (4, 4), f"{summary['method']['name']} / {aid}", 18, bold=True)

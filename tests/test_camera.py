@@ -5,7 +5,7 @@ import pytest
 
 from gcdata.camera import (Camera, Intrinsics, look_at, opencv_to_opengl, orbit_camera, orbit_position,
                            relative_pose)
-from gcdata.trajectory import (build_views, circular, count_views, eval6, eval12, random_views, zigzag,
+from gcdata.trajectory import (build_views, circular, count_views, random_views, table_views, zigzag,
                                zigzag_azimuths)
 from gcdata.views import Rig, View
 
@@ -62,21 +62,28 @@ def test_trajectories():
     assert zigzag_azimuths(60) == [0, 60, -60, 120, -120, 180]
     assert zigzag_azimuths(90) == [0, 90, -90, 180]
     assert [v.azimuth_deg for v in circular(RIG, 60)] == [0, 60, 120, 180, 240, 300]
-    e12 = eval12(RIG)
-    assert len(e12) == 12 and [v.elevation_deg for v in e12[:4]] == [0, 20, 0, 20]
-    assert [v.azimuth_deg for v in eval6(RIG)] == [0, 60, 120, 180, 240, 300]
-    assert all(v.elevation_deg == 20 for v in eval6(RIG))
+    from gceval.protocol import EVAL6_ANGLES, EVAL12_ANGLES
+
+    tables = {"eval12": EVAL12_ANGLES, "eval6": EVAL6_ANGLES}  # the default protocol's view tables
+    e12 = table_views(RIG, "eval12", EVAL12_ANGLES)
+    assert len(e12) == 12 and [v.elevation_deg for v in e12[:4]] == [0, 20, 0, 20] and e12[1].name == "eval12_001"
+    e6 = table_views(RIG, "eval6", EVAL6_ANGLES)
+    assert [v.azimuth_deg for v in e6] == [0, 60, 120, 180, 240, 300] and all(v.elevation_deg == 20 for v in e6)
     angles = lambda views: [(v.azimuth_deg, v.elevation_deg) for v in views]
     r1 = random_views(RIG, np.random.default_rng(3), 50)
     r2 = random_views(RIG, np.random.default_rng(3), 50)
     assert angles(r1) == angles(r2)
     assert all(-30 <= v.elevation_deg <= 60 and -180 <= v.azimuth_deg < 180 for v in r1)
-    names = [v.name for v in build_views(["zigzag", "random", "eval6"], RIG, np.random.default_rng(0))]
-    assert len(names) == len(set(names)) == 6 + 4 + 6 == count_views(["zigzag", "random", "eval6"])
-    with pytest.raises(ValueError, match="unknown trajectory"):
+    names = [v.name for v in build_views(["zigzag", "random", "eval6"], RIG, np.random.default_rng(0), tables=tables)]
+    assert len(names) == len(set(names)) == 6 + 4 + 6 == count_views(["zigzag", "random", "eval6"], tables=tables)
+    with pytest.raises(ValueError, match="unknown trajectory 'spiral'"):
         build_views(["spiral"], RIG, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="unknown trajectory 'eval6'"):  # gcdata knows no protocol's views
+        build_views(["eval6"], RIG, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="built-in trajectory"):
+        build_views(["zigzag"], RIG, np.random.default_rng(0), tables={"zigzag": [(0, 0)]})
     # each view's camera sits at its angles, looking at the origin
-    for v in build_views(["zigzag", "random", "eval12"], RIG, np.random.default_rng(1)):
+    for v in build_views(["zigzag", "random", "eval12"], RIG, np.random.default_rng(1), tables=tables):
         assert np.allclose(v.camera.center, orbit_position(v.azimuth_deg, v.elevation_deg, 2.0))
 
 

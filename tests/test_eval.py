@@ -92,6 +92,7 @@ def test_precomputed_round_trip(results):
         assert b["assets"][aid]["nvs"]["source"] == "synthesized"
 
 
+@pytest.mark.slow  # make test-slow (CI): keeps make test under 10 minutes
 def test_plugins_from_outside_the_package(results, monkeypatch):
     """A method and a completer defined in a test module, and the documented example completer, named on the
     command line, run through the whole protocol."""

@@ -82,6 +82,7 @@ def _transformed_copy(src: Path, dst: Path, mats: dict) -> None:
         mesh.export(dst / aid / "mesh.ply")
 
 
+@pytest.mark.slow  # make test-slow (CI): keeps make test under 10 minutes
 def test_similarity_alignment_scores_as_the_untransformed_outputs(mirror, capsys):
     from scipy.spatial.transform import Rotation
 

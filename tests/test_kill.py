@@ -74,6 +74,7 @@ def _check(out: Path, ref: Path, index_kind: str) -> None:
         assert lines == (ref / "index.jsonl").read_text().splitlines()
 
 
+@pytest.mark.slow  # make test-slow (CI): keeps make test under 10 minutes
 def test_render_killed_at_random_moments(inputs, tmp_path):
     root, render_s, _ = inputs
     rng = np.random.default_rng(11)

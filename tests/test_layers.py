@@ -140,12 +140,15 @@ def test_simulate_and_gceval_name_the_layer_a_render_lacks(samples, tmp_path):
             trajectories=["zigzag", "random"])
     s = simulate_dataset(tmp_path / "enough", tmp_path / "p0", load_simulate_config(None, {}), show_progress=False)
     assert s.ok, s.text()
+    from gceval.protocol import PROTOCOLS
+
+    protocol = PROTOCOLS["garmentcrafter-v1"]
     _render(tmp_path / "r", [samples / "skirt"], layers=["rgb", "mask"], resolution=32,
-            trajectories=["zigzag", "random", "eval12", "eval6"])
+            trajectories=["zigzag", "random", "eval12", "eval6"], view_tables=protocol.view_tables())
     s = simulate_dataset(tmp_path / "r", tmp_path / "p", load_simulate_config(None, {}), show_progress=False)
     assert "'depth' layer, which gcdata simulate needs" in s.failed["skirt"], s.failed
     with pytest.raises(LayoutError, match="no 'depth' layer, which gceval"):
-        protocol_views(AssetDir(tmp_path / "r" / "skirt"))
+        protocol_views(AssetDir(tmp_path / "r" / "skirt"), protocol)
 
 
 def test_layers_key_and_flag():

@@ -15,7 +15,7 @@ from gcdata.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"input_size": 32, "widths": [8, 16, 32], "steps": 24, "batch_size": 4, "log_every": 100, "checkpoint_every": 5,
-        "val_every": 0, "max_val_pairs": 8, "warmup_steps": 5, "threads": 1, "lr": 0.01}
+        "val_every": 100, "max_val_pairs": 8, "warmup_steps": 5, "threads": 1, "lr": 0.01}
 
 
 @pytest.fixture(scope="module")
@@ -60,14 +60,25 @@ def trained(pairs, tmp_path_factory):
     return run, doc
 
 
-def test_loss_falls_and_outputs(trained):
+def test_training_improves_on_the_classical_base(trained, pairs):
+    """Step 0 is the classical completers (zero residual); after training, the networks' losses over the pairs
+    they trained on are lower than the classical base's, for f_img and for f_depth on pairs and anchor views."""
+    import torch
+
+    from gceval.train.trainer import _Trainer, load_samples
+
     run, doc = trained
-    hist = json.loads((run / "history.json").read_text())["train"]
-    for m in ("f_img", "f_depth"):
-        first = np.mean([r[m]["total"] for r in hist[:6]])
-        last = np.mean([r[m]["total"] for r in hist[-6:]])
-        assert last < 0.9 * first, (m, first, last)
-    assert doc["train_pairs"] > 0 and doc["val_pairs"] > 0 and doc["validation"]["f_depth"]
+    cfg = _cfg(run)
+    data = load_samples([pairs], "train", cfg.input_size)
+    tr = _Trainer(cfg, data, None)
+    before = tr.losses_on(data)
+    tr.load(torch.load(run / "checkpoint.pt", weights_only=False))
+    after = tr.losses_on(data)
+    assert after["f_img"]["total"] < 0.99 * before["f_img"]["total"], (before, after)
+    for k in ("masked_l1_pairs", "masked_l1_anchors"):
+        assert after["f_depth"][k] < 0.9 * before["f_depth"][k], (k, before, after)
+    assert doc["validation_classical"]["step"] == 0 and doc["validation"]["f_depth"]
+    assert doc["train_pairs"] > 0 and doc["val_pairs"] > 0
     for f in ("loss_curve.png", "export/f_img.onnx", "export/f_depth.onnx", "export/training.json"):
         assert (run / f).is_file(), f
 
@@ -107,7 +118,7 @@ def test_onnx_equals_torch(trained, pairs):
     run, _ = trained
     st = torch.load(run / "checkpoint.pt", weights_only=False)
     data = load_samples([pairs], "train", 32)
-    x_img = np.concatenate([data.img_x[:2], np.broadcast_to(data.pose[:2, :, None, None], (2, 12, 32, 32))], 1)
+    x_img = np.concatenate([data.img_x[:2], np.broadcast_to(data.pose[:2, :, None, None], (2, 12, 32, 32))], 1)  # pose last
     for name, net, x in (("f_img", ImageNet((8, 16, 32)), x_img), ("f_depth", DepthNet((8, 16, 32)), data.dep_x[:2])):
         net.load_state_dict(st["models"][name])
         with torch.no_grad():
@@ -115,6 +126,51 @@ def test_onnx_equals_torch(trained, pairs):
         model = load_model(name, run / "export")
         got = np.stack([model(xi) for xi in x])
         assert np.abs(got - ref).max() < 1e-4, name
+
+
+def _pair_step(pairs, i=1, size=48):
+    from gcdata.camera import Camera, Intrinsics
+    from gcdata.dataset import PairDataset
+    from gcdata.progressive import SplatResult, StepInput
+    from gcdata.views import View
+    from gceval.completers import Anchor
+
+    it = PairDataset(pairs)[i]
+    k = it["K"].astype(np.float64)
+    intr = Intrinsics(k[0, 0], k[1, 1], k[0, 2], k[1, 2], size, size)
+    cam_a, cam_t = (Camera(intr, it[c].astype(np.float64)) for c in ("anchor_c2w", "target_c2w"))
+    image = np.concatenate([it["anchor_rgb"], it["anchor_alpha"][..., None]], -1)
+    known = it["known_mask"]
+    warped = SplatResult(np.where(known[..., None], it["warped_rgb"], 0.0).astype(np.float32),
+                         it["warped_depth"], known, known.astype(np.float32))
+    step = StepInput(1, View("v", "zigzag", 1, 60.0, 0.0, cam_t), warped, it["anchor_rgb"], it["R"], it["T"])
+    return Anchor(image, cam_a, 0), step
+
+
+def test_untrained_networks_are_the_classical_completers(pairs, tmp_path):
+    """The networks correct the classical base: with their zero-initialised output heads (no training step), the
+    exported ONNX completers give exactly the classical completers' images, masks, depths and D_0 at full
+    resolution -- the composition (resize, residual, known pixels) adds nothing of its own."""
+    pytest.importorskip("torch")
+    from gceval.completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS, CompletionPipeline
+    from gceval.config import MethodOptions
+    from gceval.train.nets import DepthNet, ImageNet
+    from gceval.train.trainer import export_onnx
+
+    for kind, net in (("f_img", ImageNet((8, 16, 32))), ("f_depth", DepthNet((8, 16, 32)))):
+        export_onnx(net, kind, 32, tmp_path / f"{kind}.onnx")
+    learned = replace(MethodOptions(), learned_weights=str(tmp_path))
+    results = {}
+    for fam, opts in (("classical", MethodOptions()), ("learned", learned)):
+        anchor, step = _pair_step(pairs)
+        d0, m0 = DEPTH_ESTIMATORS.build(fam, opts).estimate(anchor)
+        pipe = CompletionPipeline(IMAGE_COMPLETERS.build(fam, opts), DEPTH_COMPLETERS.build(fam, opts))
+        pipe.begin(anchor)
+        results[fam] = (d0, m0, pipe.complete(step))
+    (d0c, m0c, c), (d0l, m0l, l) = results["classical"], results["learned"]
+    assert np.array_equal(m0c, m0l) and np.abs(d0c - d0l)[m0c].max() < 1e-5
+    assert np.array_equal(c.mask, l.mask) and c.mask.sum() > 100
+    assert np.abs(c.rgb - l.rgb).max() < 1e-5 and np.abs(c.depth - l.depth).max() < 1e-5
 
 
 def test_torch_lpips_equals_numpy(pairs):
@@ -136,27 +192,15 @@ def test_torch_lpips_equals_numpy(pairs):
 def test_learned_completers_keep_known_pixels(pairs):
     """The shipped f_img, f_depth and D_0 behind the interfaces on a 48 px pair (resized to their internal size and
     back): known pixels kept, depth positive, the same output twice."""
-    from gcdata.camera import Camera, Intrinsics
-    from gcdata.dataset import PairDataset
-    from gcdata.progressive import SplatResult, StepInput
-    from gcdata.views import View
-    from gceval.completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS, Anchor, CompletionPipeline
+    from gceval.completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS, CompletionPipeline
     from gceval.config import MethodOptions
 
     opts = MethodOptions()
-    it = PairDataset(pairs)[1]
-    k = it["K"].astype(np.float64)
-    intr = Intrinsics(k[0, 0], k[1, 1], k[0, 2], k[1, 2], 48, 48)
-    cam_a, cam_t = (Camera(intr, it[c].astype(np.float64)) for c in ("anchor_c2w", "target_c2w"))
-    image = np.concatenate([it["anchor_rgb"], it["anchor_alpha"][..., None]], -1)
-    anchor = Anchor(image, cam_a, 0)
+    anchor, step = _pair_step(pairs)
     est = DEPTH_ESTIMATORS.build("learned", opts)
     d0, m0 = est.estimate(anchor)
     assert d0.shape == (48, 48) and (d0[m0] > 0).all()
-    known = it["known_mask"]
-    warped = SplatResult(np.where(known[..., None], it["warped_rgb"], 0.0).astype(np.float32),
-                         it["warped_depth"], known, known.astype(np.float32))
-    step = StepInput(1, View("v", "zigzag", 1, 60.0, 0.0, cam_t), warped, it["anchor_rgb"], it["R"], it["T"])
+    known, warped = step.warped.mask, step.warped
     pipe = CompletionPipeline(IMAGE_COMPLETERS.build("learned", opts), DEPTH_COMPLETERS.build("learned", opts))
     pipe.begin(anchor)
     a, b = pipe.complete(step), pipe.complete(step)

@@ -38,6 +38,7 @@ def _files(root: Path) -> dict:
             if p.is_file() and p.name not in ("meta.json", "index.json", "summary.json", "metrics.json", "README.md")}
 
 
+@pytest.mark.slow  # make test-slow (CI): keeps make test under 10 minutes
 def test_ray_and_local_engines_give_the_same_bytes(local_ray, samples, tmp_path):
     from gcdata.render import load_render_config, render_dataset
     from gcdata.simulate import load_simulate_config, simulate_dataset
@@ -64,6 +65,7 @@ def test_ray_and_local_engines_give_the_same_bytes(local_ray, samples, tmp_path)
     assert s.ok and not s.done and len(s.skipped) == 4
 
 
+@pytest.mark.slow  # make test-slow (CI): keeps make test under 10 minutes
 def test_gceval_run_on_ray_scores_as_locally(local_ray, tmp_path):
     from gceval.cli import main
 

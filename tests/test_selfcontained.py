@@ -17,6 +17,7 @@ def _cli(*args, cwd):
     return subprocess.run([sys.executable, "-m", "gcdata.cli", *map(str, args)], cwd=cwd, capture_output=True, text=True)
 
 
+@pytest.mark.slow  # make test-slow (CI): keeps make test under 10 minutes
 def test_render_folder_moved_and_simulated_elsewhere(tmp_path):
     require_shared()
     src = tmp_path / "assets" / "female_sportsuit01"

@@ -66,6 +66,9 @@ def test_every_key_has_a_flag_that_sets_it(cls):
         out = set()
         for f in dataclasses.fields(obj):
             v = getattr(obj, f.name)
+            if not f.metadata.get("cli", True):  # declared YAML-only (key(..., cli=False)): a mapping, no flag
+                assert "YAML only" in f.metadata["help"], f"{prefix}{f.name}: a YAML-only key says so in its help"
+                continue
             out |= leaf_keys(v, f"{prefix}{f.name}.") if dataclasses.is_dataclass(v) else {prefix + f.name}
         return out
 

@@ -28,7 +28,7 @@ from ..layout import LAYOUT_VERSION
 from ..layout.render import DEFAULT_LAYERS, LAYERS, AssetDir, LayerName, RenderDir, canonical_layers, view_files
 from ..normalize import normalization_matrix, random_rotation
 from ..seeding import asset_rng, asset_seed
-from ..trajectory import TRAJECTORIES, build_views, count_views
+from ..trajectory import TRAJECTORIES, build_views, check_trajectories, count_views
 from ..views import Rig
 from .lighting import LIGHTINGS, check_envmap, draw_lighting
 from .scene import SAMPLERS
@@ -51,8 +51,11 @@ class RenderConfig(EngineOptions):
     force: bool = key(False, help="re-render assets that are already complete")
     fov_deg: float = key(40.0, help="horizontal field of view, degrees", gt=0, lt=180)
     camera_distance: float = key(2.0, help="camera distance from the origin, normalised units", gt=0)
-    trajectories: list[str] = key(help=f"any of {', '.join(TRAJECTORIES)}", factory=lambda: ["zigzag", "random"],
-                                  choices=TRAJECTORIES)
+    trajectories: list[str] = key(help=f"any of {', '.join(TRAJECTORIES)}, or a table of view_tables",
+                                  factory=lambda: ["zigzag", "random"])
+    view_tables: dict[str, list[tuple[float, float]]] = key(
+        help="named angle tables, {NAME: [[azimuth, elevation], ...]} in degrees: views NAME_000, ... wherever "
+             "trajectories names NAME (an evaluation protocol's views; YAML only)", factory=dict, cli=False)
     zigzag_step_deg: float = key(60.0, help="zigzag step (0, +s, -s, +2s, ...; also the circular step), degrees",
                                  gt=0, le=180)
     random_views: int = key(4, help="number of random views", ge=0)
@@ -90,6 +93,13 @@ class RenderConfig(EngineOptions):
             raise ValueError(f"key 'random_elevation_deg': the low end {lo:g} is above the high end {hi:g}")
         if self.lighting == "envmap":
             check_envmap(self.envmap)
+        try:
+            check_trajectories(self.trajectories, self.view_tables)
+        except ValueError as e:
+            raise ValueError(f"key 'trajectories': {e}") from None
+        for t, angles in self.view_tables.items():
+            if not angles or any(not -90.0 < el < 90.0 for _, el in angles):
+                raise ValueError(f"key 'view_tables.{t}': at least one [azimuth, elevation], elevations in (-90, 90)")
         if not self.layers:
             raise ValueError("key 'layers': name at least one layer")
         if len(set(self.layers)) != len(self.layers):
@@ -106,6 +116,8 @@ class RenderConfig(EngineOptions):
             d.pop(k)
         # the layer set is part of what a render holds (resume redoes an asset rendered with other layers); the
         # default set is left out, so renders made before layers could be chosen keep their settings and bytes
+        if not self.view_tables:  # likewise: renders made before view tables keep their settings
+            d.pop("view_tables")
         if set(self.layers) == set(DEFAULT_LAYERS):
             d.pop("layers")
         else:
@@ -159,7 +171,7 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
     renderer = SceneRenderer(normalised, RenderSettings(cfg.spp, cfg.sampler, cfg.integrator, cfg.max_depth,
                                                         cfg.env_radiance, light))
     planned = build_views(cfg.trajectories, cfg.rig(), asset_rng(cfg.seed, seed_key, "random-views"),
-                          cfg.zigzag_step_deg, cfg.random_views, tuple(cfg.random_elevation_deg))
+                          cfg.zigzag_step_deg, cfg.random_views, tuple(cfg.random_elevation_deg), cfg.view_tables)
     layers = cfg.render_layers()
     for name, layer in LAYERS.items():  # a layer an earlier render of this folder wrote and this one does not
         if name not in layers and (adir.root / layer.folder).is_dir():
@@ -321,7 +333,7 @@ class RenderTask(Task):
         return {**self.__dict__, "index": None}
 
     def units(self, job: Job) -> int:
-        return count_views(self.cfg.trajectories, self.cfg.zigzag_step_deg, self.cfg.random_views)
+        return count_views(self.cfg.trajectories, self.cfg.zigzag_step_deg, self.cfg.random_views, self.cfg.view_tables)
 
     def completed(self, job: Job) -> dict | None:
         adir = AssetDir(self.out_dir / job.key)

@@ -1,17 +1,24 @@
 """Learned completers: small U-Nets trained on `gcdata simulate` pairs (``gceval train-completers``), run with
 onnxruntime (no torch at inference).
 
-Two networks, both fully convolutional, working at a fixed internal size S (the model's ``input_size``, e.g. 128 px;
-inputs are resized to S x S at the completer boundary and outputs back, known pixels are kept at full resolution):
+Two networks, both fully convolutional, working at a fixed internal size S (the model's ``input_size``, e.g. 96 px;
+inputs are resized to S x S at the completer boundary and outputs back, known pixels are kept at full resolution).
+Each network *corrects the classical completer* (:mod:`.classical`, the inflated-silhouette shape prior): the
+classical answer for the view (its "base") is an input, and the network's output is a residual added to that base
+where nothing is known. The output head starts at zero, so an untrained network *is* the classical completer, and
+training can only move it where the data says (a few hundred CPU steps then suffice; a network that must first
+learn to copy its inputs would need far more). Composition: :func:`compose_image`, :func:`compose_depth` (the same
+functions in training, on torch tensors, and at inference, on numpy arrays at full resolution).
 
-* ``f_img`` (:class:`LearnedImageCompleter`): I'_i (warped RGB over white), its known mask, I_0 (over white) and the
-  pose pi_0 -> pi_i as 12 constant channels (R row-major, T / camera distance) -> RGB (sigmoid) and a silhouette
-  logit. The known pixels of I'_i are kept; the view's mask is the silhouette > 0.5 or known.
+* ``f_img`` (:class:`LearnedImageCompleter`): I'_i (warped RGB over white), its known mask, I_0 (over white), the
+  classical base (colours over white, and its silhouette), and the pose pi_0 -> pi_i as 12 constant channels
+  (R row-major, T / camera distance) -> an RGB residual and a silhouette-logit residual (the base silhouette
+  contributes +-:data:`SILHOUETTE_BIAS`). The known pixels of I'_i are kept; the view's mask is logit > 0 or known.
 * ``f_depth`` (:class:`LearnedDepthCompleter`): I_i (over white), its mask, D'_i as an offset from the reference
-  depth z_ref (the z-depth of the world origin in that camera: every protocol garment is centred there) and the
-  known mask -> the z-depth offset from z_ref. The prediction is shifted onto D'_i by the median offset over the
-  known pixels (the paper aligns its depth to D'_i; the engine then fits scale and shift on the overlap), and D'_i
-  itself is kept where known. :class:`LearnedDepthEstimator` (I_0 -> D_0) is the same model with nothing known.
+  depth z_ref (the z-depth of the world origin in that camera: every protocol garment is centred there), the known
+  mask, and the classical base depth (offset from z_ref, and where it is defined) -> a depth-offset residual. D'_i
+  is kept where known. :class:`LearnedDepthEstimator` (I_0 -> D_0) is the same model with nothing known and the
+  inflated silhouette's front as its base.
 
 The channel layouts below (:data:`IMAGE_INPUTS`, :data:`DEPTH_INPUTS`) are the contract between training and
 inference: :func:`image_inputs` and :func:`depth_inputs` build them from numpy arrays in both, and each ONNX file
@@ -32,15 +39,17 @@ from gcdata.errors import GcdataError
 
 from . import Anchor, DepthCompleter, DepthEstimator, ImageCompleter
 
-FORMAT = "gceval-learned-completer/1"
+FORMAT = "gceval-learned-completer/2"  # 2: residual on the classical base (1: plain U-Nets)
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 IMAGE_INPUTS = ("warped_r", "warped_g", "warped_b", "known", "anchor_r", "anchor_g", "anchor_b",
+                "base_r", "base_g", "base_b", "base_mask",
                 *(f"R{i}{j}" for i in range(3) for j in range(3)), "Tx", "Ty", "Tz")
-IMAGE_OUTPUTS = ("r", "g", "b", "silhouette_logit")
-DEPTH_INPUTS = ("rgb_r", "rgb_g", "rgb_b", "mask", "known_depth_offset", "known")
-DEPTH_OUTPUTS = ("depth_offset",)
+IMAGE_POSE_START = 11  # the pose channels come last (training stores the other channels and broadcasts the pose)
+IMAGE_OUTPUTS = ("residual_r", "residual_g", "residual_b", "silhouette_logit_residual")
+DEPTH_INPUTS = ("rgb_r", "rgb_g", "rgb_b", "mask", "known_depth_offset", "known", "base_depth_offset", "base_valid")
+DEPTH_OUTPUTS = ("depth_offset_residual",)
+SILHOUETTE_BIAS = 2.0  # the base silhouette's share of the silhouette logit (inside +2, outside -2)
 LAYOUTS = {"f_img": (IMAGE_INPUTS, IMAGE_OUTPUTS), "f_depth": (DEPTH_INPUTS, DEPTH_OUTPUTS)}
-MIN_ALIGN_PX = 20  # fewest known pixels for the depth shift fit
 
 
 class WeightsError(GcdataError):
@@ -60,23 +69,45 @@ def pose_channels(R: np.ndarray, T: np.ndarray, distance: float) -> np.ndarray:
                            np.asarray(T, np.float32).reshape(3) / np.float32(distance)]).astype(np.float32)
 
 
-def image_inputs(warped_rgb, known, anchor_rgb, pose) -> np.ndarray:
-    """f_img's input (19,S,S) from (S,S,3) colours (the warped one anywhere, shown white where not known), the known
-    mask (S,S) and the pose channels (12,)."""
-    known = np.asarray(known, bool)
+def image_inputs(warped_rgb, known, anchor_rgb, pose, base_rgb, base_mask) -> np.ndarray:
+    """f_img's input (23,S,S) from (S,S,3) colours (the warped one anywhere, shown white where not known; the base
+    over white), the known and base masks (S,S) and the pose channels (12,)."""
+    known, base_mask = np.asarray(known, bool), np.asarray(base_mask, bool)
     w = np.where(known[..., None], warped_rgb, 1.0).astype(np.float32).transpose(2, 0, 1)
     a = np.asarray(anchor_rgb, np.float32).transpose(2, 0, 1)
+    b = np.where(base_mask[..., None], base_rgb, 1.0).astype(np.float32).transpose(2, 0, 1)
     h, wd = known.shape
     p = np.broadcast_to(np.asarray(pose, np.float32)[:, None, None], (12, h, wd))
-    return np.concatenate([w, known[None].astype(np.float32), a, p]).astype(np.float32)
+    return np.concatenate([w, known[None].astype(np.float32), a, b, base_mask[None].astype(np.float32),
+                           p]).astype(np.float32)
 
 
-def depth_inputs(rgb, mask, known_depth, known, z_ref: float) -> np.ndarray:
-    """f_depth's input (6,S,S): the view's colours over white, its mask, D' - z_ref where known (else 0), known."""
-    mask, known = np.asarray(mask, bool), np.asarray(known, bool)
+def depth_inputs(rgb, mask, known_depth, known, z_ref: float, base_depth, base_valid) -> np.ndarray:
+    """f_depth's input (8,S,S): the view's colours over white, its mask, D' - z_ref where known (else 0), known,
+    the base depth - z_ref where valid (else 0), base valid."""
+    mask, known, base_valid = np.asarray(mask, bool), np.asarray(known, bool), np.asarray(base_valid, bool)
     c = np.where(mask[..., None], rgb, 1.0).astype(np.float32).transpose(2, 0, 1)
-    off = np.where(known, np.asarray(known_depth, np.float32) - np.float32(z_ref), 0.0).astype(np.float32)
-    return np.concatenate([c, mask[None].astype(np.float32), off[None], known[None].astype(np.float32)])
+    z = np.float32(z_ref)
+    off = np.where(known, np.asarray(known_depth, np.float32) - z, 0.0).astype(np.float32)
+    boff = np.where(base_valid, np.asarray(base_depth, np.float32) - z, 0.0).astype(np.float32)
+    f = lambda m: m[None].astype(np.float32)
+    return np.concatenate([c, f(mask), off[None], f(known), boff[None], f(base_valid)])
+
+
+def compose_image(x, y):
+    """f_img's answer from its input x (..., 23, S, S) and the network's residual y (..., 4, S, S): (rgb (..., 3, S, S)
+    = the base plus the residual where not known, silhouette logit (..., S, S)). numpy arrays or torch tensors; at
+    inference x and y are the full-resolution base and the upsampled residual."""
+    known, base, base_mask = x[..., 3, :, :], x[..., 7:10, :, :], x[..., 10, :, :]
+    rgb = base + (1.0 - known)[..., None, :, :] * y[..., 0:3, :, :]
+    return rgb, y[..., 3, :, :] + SILHOUETTE_BIAS * (2.0 * base_mask - 1.0)
+
+
+def compose_depth(x, y):
+    """f_depth's answer, the z-depth offset from z_ref (..., S, S): the base offset plus the residual where not known
+    (the known offset there). numpy arrays or torch tensors."""
+    known, known_off, base_off = x[..., 5, :, :], x[..., 4, :, :], x[..., 6, :, :]
+    return known * known_off + (1.0 - known) * (base_off + y[..., 0, :, :])
 
 
 # -- resizing at the completer boundary -----------------------------------------------------------------------------
@@ -178,68 +209,103 @@ def _camera_distance(camera) -> float:
     return float(np.linalg.norm(camera.center))
 
 
-def predict_depth(model: OnnxModel, camera, rgb, mask, known_depth=None, known=None) -> np.ndarray:
-    """Full-resolution z-depth of a view from its colours and mask (and the known depth D' where there is one),
-    aligned to D' by the median offset over the known pixels, D' kept there."""
+def classical_base(anchor: Anchor, step, options=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The classical completers' answer for step i (what the networks correct): (rgb (H,W,3), mask (H,W), z-depth
+    (H,W), 0 where the prior has none). Training calls this on the pairs, inference on the engine's steps."""
+    from .classical import ClassicalDepthCompleter, ClassicalImageCompleter
+
+    image, depth = ClassicalImageCompleter(options), ClassicalDepthCompleter(options)
+    image.begin(anchor)
+    depth.begin(anchor)
+    rgb, mask = image.complete_image(step)
+    return rgb, mask, depth.complete_depth(step, rgb, np.ones_like(mask))
+
+
+def anchor_base(anchor: Anchor, options=None) -> np.ndarray:
+    """The classical D_0 (the inflated silhouette's front, 0 outside it): the base of the learned D_0."""
+    from .classical import proxy_for
+
+    return proxy_for(anchor, options).front_depth
+
+
+def predict_depth(model: OnnxModel, camera, rgb, mask, base_depth, known_depth=None, known=None) -> np.ndarray:
+    """Full-resolution z-depth of a view from its colours and mask, the classical base depth (0 where it has none)
+    and the known depth D' where there is one; D' kept there."""
     h, w = mask.shape
     z_ref = reference_depth(camera.c2w)
     known = np.zeros((h, w), bool) if known is None else np.asarray(known, bool)
     known_depth = np.zeros((h, w), np.float32) if known_depth is None else np.asarray(known_depth, np.float32)
+    base_depth = np.asarray(base_depth, np.float32)
+    base_valid = base_depth > 0
     s = model.size
     rgb_s = resize(np.where(mask[..., None], rgb, 1.0), s)
     mask_s = resize(mask.astype(np.float32), s) >= 0.5
     kd_s, known_s = resize_masked(known_depth, known, s)
-    out = model(depth_inputs(rgb_s, mask_s, kd_s, known_s, z_ref))[0]
-    depth = resize(out, h) + np.float32(z_ref) if (h, w) != (s, s) else out + np.float32(z_ref)
-    if known.sum() >= MIN_ALIGN_PX:
-        depth = depth + np.float32(np.median(known_depth[known] - depth[known]))
+    bd_s, bv_s = resize_masked(base_depth, base_valid, s)
+    y = model(depth_inputs(rgb_s, mask_s, kd_s, known_s, z_ref, bd_s, bv_s))
+    y = resize(y[0], h)[None] if (h, w) != (s, s) else y
+    full = depth_inputs(rgb, mask, known_depth, known, z_ref, base_depth, base_valid)
+    depth = compose_depth(full, y) + np.float32(z_ref)
     depth = np.where(known, known_depth, depth)
     return np.where(mask, depth, 0.0).astype(np.float32)
 
 
+def predict_image(model: OnnxModel, warped_rgb, known, anchor_rgb, pose, base_rgb, base_mask):
+    """Full-resolution (rgb (H,W,3) in [0, 1], mask (H,W)) of a view: the network at its size, its residual
+    upsampled onto the full-resolution base; the known pixels kept."""
+    h = known.shape[0]
+    s = model.size
+    warped_s, known_s = resize_masked_rgb(warped_rgb, known, s)
+    base_s = resize(np.where(base_mask[..., None], base_rgb, 1.0), s)
+    base_mask_s = resize(base_mask.astype(np.float32), s) >= 0.5
+    y = model(image_inputs(warped_s, known_s, resize(anchor_rgb, s), pose, base_s, base_mask_s))
+    y = resize(y.transpose(1, 2, 0), h).transpose(2, 0, 1) if h != s else y
+    rgb, logit = compose_image(image_inputs(warped_rgb, known, np.zeros_like(base_rgb), pose, base_rgb, base_mask), y)
+    mask = (logit > 0.0) | known
+    rgb = np.where(known[..., None], warped_rgb, np.clip(rgb.transpose(1, 2, 0), 0.0, 1.0))
+    return np.where(mask[..., None], rgb, 0.0).astype(np.float32), mask
+
+
+def _over_white(image: np.ndarray) -> np.ndarray:
+    a = image[..., 3:4]
+    return image[..., :3] * a + (1.0 - a)
+
+
 class LearnedDepthEstimator(DepthEstimator):
-    """D_0 = f_depth on I_0 with nothing known (the input view's alpha > 0.5 is its mask)."""
+    """D_0 = f_depth on I_0 with nothing known, correcting the inflated silhouette's front (the input view's
+    alpha > 0.5 is its mask)."""
 
     def __init__(self, options=None):
+        self.options = options
         self.model = load_model("f_depth", _options_folder(options))
 
     def estimate(self, anchor: Anchor) -> tuple[np.ndarray, np.ndarray]:
         mask = anchor.image[..., 3] > 0.5
-        rgb = anchor.rgb * anchor.image[..., 3:4] + (1.0 - anchor.image[..., 3:4])  # over white, as in training
-        return predict_depth(self.model, anchor.camera, rgb, mask), mask
+        base = anchor_base(anchor, self.options)
+        return predict_depth(self.model, anchor.camera, _over_white(anchor.image), mask, base), mask
 
 
 class LearnedImageCompleter(ImageCompleter):
-    """I_i = f_img(I'_i, known, I_0, R_i, T_i); the known pixels of I'_i kept at full resolution."""
+    """I_i = f_img(I'_i, known, I_0, the classical base, R_i, T_i); the known pixels of I'_i kept."""
 
     def __init__(self, options=None):
+        self.options = options
         self.model = load_model("f_img", _options_folder(options))
 
-    def begin(self, anchor: Anchor) -> None:
-        super().begin(anchor)
-        a = anchor.image[..., 3:4]
-        self._anchor_s = resize(anchor.rgb * a + (1.0 - a), self.model.size)
-
     def complete_image(self, step):
-        cam = step.view.camera
-        h = cam.height
-        s = self.model.size
-        known = step.warped.mask
-        warped_s, known_s = resize_masked_rgb(step.warped.rgb, known, s)
+        base_rgb, base_mask, _ = classical_base(self.anchor, step, self.options)
         pose = pose_channels(step.R, step.T, _camera_distance(self.anchor.camera))
-        out = self.model(image_inputs(warped_s, known_s, self._anchor_s, pose))
-        rgb = resize(out[:3].transpose(1, 2, 0), h)
-        logit = resize(out[3], h)
-        mask = (logit > 0.0) | known
-        rgb = np.where(known[..., None], step.warped.rgb, np.clip(rgb, 0.0, 1.0))
-        return np.where(mask[..., None], rgb, 0.0).astype(np.float32), mask
+        return predict_image(self.model, step.warped.rgb, step.warped.mask, _over_white(self.anchor.image), pose,
+                             base_rgb, base_mask)
 
 
 class LearnedDepthCompleter(DepthCompleter):
-    """D_i = f_depth(I_i, mask, D'_i, known), aligned to D'_i, D'_i kept where known."""
+    """D_i = f_depth(I_i, mask, D'_i, known, the classical base depth), D'_i kept where known."""
 
     def __init__(self, options=None):
+        self.options = options
         self.model = load_model("f_depth", _options_folder(options))
 
     def complete_depth(self, step, rgb, mask):
-        return predict_depth(self.model, step.view.camera, rgb, mask, step.warped.depth, step.warped.mask)
+        _, _, base = classical_base(self.anchor, step, self.options)
+        return predict_depth(self.model, step.view.camera, rgb, mask, base, step.warped.depth, step.warped.mask)

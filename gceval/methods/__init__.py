@@ -48,8 +48,14 @@ class MethodInput:
     seed: int  # for the method's own random choices (recorded in the results)
     workdir: Path  # scratch space for this asset (kept with the results)
     ground_truth: object | None = None  # only for methods with ``uses_ground_truth`` (the oracle)
-    targets: dict | None = None  # {view name: Camera} of the protocol's eval12 and eval6 views (where they are scored)
+    targets: dict | None = None  # {view name: Camera} of the protocol's views (where they are scored)
     time_limit_s: float | None = None  # the run's method_timeout_s (a method running a subprocess bounds it by this)
+    protocol: object | None = None  # the gceval.protocol.Protocol scored under (None: the default protocol)
+
+    def protocol_or_default(self):
+        from ..protocol import DEFAULT_PROTOCOL, PROTOCOLS
+
+        return self.protocol or PROTOCOLS[DEFAULT_PROTOCOL]
 
 
 @dataclass

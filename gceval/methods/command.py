@@ -61,10 +61,11 @@ def write_input_folder(folder: Path, inp: MethodInput) -> None:
                                                  "with largest extent 1",
                                         **camera_record(inp.camera)})
     targets = inp.targets or {}
+    sets = inp.protocol_or_default().view_sets()
     write_json(folder / "targets.json", {
-        "reconstruction": {n: camera_record(c) for n, c in targets.items() if n.startswith("eval12")},
-        "nvs": {n: camera_record(c) for n, c in targets.items() if n.startswith("eval6")},
-        "nvs_files": "write nvs/eval6_NNN.png at these cameras, or nvs/cameras.json with views at your own"})
+        **{table: {n: camera_record(targets[n]) for n in vs.names if n in targets} for table, vs in sets.items()},
+        "nvs_files": f"write nvs/{sets['nvs'].trajectory}_NNN.png at these cameras, or nvs/cameras.json with views "
+                     f"at your own"})
 
 
 def log_tail(log: Path, lines: int = LOG_TAIL_LINES) -> str:
@@ -144,7 +145,7 @@ class Command(Method):
                 raise
         if rc != 0:
             raise _method_error(f"command exited with status {rc}; log {log}: {log_tail(log)}")
-        out = OutputFolder(out_dir, out_dir, self.options.max_faces)
+        out = OutputFolder(out_dir, out_dir, self.options.max_faces, inp.protocol_or_default().nvs.names)
         try:
             out.nvs_kind()
             rec = out.reconstruction()

@@ -5,7 +5,8 @@ Layout of ``DIR`` (the same names ``gceval run`` writes per asset, so a run's ow
 
     DIR/ASSET/points.ply        optional: the predicted point cloud (vertices; colours and normals used if there)
     DIR/ASSET/mesh.{ply,glb,obj}    optional: the predicted mesh (vertex colours or texture), rendered as is
-    DIR/ASSET/nvs/eval6_NNN.png optional: the 6 novel views at the protocol's eval6 cameras (RGBA or RGB)
+    DIR/ASSET/nvs/eval6_NNN.png optional: the novel views at the protocol's cameras (RGBA or RGB), named as the
+                                protocol names them (the default protocol: eval6_000 ... eval6_005)
     DIR/ASSET/nvs/cameras.json  or: novel views at the method's own cameras (Zero123++ and the like synthesize at
                                 fixed poses of their own); the toolkit renders the ground truth there to score them
 
@@ -88,8 +89,11 @@ class OwnView:
 class OutputFolder:
     """One asset's outputs in the precomputed layout, every file confined to ``root``."""
 
-    def __init__(self, folder: Path, root: Path, max_faces: int):
+    def __init__(self, folder: Path, root: Path, max_faces: int, nvs_names: list[str] | None = None):
+        from ..protocol import DEFAULT_PROTOCOL, PROTOCOLS
+
         self.folder, self.root, self.max_faces = Path(folder), Path(root).resolve(), int(max_faces)
+        self.nvs_names = list(nvs_names or PROTOCOLS[DEFAULT_PROTOCOL].nvs.names)  # the protocol's novel views
 
     def _confined(self, path: Path) -> Path:
         resolved = path.resolve()
@@ -142,8 +146,9 @@ class OutputFolder:
                              "meshing_decimation_quadric_edge_collapse)")
 
     # -- novel views -----------------------------------------------------------------------------------------------
-    def nvs_kind(self, n: int = 6) -> str | None:
-        """'protocol' (all ``n`` eval6 views), 'own' (nvs/cameras.json) or None (no nvs/: the mesh is rendered).
+    def nvs_kind(self) -> str | None:
+        """'protocol' (all the protocol's novel views), 'own' (nvs/cameras.json) or None (no nvs/: the mesh is
+        rendered).
         Anything in between is refused by name: never silently replaced by renders of the mesh."""
         nvs = self.folder / "nvs"
         if not (nvs.exists() or nvs.is_symlink()):
@@ -151,7 +156,8 @@ class OutputFolder:
         self._confined(nvs)
         if self.file(f"nvs/{NVS_CAMERAS}") is not None:
             return "own"
-        want = [f"eval6_{i:03d}.png" for i in range(n)]
+        want = [f"{name}.png" for name in self.nvs_names]
+        n = len(want)
         have = [w for w in want if self.file(f"nvs/{w}") is not None]
         if len(have) == n:
             return "protocol"
@@ -161,8 +167,8 @@ class OutputFolder:
                             "mesh is then rendered)")
 
     def protocol_views(self, cameras) -> list[np.ndarray]:
-        return [read_output_image(self.file(f"nvs/eval6_{i:03d}.png"), c.width, c.height)
-                for i, c in enumerate(cameras)]
+        return [read_output_image(self.file(f"nvs/{name}.png"), c.width, c.height)
+                for name, c in zip(self.nvs_names, cameras)]
 
     def own_views(self) -> list[OwnView]:
         """The views of nvs/cameras.json: ``{"convention": "opencv"|"opengl", "views": [{"file": "v0.png",
@@ -228,7 +234,7 @@ class Precomputed(Method):
         d = self.root / inp.asset_id
         if not d.is_dir():
             raise _method_error(f"{d}: no outputs for asset {inp.asset_id!r} in {self.root}")
-        out = OutputFolder(d, self.root, self.options.max_faces)
+        out = OutputFolder(d, self.root, self.options.max_faces, inp.protocol_or_default().nvs.names)
         out._confined(d)
         return out
 

@@ -40,14 +40,16 @@ def _plt():
 class AssetViews:
     """One asset's images at the protocol views: the ground truth and each run's, as the scorer saw them."""
 
-    def __init__(self, gt_root: Path, asset: str, background: str = "white"):
+    def __init__(self, gt_root: Path, asset: str, background: str = "white", protocol=None):
         from gcdata.layout.render import AssetDir
 
         from ..evaluate import protocol_views
+        from ..protocol import DEFAULT_PROTOCOL, PROTOCOLS
 
         self.gt = AssetDir(Path(gt_root) / asset)
         self.asset, self.background = asset, background
-        inp, e12, e6 = protocol_views(self.gt)
+        self.protocol = protocol or PROTOCOLS[DEFAULT_PROTOCOL]
+        inp, e12, e6 = protocol_views(self.gt, self.protocol)
         self.input_view = inp
         self.views = {v.name: v for v in e12 + e6}
 
@@ -71,7 +73,7 @@ class AssetViews:
 
         res = RunDir(run.root).asset(self.asset)
         nvs = (run.summary["assets"].get(self.asset) or {}).get("nvs") or {}
-        p = res.nvs_path(view) if view.startswith("eval6") and nvs.get("source") == "synthesized" else \
+        p = res.nvs_path(view) if self.protocol.table_of(view) == "nvs" and nvs.get("source") == "synthesized" else \
             res.render_path(view)
         return self.rgba(p) if p.is_file() else None
 
@@ -85,10 +87,18 @@ class AssetViews:
         return crop_box(alphas)
 
 
+def _protocol(runs: list[Run]):
+    from ..protocol import protocol_of_summary
+
+    return protocol_of_summary(runs[0].summary) if runs else None
+
+
 def view_scores(run: Run, asset: str, view: str) -> dict:
     """That view's per-view metrics of ``run`` ({psnr, lpips, ...}; empty if it has none)."""
     a = run.summary["assets"].get(asset) or {}
-    table = "nvs" if view.startswith("eval6") else "reconstruction"
+    from ..protocol import protocol_of_summary
+
+    table = protocol_of_summary(run.summary).table_of(view) or "reconstruction"
     return ((a.get(table) or {}).get("per_view") or {}).get(view) or {}
 
 
@@ -114,14 +124,16 @@ def _metric_line(s: dict) -> str:
 def comparison_figure(runs: list[Run], gt_root: Path, asset: str, views: list[str], background: str = "white"):
     """input | ground truth | each run, one row per view in ``views``; a matplotlib Figure."""
     plt = _plt()
-    av = AssetViews(gt_root, asset, background)
+    av = AssetViews(gt_root, asset, background, _protocol(runs))
     cols = 2 + len(runs)
     fig, axes = plt.subplots(len(views), cols, figsize=(TILE_IN * cols + 0.6, (TILE_IN + 0.5) * len(views) + 0.6),
                              squeeze=False, layout="constrained")
     for i, view in enumerate(views):
         box = av.box(view, runs)
         angles = view_angles(runs[0], view)
-        tiles = [("input\naz 0°, el 0°" if i == 0 else "", av.input() if i == 0 else None, None),
+        inp = av.input_view
+        tiles = [(f"input\naz {inp.azimuth_deg:g}°, el {inp.elevation_deg:g}°" if i == 0 else "",
+                  av.input() if i == 0 else None, None),
                  ("ground truth" if i == 0 else "", av.truth(view), None)]
         tiles += [(r.name if i == 0 else "", av.method(r, view), _metric_line(view_scores(r, asset, view)))
                   for r in runs]
@@ -152,7 +164,7 @@ def error_maps(runs: list[Run], gt_root: Path, asset: str, views: list[str], bac
     from ..metrics import default_lpips
     from ..metrics.lpips import spatial_map
 
-    av = AssetViews(gt_root, asset, background)
+    av = AssetViews(gt_root, asset, background, _protocol(runs))
     model = default_lpips()
     out = {}
     for view in views:
@@ -229,11 +241,11 @@ def azimuth_figure(series: dict, ylabel: str, title: str, note: str, labels: dic
     return fig
 
 
-def thumbnail(gt_root: Path, asset: str, size: int = 160, background: str = "white") -> np.ndarray:
+def thumbnail(gt_root: Path, asset: str, size: int = 160, background: str = "white", protocol=None) -> np.ndarray:
     """The asset's input view cropped to the garment, ``size`` px square, uint8 RGB."""
     from PIL import Image
 
-    av = AssetViews(gt_root, asset, background)
+    av = AssetViews(gt_root, asset, background, protocol)
     img = av.input()
     cropped = crop(av.on_background(img), crop_box([img[..., 3]]))
     im = Image.fromarray(np.clip(np.rint(cropped * 255), 0, 255).astype(np.uint8)).resize((size, size), Image.LANCZOS)

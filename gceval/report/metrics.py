@@ -1,7 +1,10 @@
-"""The report's tables: which metrics each shows, their labels, directions and decimals (the summary's keys)."""
+"""The report's tables: which metrics each shows, their labels, directions and decimals -- read from the one
+metric table, :mod:`gceval.metrics.table`."""
 from __future__ import annotations
 
 from typing import NamedTuple
+
+from ..metrics.table import TABLE_NAMES, table_metrics
 
 
 class Metric(NamedTuple):
@@ -12,14 +15,15 @@ class Metric(NamedTuple):
 
 
 #: table -> its metrics, in column order
-TABLES = {
-    "reconstruction": [Metric("lpips", "LPIPS", -1, 4), Metric("psnr", "PSNR", +1, 2), Metric("ssim", "SSIM", +1, 4),
-                       Metric("chamfer", "Chamfer", -1, 4), Metric("fscore", "F-score", +1, 4)],
-    "nvs": [Metric("lpips", "LPIPS", -1, 4), Metric("psnr", "PSNR", +1, 2), Metric("ssim", "SSIM", +1, 4),
-            Metric("cvcs", "CVCS", +1, 4)],
-}
-TABLE_TITLES = {"reconstruction": "Reconstruction (12 views; Chamfer and F-score in 3D)",
-                "nvs": "Novel-view synthesis (6 views)"}
+TABLES = {t: [Metric(m.key, m.label, m.direction, m.decimals) for m in table_metrics(t)] for t in TABLE_NAMES}
+def table_title(table: str, protocol=None) -> str:
+    """A table's title, with the number of views of its protocol (default: GarmentCrafter's 12 and 6)."""
+    n = len(protocol.view_sets()[table].angles) if protocol is not None else {"reconstruction": 12, "nvs": 6}[table]
+    return {"reconstruction": f"Reconstruction ({n} views; Chamfer and F-score in 3D)",
+            "nvs": f"Novel-view synthesis ({n} views)"}[table]
+
+
+TABLE_TITLES = {t: table_title(t) for t in ("reconstruction", "nvs")}  # the default protocol's
 #: the ablation tables, built from runs named as `gceval run` names them (``ours`` is zigzag at 60 degrees)
 ABLATIONS = {"trajectory": [("zigzag", "ours"), ("circular", "ours-circular")],
              "step": [("30", "ours-step30"), ("60", "ours"), ("90", "ours-step90"), ("120", "ours-step120")]}

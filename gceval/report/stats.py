@@ -24,7 +24,7 @@ import numpy as np
 from gcdata.errors import LayoutError
 
 from .. import __version__
-from .metrics import ABLATIONS, TABLE_TITLES, TABLES
+from .metrics import ABLATIONS, TABLE_TITLES, TABLES, table_title
 from .paper import paper_numbers
 from .runs import Run
 
@@ -171,7 +171,10 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
             t = paired_test([run.values[table][key][a] for a in both], [ref_run.values[table][key][a] for a in both],
                             rng, n_boot * 5)
             row["metrics"][key]["vs_best"] = {"against": ref["run"], **t}
-    return {"table": table, "title": TABLE_TITLES[table], "common_assets": common_sorted,
+    from ..protocol import protocol_of_summary
+
+    title = table_title(table, protocol_of_summary(runs[0].summary)) if runs else TABLE_TITLES[table]
+    return {"table": table, "title": title, "common_assets": common_sorted,
             "rows": _order_rows(rows, table),
             "metrics": [{"key": k, "label": l, "direction": "higher is better" if d > 0 else "lower is better",
                          "decimals": dec} for k, l, d, dec in TABLES[table]]}

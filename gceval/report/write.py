@@ -12,10 +12,9 @@ from .stats import azimuth_series, strict_json
 from .tables import csv_text, fmt, latex, markdown
 from .viewer import VIEWER_JS, import_map, three_version, viewer_meshes
 
-from ..config import LeaderboardConfig
 
-#: the comparison figures' default views (the config's: the novel views at azimuth 60, 180 -- the back -- and 300)
-DEFAULT_VIEWS = tuple(LeaderboardConfig().views)
+#: the comparison figures' default views: :func:`default_views` (none named)
+DEFAULT_VIEWS: tuple = ()
 AZIMUTH_METRICS = (("psnr", "PSNR (dB)"), ("ssim", "SSIM"), ("lpips", "LPIPS"))
 _DIRECTION = {m.key: "higher is better" if m.direction > 0 else "lower is better" for m in TABLES["reconstruction"]}
 
@@ -27,22 +26,40 @@ def _gt_root(runs: list[Run], gt_root) -> Path | None:
     return Path(gi) if isinstance(gi, str) and gi else None
 
 
+def _protocol(runs: list[Run]):
+    from ..protocol import protocol_of_summary
+
+    return protocol_of_summary(runs[0].summary)
+
+
+def default_views(protocol) -> list[str]:
+    """The comparison figures' views when none are named: every other novel view from the second (the default
+    protocol's eval6_001, eval6_003, eval6_005: azimuth 60, 180 -- the back -- and 300), all of them when fewer
+    than four."""
+    names = protocol.nvs.names
+    return names[1::2] if len(names) >= 4 else names
+
+
 def _check_views(runs: list[Run], views) -> list[str]:
     from gcdata.errors import ConfigError
 
-    known = {v.get("name") for kind in ("reconstruction", "nvs")
-             for v in ((runs[0].summary.get("protocol") or {}).get("views") or {}).get(kind) or []}
+    from ..protocol import protocol_of_summary
+
+    protocol = protocol_of_summary(runs[0].summary)
+    if not views:
+        return default_views(protocol)
+    known = set(protocol.view_names())
     bad = [v for v in views if v not in known]
-    if bad and known:
+    if bad:
         raise ConfigError(f"key 'views': {', '.join(bad)} not among the protocol's views ({', '.join(sorted(known))})")
     return list(views)
 
 
 def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: str | Path | None = None,
-                  views=DEFAULT_VIEWS, ci: str = "pm", viewer_asset: str | None = None,
+                  views=(), ci: str = "pm", viewer_asset: str | None = None,
                   figure_assets: int | None = None) -> dict:
     """leaderboard.{json,csv,md,tex,html} in ``out_dir`` and the figures (PNG and PDF) in ``out_dir/figures``;
-    returns {kind: path}. ``views``: the comparison figures' views; ``ci``: LaTeX CI style (pm or brackets);
+    returns {kind: path}. ``views``: the comparison figures' views (none: :func:`default_views`); ``ci``: LaTeX CI style (pm or brackets);
     ``viewer_asset``: the asset of the 3D viewer (default the first common one); ``figure_assets``: at most this many
     comparison figures (default: one per common asset)."""
     from gcdata.imageio import ensure_dir, write_text_atomic
@@ -90,7 +107,7 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
                   "script": VIEWER_JS, "three": three_version()}
     assets = []
     for a in sorted(set().union(*(r.assets for r in runs))):
-        thumb = data_uri(_png(thumbnail(gt, a, background=bg))) if has_truth(a) else None
+        thumb = data_uri(_png(thumbnail(gt, a, background=bg, protocol=_protocol(runs)))) if has_truth(a) else None
         cells = []
         for r in runs:
             p, c = r.values["reconstruction"]["psnr"].get(a), r.values["reconstruction"]["chamfer"].get(a)

@@ -6,6 +6,7 @@ skip concatenation up. With widths (16, 32, 64, 128) a network has about 0.49 M 
 """
 from __future__ import annotations
 
+from ..completers.learned import DEPTH_INPUTS, DEPTH_OUTPUTS, IMAGE_INPUTS, IMAGE_OUTPUTS
 from . import require_torch
 
 torch = require_torch()
@@ -35,6 +36,8 @@ class UNet(nn.Module):
             self.up.append(_block(c + w, w))
             c = w
         self.head = nn.Conv2d(c, out_channels, 1)
+        nn.init.zeros_(self.head.weight)  # the residual starts at zero: an untrained network is the classical base
+        nn.init.zeros_(self.head.bias)
 
     def forward(self, x):
         skips = []
@@ -50,25 +53,24 @@ class UNet(nn.Module):
 
 
 class ImageNet(nn.Module):
-    """f_img: 19 input channels -> RGB (sigmoid) and a silhouette logit; the known pixels of the warped view kept."""
+    """f_img: the 23 input channels of :data:`~gceval.completers.learned.IMAGE_INPUTS` -> the residual (4 channels:
+    RGB, silhouette logit) that :func:`~gceval.completers.learned.compose_image` adds to the classical base."""
 
     def __init__(self, widths=(24, 48, 96, 192)):
         super().__init__()
-        self.unet = UNet(19, 4, widths)
+        self.unet = UNet(len(IMAGE_INPUTS), len(IMAGE_OUTPUTS), widths)
 
     def forward(self, x):
-        y = self.unet(x)
-        known = x[:, 3:4]
-        rgb = known * x[:, 0:3] + (1.0 - known) * torch.sigmoid(y[:, 0:3])
-        return torch.cat([rgb, y[:, 3:4]], dim=1)
+        return self.unet(x)
 
 
 class DepthNet(nn.Module):
-    """f_depth: 6 input channels -> the z-depth offset from the reference depth (normalised units)."""
+    """f_depth: the 8 input channels of :data:`~gceval.completers.learned.DEPTH_INPUTS` -> the depth-offset
+    residual (normalised units) that :func:`~gceval.completers.learned.compose_depth` adds to the base."""
 
     def __init__(self, widths=(24, 48, 96, 192)):
         super().__init__()
-        self.unet = UNet(6, 1, widths)
+        self.unet = UNet(len(DEPTH_INPUTS), len(DEPTH_OUTPUTS), widths)
 
     def forward(self, x):
         return self.unet(x)

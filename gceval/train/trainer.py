@@ -16,7 +16,8 @@ count; the batch of step k of model m is drawn from ``default_rng([seed, k, m])`
 checkpoint (written atomically every ``checkpoint_every`` steps: weights, Adam state, step, loss history) ends with
 the same weights as one never interrupted.
 
-RUN holds ``checkpoint.pt``, ``history.json`` (losses), ``loss_curve.png``, and ``export/`` with ``f_img.onnx``,
+RUN holds ``checkpoint.pt``, ``history.json`` (losses), ``loss_curve.png``, ``samples_{train,val}.npz`` (the pairs in
+the networks' layouts, with their classical bases), and ``export/`` with ``f_img.onnx``,
 ``f_depth.onnx`` (format, kind, input size and channel layout in their metadata) and ``training.json``.
 """
 from __future__ import annotations
@@ -36,7 +37,8 @@ import numpy as np
 from gcdata.config import key, to_dict
 from gcdata.errors import GcdataError
 
-from ..completers.learned import (DEPTH_INPUTS, DEPTH_OUTPUTS, FORMAT, IMAGE_INPUTS, IMAGE_OUTPUTS, depth_inputs,
+from ..completers.learned import (DEPTH_INPUTS, DEPTH_OUTPUTS, FORMAT, IMAGE_INPUTS, IMAGE_OUTPUTS, IMAGE_POSE_START,
+                                  anchor_base, classical_base, compose_depth, compose_image, depth_inputs,
                                   image_inputs, pose_channels, reference_depth, resize, resize_masked,
                                   resize_masked_rgb)
 from ..config import CONFIGS
@@ -101,10 +103,10 @@ class TrainConfig:
 class Samples:
     """One split of the pairs in the networks' layouts, at the internal size (float32, CHW)."""
 
-    img_x: np.ndarray  # (N, 7, S, S): IMAGE_INPUTS without the pose
+    img_x: np.ndarray  # (N, 11, S, S): IMAGE_INPUTS without the pose (which comes last)
     pose: np.ndarray  # (N, 12)
     img_y: np.ndarray  # (N, 4, S, S): target rgb over white, target coverage
-    dep_x: np.ndarray  # (N + A, 6, S, S): N pairs, then A anchor views (nothing known)
+    dep_x: np.ndarray  # (N + A, 8, S, S): N pairs, then A anchor views (nothing known)
     dep_y: np.ndarray  # (N + A, 2, S, S): target depth offset, target mask
     n_pairs: int
     assets: list[str]
@@ -120,25 +122,71 @@ def _shrink(item: dict, size: int) -> dict:
     if h == size:
         return item
     out = dict(item)
-    for k in ("anchor_rgb", "target_rgb"):
+    for k in ("anchor_rgb", "target_rgb", "base_rgb"):
         out[k] = resize(item[k], size)
     for k in ("anchor_alpha", "target_alpha"):
         out[k] = resize(item[k], size)
-    for k in ("anchor_mask", "target_mask"):
+    for k in ("anchor_mask", "target_mask", "base_mask"):
         out[k] = resize(item[k].astype(np.float32), size) >= 0.5
     known = item["known_mask"]
     out["warped_rgb"], out["known_mask"] = resize_masked_rgb(item["warped_rgb"], known, size)
     out["warped_depth"], _ = resize_masked(item["warped_depth"], known, size)
     for k, m in (("target_depth", "target_mask"), ("anchor_depth", "anchor_mask")):
         out[k], _ = resize_masked(item[k], item[m], size)
+    for k in ("base_depth", "anchor_base_depth"):
+        out[k], _ = resize_masked(item[k], item[k] > 0, size)
+    return out
+
+
+def _camera(K: np.ndarray, c2w: np.ndarray, size: tuple[int, int]):
+    from gcdata.camera import Camera, Intrinsics
+
+    K = np.asarray(K, np.float64)
+    return Camera(Intrinsics(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), size[1], size[0]),
+                  np.asarray(c2w, np.float64))
+
+
+def _with_base(item: dict, anchors: dict) -> dict:
+    """A pair item plus the classical completers' answer for its view (``base_rgb``, ``base_mask``, ``base_depth``)
+    and the classical D_0 of its anchor (``anchor_base_depth``): what inference gives the networks. The anchor's
+    shape proxy is made once per anchor view."""
+    from gcdata.progressive.engine import StepInput
+    from gcdata.progressive.splat import SplatResult
+    from gcdata.views import View
+
+    from ..completers import Anchor
+
+    hw = item["target_mask"].shape
+    key_ = (item["asset"], item["anchor_c2w"].tobytes())
+    if key_ not in anchors:
+        anchors.clear()  # the pairs of one anchor view are consecutive
+        a = item["anchor_alpha"][..., None]
+        straight = np.where(a > 0, (item["anchor_rgb"] - (1.0 - a)) / np.maximum(a, 1e-6), 0.0)  # un-composite
+        image = np.concatenate([np.clip(straight, 0.0, 1.0), a], axis=-1).astype(np.float32)
+        anchors[key_] = Anchor(image, _camera(item["K"], item["anchor_c2w"], hw), seed=0, mask=item["anchor_mask"])
+    anchor = anchors[key_]
+    cam = _camera(item["K"], item["target_c2w"], hw)
+    known = item["known_mask"]
+    warped = SplatResult(np.where(known[..., None], item["warped_rgb"], 0.0).astype(np.float32),
+                         np.where(known, item["warped_depth"], 0.0).astype(np.float32), known,
+                         known.astype(np.float32))
+    step = StepInput(item["step"], View(item["view"], "pair", item["step"], 0.0, 0.0, cam), warped,
+                     anchor.rgb, item["R"], item["T"])
+    out = dict(item)
+    out["base_rgb"], out["base_mask"], out["base_depth"] = classical_base(anchor, step)
+    out["anchor_base_depth"] = anchor_base(anchor)
     return out
 
 
 def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | None = None) -> Samples | None:
-    """The pairs of ``split`` (None: all) of every folder, in the networks' layouts; None when there are none."""
+    """The pairs of ``split`` (None: all) of every folder, in the networks' layouts with their classical bases;
+    None when there are none."""
     from gcdata.dataset import PairDataset
+    from gcdata.render.variant import setup_backend
 
+    setup_backend()  # the classical bases are Mitsuba ray casts of the anchor's shape proxy
     img_x, pose, img_y, dep_x, dep_y, anc_x, anc_y, assets = [], [], [], [], [], [], [], []
+    anchors: dict = {}
     for root in pairs:
         has_splits = (root / "splits.json").is_file()
         if split == "val" and not has_splits:
@@ -148,29 +196,62 @@ def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | N
         for i in range(len(ds)):
             if limit is not None and len(img_x) >= limit:
                 break
-            it = _shrink(ds[i], size)
+            it = _shrink(_with_base(ds[i], anchors), size)
             dist = float(np.linalg.norm(it["anchor_c2w"][:3, 3]))
             p = pose_channels(it["R"], it["T"], dist)
-            x = image_inputs(it["warped_rgb"], it["known_mask"], it["anchor_rgb"], p)
-            img_x.append(x[:7])
+            x = image_inputs(it["warped_rgb"], it["known_mask"], it["anchor_rgb"], p, it["base_rgb"],
+                             it["base_mask"])
+            img_x.append(x[:IMAGE_POSE_START])
             pose.append(p)
             img_y.append(np.concatenate([it["target_rgb"].transpose(2, 0, 1), it["target_alpha"][None]]))
             z = reference_depth(it["target_c2w"])
             tm = it["target_mask"]
-            dep_x.append(depth_inputs(it["target_rgb"], tm, it["warped_depth"], it["known_mask"], z))
+            dep_x.append(depth_inputs(it["target_rgb"], tm, it["warped_depth"], it["known_mask"], z,
+                                      it["base_depth"], it["base_depth"] > 0))
             dep_y.append(np.stack([np.where(tm, it["target_depth"] - z, 0.0), tm]).astype(np.float32))
             if it["asset"] not in seen_anchor:
                 seen_anchor.add(it["asset"])
                 assets.append(it["asset"])
                 za = reference_depth(it["anchor_c2w"])
                 am = it["anchor_mask"]
-                anc_x.append(depth_inputs(it["anchor_rgb"], am, np.zeros_like(it["anchor_depth"]), np.zeros_like(am),
-                                          za))
+                nothing = np.zeros_like(am)
+                anc_x.append(depth_inputs(it["anchor_rgb"], am, np.zeros_like(it["anchor_depth"]), nothing, za,
+                                          it["anchor_base_depth"], it["anchor_base_depth"] > 0))
                 anc_y.append(np.stack([np.where(am, it["anchor_depth"] - za, 0.0), am]).astype(np.float32))
     if not img_x:
         return None
     f = lambda xs: np.ascontiguousarray(np.stack(xs), np.float32)
     return Samples(f(img_x), f(pose), f(img_y), f(dep_x + anc_x), f(dep_y + anc_y), len(img_x), assets)
+
+
+def cached_samples(out: Path, pairs: list[Path], split: str, size: int, limit: int | None = None) -> Samples | None:
+    """:func:`load_samples`, kept in ``out/samples_<split>.npz`` for the next start (a resumed run, another seed):
+    the classical bases cost a ray cast per pair. The file is used only for the same data, size and format."""
+    import io
+
+    from gcdata.imageio import write_bytes_atomic
+
+    tag = f"{_data_fingerprint(pairs)}/{size}/{limit}/{FORMAT}"
+    path = out / f"samples_{split}.npz"
+    if path.is_file():
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if str(z["tag"]) == tag:
+                    if not int(z["n_pairs"]):
+                        return None
+                    return Samples(*(z[k] for k in ("img_x", "pose", "img_y", "dep_x", "dep_y")),
+                                   int(z["n_pairs"]), [str(a) for a in z["assets"]])
+        except (OSError, ValueError, KeyError):
+            pass  # a damaged cache is remade
+    data = load_samples(pairs, split, size, limit)
+    buf = io.BytesIO()
+    if data is None:
+        np.savez(buf, tag=tag, n_pairs=0)
+    else:
+        np.savez(buf, tag=tag, img_x=data.img_x, pose=data.pose, img_y=data.img_y, dep_x=data.dep_x,
+                 dep_y=data.dep_y, n_pairs=data.n_pairs, assets=np.array(data.assets, dtype=str))
+    write_bytes_atomic(path, buf.getvalue())
+    return data
 
 
 def _check_pairs(pairs: list[Path]) -> None:
@@ -239,7 +320,7 @@ class _Trainer:
     def image_batch(self, d: Samples, idx: np.ndarray):
         s = d.img_x.shape[-1]
         pose = np.broadcast_to(d.pose[idx][:, :, None, None], (len(idx), 12, s, s))
-        return self._t(np.concatenate([d.img_x[idx], pose], axis=1)), self._t(d.img_y[idx])
+        return self._t(np.concatenate([d.img_x[idx], pose], axis=1)), self._t(d.img_y[idx])  # pose channels last
 
     def depth_batch(self, d: Samples, idx: np.ndarray, flip: np.ndarray | None = None):
         x, y = d.dep_x[idx], d.dep_y[idx]
@@ -261,20 +342,20 @@ class _Trainer:
     # losses -------------------------------------------------------------------------------------------------------
     def image_losses(self, x, y) -> dict:
         F = self.torch.nn.functional
-        out = self.models["f_img"](x)
-        l1 = (out[:, :3] - y[:, :3]).abs().mean()
-        bce = F.binary_cross_entropy_with_logits(out[:, 3], y[:, 3])
+        rgb, logit = compose_image(x, self.models["f_img"](x))
+        l1 = (rgb - y[:, :3]).abs().mean()
+        bce = F.binary_cross_entropy_with_logits(logit, y[:, 3])
         terms = {"l1": l1, "silhouette_bce": bce}
         total = l1 + self.cfg.silhouette_weight * bce
         if self.lpips is not None:
-            lp = self.lpips(out[:, :3], y[:, :3]).mean()
+            lp = self.lpips(rgb.clamp(0.0, 1.0), y[:, :3]).mean()
             terms["lpips"] = lp
             total = total + self.cfg.lpips_weight * lp
         terms["total"] = total
         return terms
 
     def depth_losses(self, x, y) -> dict:
-        pred = self.models["f_depth"](x)[:, 0]
+        pred = compose_depth(x, self.models["f_depth"](x))
         m = y[:, 1]
         l1 = ((pred - y[:, 0]).abs() * m).sum() / m.sum().clamp(min=1.0)
         return {"masked_l1": l1, "total": l1}
@@ -305,24 +386,25 @@ class _Trainer:
         self.step += 1
         return rec
 
-    def validate(self) -> dict:
-        torch, v = self.torch, self.val
-        rec = {"step": self.step}
-        if v is None:
-            return rec
+    def losses_on(self, v: Samples, limit: int | None = None) -> dict:
+        """Mean losses of the current networks over a split (f_img: every term; f_depth: masked L1 over the pairs
+        and over the anchor views apart). At step 0 these are the classical base's losses."""
+        torch = self.torch
+        n = v.n_pairs if limit is None else min(limit, v.n_pairs)
+        rec = {}
         with torch.no_grad():
             for m, net in self.models.items():
                 net.eval()
-                sums: dict[str, float] = {}
                 if m == "f_img":
-                    chunks = [np.arange(i, min(i + 8, v.n_pairs)) for i in range(0, v.n_pairs, 8)]
-                    for c in chunks:
+                    sums: dict[str, float] = {}
+                    for i in range(0, n, 8):
+                        c = np.arange(i, min(i + 8, n))
                         for k, val in self.image_losses(*self.image_batch(v, c)).items():
                             sums[k] = sums.get(k, 0.0) + float(val) * len(c)
-                    rec[m] = {k: round(s / v.n_pairs, 6) for k, s in sums.items()}
+                    rec[m] = {k: round(x / n, 6) for k, x in sums.items()}
                 else:
                     out = {}
-                    for name, rows in (("pairs", np.arange(v.n_pairs)), ("anchors", v.n_pairs + np.arange(v.n_anchors))):
+                    for name, rows in (("pairs", np.arange(n)), ("anchors", v.n_pairs + np.arange(v.n_anchors))):
                         if len(rows) == 0:
                             continue
                         tot = 0.0
@@ -332,6 +414,9 @@ class _Trainer:
                         out[f"masked_l1_{name}"] = round(tot / len(rows), 6)
                     rec[m] = out
         return rec
+
+    def validate(self) -> dict:
+        return {"step": self.step, **(self.losses_on(self.val) if self.val is not None else {})}
 
 
 def _save_checkpoint(path: Path, state: dict) -> None:
@@ -434,10 +519,11 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
     _check_pairs(pairs)
     out = Path(cfg.out)
     t_load = time.perf_counter()
-    data = load_samples(pairs, "train", cfg.input_size)
+    out.mkdir(parents=True, exist_ok=True)
+    data = cached_samples(out, pairs, "train", cfg.input_size)
     if data is None:
         raise TrainingError(f"{', '.join(map(str, pairs))}: no reconstruction pairs in the train split")
-    val = load_samples(pairs, "val", cfg.input_size, cfg.max_val_pairs)
+    val = cached_samples(out, pairs, "val", cfg.input_size, cfg.max_val_pairs)
     log(f"data: {data.n_pairs} train pairs ({len(data.assets)} assets, {data.n_anchors} anchor views), "
         f"{val.n_pairs if val else 0} val pairs, at {cfg.input_size} px ({time.perf_counter() - t_load:.1f} s)")
     settings = {**cfg.settings(), "data": _data_fingerprint(pairs)}
@@ -452,6 +538,11 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
     from .nets import parameter_count
 
     log("parameters: " + ", ".join(f"{m} {parameter_count(n):,}" for m, n in tr.models.items()))
+    if tr.step == 0 and val is not None and cfg.val_every:
+        v = tr.validate()
+        tr.history["val"].append(v)
+        log("val at step 0 (the classical base): " + "; ".join(
+            f"{m} " + ", ".join(f"{k} {x:.4f}" for k, x in v[m].items()) for m in MODEL_NAMES if m in v))
     t0 = time.perf_counter()
     elapsed0 = tr.history.get("train_s", 0.0)
     start = tr.step
@@ -483,6 +574,7 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
            "val_pairs": val.n_pairs if val else 0, "steps": cfg.steps, "seed": cfg.seed,
            "train_s": round(tr.history.get("train_s", 0.0), 1), "machine": machine(),
            "parameters": {m: parameter_count(n) for m, n in tr.models.items()}, "validation": final_val,
+           "validation_classical": next((r for r in tr.history["val"] if r["step"] == 0), None),
            "final_train": tr.history["train"][-1] if tr.history["train"] else None, "format": FORMAT}
     for m, net in tr.models.items():
         export_onnx(net, m, cfg.input_size, out / "export" / f"{m}.onnx",
