@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps report-deps demo test test-slow test-blas lint wheel-check bench clean method-env
+.PHONY: setup system-deps report-deps demo test test-slow test-blas lint typecheck wheel-check bench clean method-env
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -61,6 +61,9 @@ BLAS_KERNELS := Haswell Sandybridge
 # ruff (configured in pyproject.toml): pyflakes and pycodestyle's error classes over the whole tree
 lint: setup
 	$(BIN)/ruff check .
+
+typecheck: setup
+	$(BIN)/mypy
 
 test-blas: setup
 	@if [ "$$(uname -m)" != x86_64 ]; then echo "test-blas: not an x86-64 machine, skipped"; exit 0; fi; \

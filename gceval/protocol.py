@@ -102,7 +102,7 @@ class Protocol(Config):
 
     def view_tables(self) -> dict[str, list[tuple[float, float]]]:
         """The render's ``view_tables`` ({trajectory: angles}) that make the protocol's ground truth."""
-        return {vs.trajectory: [tuple(a) for a in vs.angles] for vs in self.view_sets().values()}
+        return {vs.trajectory: [(float(az), float(el)) for az, el in vs.angles] for vs in self.view_sets().values()}
 
     def view_names(self) -> list[str]:
         return [n for vs in self.view_sets().values() for n in vs.names]
