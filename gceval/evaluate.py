@@ -22,6 +22,7 @@ import time
 import traceback
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,7 @@ from gcdata.layout.render import AssetDir, encode_rgba
 from gcdata.seeding import asset_rng, asset_seed
 
 from .config import EvalConfig
-from .methods import Method, MethodInput, Reconstruction
+from .methods import GroundTruth, Method, MethodInput, Reconstruction
 from .metrics import chamfer, default_lpips, image_metrics
 from .metrics.cvcs import cvcs
 from .metrics.table import IMAGE_METRICS  # the per-view image metrics, from the one metric table
@@ -184,25 +185,30 @@ def cvcs_or_none(image, camera, observed) -> dict:
     return {"cvcs": cvcs(image[..., :3], warped.rgb, warped.mask), "known_pixels": int(warped.mask.sum())}
 
 
-def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfig, out: ResultAssetDir,
-                   settings_fingerprint: str) -> dict:
-    """Run ``method`` on one protocol asset and score it; writes ``out`` (metrics.json last) and returns the metrics."""
-    t0 = time.perf_counter()
-    proto = cfg.protocol
-    meta = gt.complete_meta()
-    key = meta["seeding"]["asset_key"]
-    protocol = cfg.protocol.definition()
-    inp_view, e12, e6 = protocol_views(gt, protocol)
-    out.workdir.mkdir(parents=True, exist_ok=True)
-    sweep_temp_files(out.root)
-    truth = None
-    if getattr(method, "uses_ground_truth", False):
-        from .completers.oracle import GroundTruthRenderer
+@dataclass
+class MethodOutputs:
+    """What the method returned for one asset (phase 1 of :func:`evaluate_asset`)."""
 
-        truth = GroundTruthRenderer(gt, proto.spp, asset_seed(cfg.seed, key, "oracle"))
-    inp = MethodInput(gt.asset_id, gt.read_rgba(inp_view.files), inp_view.camera, asset_seed(cfg.seed, key, "method"),
-                      out.workdir, truth, {v.name: v.camera for v in e12 + e6}, cfg.method_timeout_s, protocol)
+    rec: Reconstruction
+    synthesized: bool  # it synthesized the protocol's novel views
+    images: list | None  # those views (float RGBA), or None
+    own_views: list | None  # novel views at its own cameras, or None
+    method_s: float
 
+
+@dataclass
+class WrittenOutputs:
+    """The method's outputs as files (phase 2): what the scoring reads."""
+
+    mesh_file: Path
+    meshed_by: str
+    nvs8: dict  # {view: 8-bit RGBA} of the synthesized novel views
+
+
+def run_method(method: Method, method_name: str, inp: MethodInput, cfg: EvalConfig, gt: AssetDir,
+               out: ResultAssetDir, nvs_views: list) -> MethodOutputs:
+    """Phase 1: the method on the input view, each call under the time limit; what it raised is this asset's
+    MethodError (traceback in ``method_error.txt``)."""
     def call(what: str, fn, *args):
         try:
             with time_limit(cfg.method_timeout_s, f"method {method_name!r} {what}"):
@@ -217,14 +223,20 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
     t_m = time.perf_counter()
     rec = check_reconstruction(call("reconstruct", method.reconstruct, inp))
     synthesized = bool(call("synthesize", method.can_synthesize, inp))
-    images = check_images(call("synthesize", method.synthesize, inp, [v.camera for v in e6]), [v.camera for v in e6]) \
+    images = check_images(call("synthesize", method.synthesize, inp, [v.camera for v in nvs_views]), [v.camera for v in nvs_views]) \
         if synthesized else None
     own_views = call("synthesize", method.own_views, inp) if hasattr(method, "own_views") and not synthesized \
         else None
     method_s = time.perf_counter() - t_m
 
-    # -- what the method made, as files ------------------------------------------------------------------------
-    t_s = time.perf_counter()
+    return MethodOutputs(rec, synthesized, images, own_views, method_s)
+
+
+def write_outputs(made: MethodOutputs, method: Method, method_name: str, cfg: EvalConfig, gt: AssetDir,
+                  out: ResultAssetDir, nvs_views: list) -> WrittenOutputs:
+    """Phase 2: what the method made, as files (points, mesh -- a point-only method's meshed by Screened Poisson --,
+    novel views, method.json)."""
+    rec, images, synthesized = made.rec, made.images, made.synthesized
     if rec.points is not None:
         write_point_cloud(out.points_path, rec.points, rec.colors, rec.normals)
     meshed_by = "method"
@@ -246,7 +258,7 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
         mesh_file, meshed_by = out.mesh_path, "evaluator (Screened Poisson)"
     nvs8 = {}
     if images is not None:
-        for v, img in zip(e6, images):
+        for v, img in zip(nvs_views, images):
             nvs8[v.name] = to_uint8(img)
             write_png(out.nvs_path(v.name), nvs8[v.name])
     write_json(out.method_path, {"method": method_name, "info": rec.info, "describe": method.describe(),
@@ -254,7 +266,16 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
                                  "synthesizes": synthesized, "mesh": recorded_path(mesh_file, out.root),
                                  "meshed_by": meshed_by})
 
-    # -- scoring, from the files ---------------------------------------------------------------------------------
+    return WrittenOutputs(mesh_file, meshed_by, nvs8)
+
+
+def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, cfg: EvalConfig, gt: AssetDir,
+                  out: ResultAssetDir, inp: MethodInput, inp_view, key: str, e12: list, e6: list) -> dict:
+    """Phase 3: the outputs scored from their files -- placed in the ground truth's frame when the run aligns, the
+    mesh rendered unlit at every protocol view, image metrics per view, CVCS, Chamfer and F-score."""
+    rec, synthesized, own_views = made.rec, made.synthesized, made.own_views
+    mesh_file, meshed_by, nvs8 = written.mesh_file, written.meshed_by, written.nvs8
+    proto = cfg.protocol
     from gcdata.render.scene import SceneRenderer
 
     try:
@@ -330,21 +351,45 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
         pred = (pv, pf)
     ch = chamfer(pred, (gv, gf), proto.chamfer_samples, asset_rng(cfg.seed, key, "chamfer"), proto.fscore_threshold)
     ch["seed"] = cfg.seed
+    return {"reconstruction": {**_means(recon_views, IMAGE_METRICS), "chamfer": ch["chamfer"], "fscore": ch["fscore"],
+                               "per_view": recon_views, "chamfer_detail": ch, "rendered_from": str(mesh_file.name),
+                               "meshed_by": meshed_by},
+            "nvs": {**_means(nvs_views, IMAGE_METRICS + ("cvcs",)), "per_view": nvs_views,
+                    "source": OWN_VIEWS_SOURCE if own_views else "synthesized" if synthesized
+                    else "rendered reconstruction", **({"cameras": nvs_cameras} if own_views else {})},
+            "alignment": alignment, "warnings": warnings, "texture_problems": mesh_asset.texture_problems}
+
+
+def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfig, out: ResultAssetDir,
+                   settings_fingerprint: str) -> dict:
+    """Run ``method`` on one protocol asset and score it; writes ``out`` (metrics.json last) and returns the metrics.
+    The phases: :func:`run_method`, :func:`write_outputs`, :func:`score_outputs`; a method's own needs (the
+    oracle's ground-truth renderer) stay in the method, which gets :class:`gceval.methods.GroundTruth` only."""
+    t0 = time.perf_counter()
+    proto = cfg.protocol
+    meta = gt.complete_meta()
+    key = meta["seeding"]["asset_key"]
+    protocol = cfg.protocol.definition()
+    inp_view, e12, e6 = protocol_views(gt, protocol)
+    out.workdir.mkdir(parents=True, exist_ok=True)
+    sweep_temp_files(out.root)
+    truth = None
+    if getattr(method, "uses_ground_truth", False):
+        truth = GroundTruth(gt, proto.spp, asset_seed(cfg.seed, key, "oracle"))
+    inp = MethodInput(gt.asset_id, gt.read_rgba(inp_view.files), inp_view.camera, asset_seed(cfg.seed, key, "method"),
+                      out.workdir, truth, {v.name: v.camera for v in e12 + e6}, cfg.method_timeout_s, protocol)
+
+    made = run_method(method, method_name, inp, cfg, gt, out, e6)
+    t_s = time.perf_counter()
+    written = write_outputs(made, method, method_name, cfg, gt, out, e6)
+    scored = score_outputs(made, written, method, cfg, gt, out, inp, inp_view, key, e12, e6)
     metrics = {
         "status": "complete", "asset_id": gt.asset_id,
-        "reconstruction": {**_means(recon_views, IMAGE_METRICS), "chamfer": ch["chamfer"], "fscore": ch["fscore"],
-                           "per_view": recon_views, "chamfer_detail": ch, "rendered_from": str(mesh_file.name),
-                           "meshed_by": meshed_by},
-        "nvs": {**_means(nvs_views, IMAGE_METRICS + ("cvcs",)), "per_view": nvs_views,
-                "source": OWN_VIEWS_SOURCE if own_views else "synthesized" if synthesized
-                else "rendered reconstruction", **({"cameras": nvs_cameras} if own_views else {})},
-        "alignment": alignment,
-        "warnings": warnings,
-        "texture_problems": mesh_asset.texture_problems,
+        **scored,  # reconstruction, nvs, alignment, warnings, texture_problems
         "inputs": input_hashes(gt, meta),
         "settings_fingerprint": settings_fingerprint,
         "method_seed": inp.seed,
-        "timings": {"method_s": round(method_s, 3), "scoring_s": round(time.perf_counter() - t_s, 3),
+        "timings": {"method_s": round(made.method_s, 3), "scoring_s": round(time.perf_counter() - t_s, 3),
                     "total_s": round(time.perf_counter() - t0, 3)},
     }
     try:

@@ -56,7 +56,7 @@ class Anchor:
     seed: int
     depth: np.ndarray | None = None  # D_0, once estimated
     mask: np.ndarray | None = None  # the garment in I_0 (alpha > 0.5, and where D_0 is defined)
-    ground_truth: object | None = None
+    ground_truth: object | None = None  # gceval.methods.GroundTruth, only for a method with uses_ground_truth
     cache: dict = field(default_factory=dict)  # shared by the completers of one asset (e.g. a shape prior)
 
     @property

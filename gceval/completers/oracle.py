@@ -38,10 +38,15 @@ class GroundTruthRenderer:
 
 
 def _truth(anchor: Anchor) -> GroundTruthRenderer:
+    """The ground truth's renderer, made once per asset from what the method was given
+    (:class:`gceval.methods.GroundTruth`) and shared by the oracle completers."""
     if anchor.ground_truth is None:
         raise RuntimeError("an oracle completer needs the ground truth; only a method that declares "
                            "uses_ground_truth gets it")
-    return anchor.ground_truth
+    if "ground_truth_renderer" not in anchor.cache:
+        g = anchor.ground_truth
+        anchor.cache["ground_truth_renderer"] = GroundTruthRenderer(g.asset_dir, g.spp, g.seed)
+    return anchor.cache["ground_truth_renderer"]
 
 
 class GroundTruthDepthEstimator(DepthEstimator):

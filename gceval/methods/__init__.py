@@ -38,6 +38,18 @@ BUILTINS = {
 METHODS = Registry("method", "gceval.methods", BUILTINS, requires="reconstruct")
 
 
+@dataclass(frozen=True)
+class GroundTruth:
+    """What a method that declares ``uses_ground_truth`` (an upper bound, such as the oracle) is given: the asset's
+    protocol render folder (a :class:`gcdata.layout.render.AssetDir`: its mesh, settings and images) and how the
+    protocol renders it (samples per pixel, the seed of its render noise). The method renders what it needs itself
+    (:class:`gceval.completers.oracle.GroundTruthRenderer`); the scorer knows nothing of how."""
+
+    asset_dir: object
+    spp: int
+    seed: int
+
+
 @dataclass
 class MethodInput:
     """What a method sees of one test asset: the frontal view and its camera, nothing else."""
@@ -47,7 +59,7 @@ class MethodInput:
     camera: Camera  # its camera: OpenCV axes, normalised world (Y up, front +Z, garment around the origin)
     seed: int  # for the method's own random choices (recorded in the results)
     workdir: Path  # scratch space for this asset (kept with the results)
-    ground_truth: object | None = None  # only for methods with ``uses_ground_truth`` (the oracle)
+    ground_truth: GroundTruth | None = None  # only for methods with ``uses_ground_truth`` (the oracle)
     targets: dict | None = None  # {view name: Camera} of the protocol's views (where they are scored)
     time_limit_s: float | None = None  # the run's method_timeout_s (a method running a subprocess bounds it by this)
     protocol: object | None = None  # the gceval.protocol.Protocol scored under (None: the default protocol)
