@@ -317,9 +317,51 @@ class _ChoiceList(argparse.Action):
         setattr(namespace, self.dest, out)
 
 
+def _flag_groups(cls) -> dict[str, tuple[str, str]]:
+    """{section prefix: (title, description)} of the help's flag groups: each nested section (``protocol.``,
+    ``options.``, ...) by its key's help, and the keys a base config class declares (the engine's) by its name."""
+    out: dict[str, tuple[str, str]] = {}
+
+    def walk(c, prefix=""):
+        hints = typing.get_type_hints(c)
+        for f in dataclasses.fields(c):
+            if dataclasses.is_dataclass(hints[f.name]):
+                out[prefix + f.name + "."] = (f"{prefix + f.name} keys", f.metadata.get("help", ""))
+                walk(hints[f.name], prefix + f.name + ".")
+
+    walk(cls)
+    return out
+
+
+def _declared_by(cls, name: str):
+    """The class of ``cls``'s MRO that declares field ``name`` first (a base config, or ``cls`` itself)."""
+    for base in reversed(cls.__mro__):
+        if name in getattr(base, "__annotations__", {}):
+            return base
+    return cls
+
+
 def add_config_flags(parser: argparse.ArgumentParser, cls) -> None:
-    """One flag per config key of ``cls`` (see :func:`config_flags`), each saying which key it sets."""
+    """One flag per config key of ``cls`` (see :func:`config_flags`), each saying which key it sets; in ``--help``
+    the flags of each nested section, and those a base config declares, are grouped under its title."""
     seen: dict[str, str] = {}
+    sections = _flag_groups(cls)
+    groups: dict[str, argparse._ArgumentGroup] = {}
+
+    def target(dotted: str):
+        prefix = max((p for p in sections if dotted.startswith(p)), key=len, default=None)
+        if prefix is not None:
+            title, desc = sections[prefix]
+        else:
+            base = _declared_by(cls, dotted)
+            if base is cls:
+                return parser
+            name = base.__name__.removesuffix("Options").removesuffix("Config").lower() or base.__name__
+            title, desc = f"{name} keys", (base.__doc__ or "").strip().split("\n")[0]
+        if title not in groups:
+            groups[title] = parser.add_argument_group(title, desc or None)
+        return groups[title]
+
     for flag, dotted, tp, md in config_flags(cls):
         if flag in seen:
             raise ValueError(f"flag {flag} would set both {seen[flag]!r} and {dotted!r}; give one an explicit flag")
@@ -356,7 +398,7 @@ def add_config_flags(parser: argparse.ArgumentParser, cls) -> None:
         if md.get("choices") and kw.get("type") is str:
             kw["choices"] = list(md["choices"])
             kw.pop("metavar", None)
-        parser.add_argument(flag, **kw)
+        target(dotted).add_argument(flag, **kw)
 
 
 def overrides_from_args(args: argparse.Namespace, cls) -> dict:

@@ -138,7 +138,8 @@ class EvalConfig(EngineOptions):
     benchmark: str | None = key(None, help="a test-set manifest (`gceval benchmark create`, or `samples` for the "
                                            "built-in one): every file of --assets is checked against it first")
     options: MethodOptions = key(help="options of the methods", factory=MethodOptions)
-    protocol: ProtocolConfig = key(help="the protocol's conditions", factory=ProtocolConfig)
+    protocol: ProtocolConfig = key(help="the protocol (--protocol: its views) and the conditions it is scored under",
+                                   factory=ProtocolConfig)
 
     def validate(self) -> None:
         super().validate()

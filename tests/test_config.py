@@ -94,3 +94,26 @@ def test_yaml_anchors_without_aliases_load(tmp_path):
     p.write_text("spp: &n 8\nrandom_views: *n\n")
     with pytest.raises(ConfigError, match=r"c.yaml: line 2: YAML aliases \(\*n\) are not allowed"):
         load_config(RenderConfig, p)
+
+
+def test_help_groups_flags_by_section(capsys):
+    """`gceval run --help` groups the flags: the protocol's (--protocol, --resolution), the engine's (--workers),
+    the methods' options (--completer) and the progressive engine's, each under its section's title."""
+    import pytest
+
+    from gceval.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = capsys.readouterr().out
+    sections = {}
+    current = None
+    for line in text.splitlines():
+        if line.endswith(" keys:"):
+            current = line[:-len(" keys:")]
+        elif current and line.strip().startswith("--"):
+            sections.setdefault(current, []).append(line.split()[0])
+    assert {"--protocol", "--resolution", "--spp"} <= set(sections["protocol"])
+    assert "--workers" in sections["engine"] and "--completer" in sections["options"]
+    assert "--splat-radius-scale" in sections["options.progressive"]
+    assert "--method" not in sum(sections.values(), [])  # the run's own keys stay at the top
