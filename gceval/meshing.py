@@ -14,7 +14,7 @@ import numpy as np
 
 from gcdata.errors import GcdataError
 
-from .methods import ColoredMesh
+from .types import ColoredMesh
 
 NORMAL_NEIGHBOURS = 10  # points whose plane fit gives a normal where none are given
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from gcdata.camera import Camera
 
+from ..types import ColoredMesh  # noqa: F401  (re-exported: part of the methods' interface)
 from ..registry import Registry
 
 BUILTINS = {
@@ -68,13 +69,6 @@ class MethodInput:
         from ..protocol import DEFAULT_PROTOCOL, PROTOCOLS
 
         return self.protocol or PROTOCOLS[DEFAULT_PROTOCOL]
-
-
-@dataclass
-class ColoredMesh:
-    vertices: np.ndarray  # (V,3) world
-    faces: np.ndarray  # (F,3) int
-    colors: np.ndarray | None = None  # (V,3) stored sRGB in [0, 1]
 
 
 @dataclass
