@@ -23,6 +23,7 @@ options:                     # options of the methods
   image_completer: null       # image completer f_img: a name or module:Class (default: the family's)
   depth_completer: null       # depth completer f_depth: a name or module:Class
   depth_estimator: null       # initial depth estimator I0 -> D0: a name or module:Class
+  learned_silhouette: free    # learned f_img: its own silhouette (free) or that inside the classical one (within_base)
   learned_weights: null       # learned completers: folder with f_img.onnx, f_depth.onnx (null: the shipped weights)
   trajectory: zigzag          # `ours`: zigzag or circular
   step_deg: 60.0              # `ours`: trajectory step, degrees (30, 60, 90, 120)

@@ -81,6 +81,10 @@ class MethodOptions(Config):
                                                  "family's)")
     depth_completer: str | None = key(None, help="depth completer f_depth: a name or module:Class")
     depth_estimator: str | None = key(None, help="initial depth estimator I0 -> D0: a name or module:Class")
+    learned_silhouette: str = key("free", help="learned f_img: the view's garment is the network's silhouette (free) "
+                                  "or that silhouette inside the classical one (within_base: it may remove pixels, "
+                                  "not add them); free scored better on the validation garments",
+                                  choices=("free", "within_base"))
     learned_weights: str | None = key(None, help="learned completers: folder holding f_img.onnx and f_depth.onnx "
                                                  "(default: the weights shipped with gceval)")
     trajectory: str = key("zigzag", help="`ours`: zigzag or circular", choices=("zigzag", "circular"))

@@ -250,9 +250,11 @@ def predict_depth(model: OnnxModel, camera, rgb, mask, base_depth, known_depth=N
     return np.where(mask, depth, 0.0).astype(np.float32)
 
 
-def predict_image(model: OnnxModel, warped_rgb, known, anchor_rgb, pose, base_rgb, base_mask):
+def predict_image(model: OnnxModel, warped_rgb, known, anchor_rgb, pose, base_rgb, base_mask,
+                  silhouette: str = "free"):
     """Full-resolution (rgb (H,W,3) in [0, 1], mask (H,W)) of a view: the network at its size, its residual
-    upsampled onto the full-resolution base; the known pixels kept."""
+    upsampled onto the full-resolution base; the known pixels kept. ``silhouette``: ``within_base`` keeps the
+    network's silhouette inside the base's (it removes pixels, never adds them), ``free`` takes it as it is."""
     h = known.shape[0]
     s = model.size
     warped_s, known_s = resize_masked_rgb(warped_rgb, known, s)
@@ -261,7 +263,10 @@ def predict_image(model: OnnxModel, warped_rgb, known, anchor_rgb, pose, base_rg
     y = model(image_inputs(warped_s, known_s, resize(anchor_rgb, s), pose, base_s, base_mask_s))
     y = resize(y.transpose(1, 2, 0), h).transpose(2, 0, 1) if h != s else y
     rgb, logit = compose_image(image_inputs(warped_rgb, known, np.zeros_like(base_rgb), pose, base_rgb, base_mask), y)
-    mask = (logit > 0.0) | known
+    mask = logit > 0.0
+    if silhouette == "within_base":
+        mask &= base_mask
+    mask |= known
     rgb = np.where(known[..., None], warped_rgb, np.clip(rgb.transpose(1, 2, 0), 0.0, 1.0))
     return np.where(mask[..., None], rgb, 0.0).astype(np.float32), mask
 
@@ -296,7 +301,7 @@ class LearnedImageCompleter(ImageCompleter):
         base_rgb, base_mask, _ = classical_base(self.anchor, step, self.options)
         pose = pose_channels(step.R, step.T, _camera_distance(self.anchor.camera))
         return predict_image(self.model, step.warped.rgb, step.warped.mask, _over_white(self.anchor.image), pose,
-                             base_rgb, base_mask)
+                             base_rgb, base_mask, getattr(self.options, "learned_silhouette", "free"))
 
 
 class LearnedDepthCompleter(DepthCompleter):
