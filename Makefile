@@ -47,9 +47,9 @@ method-env: setup
 test: setup method-env
 	$(BIN)/python -m pytest -q
 
-# The slow set (~6 min: the simulator's goals at 512 px on every shared asset, the wheel in a fresh venv, every
-# README block in order), left out
-# of `make test` to keep it under 10 minutes
+# The slow set (~7 min: the simulator's goals at 512 px on every shared asset, the wheel in a fresh venv, every
+# README block in order, and the heaviest end-to-end checks: random kills of a render, the similarity alignment,
+# gceval on Ray, plug-ins from outside, a moved render folder), left out of `make test` to keep it under 10 minutes
 test-slow: setup
 	$(BIN)/python -m pytest -q -m slow
 
