@@ -141,3 +141,19 @@ def test_a_metric_added_to_the_table_reevaluates_finished_assets(quick, monkeypa
     assert task.completed(job) is None
     monkeypatch.setattr(table, "METRICS", original)
     assert task.completed(job) is not None
+
+
+def test_a_render_of_other_views_is_refused_as_data(quick, tmp_path, capsys):
+    """--data made under one protocol is refused under another, the mismatch named: the default protocol needs its
+    eval12 and eval6 views, and a protocol file whose table has other angles is told so."""
+    gt = quick / "ground_truth-quick-4x3"
+    cond = ["--resolution", "64", "--spp", "2", "--quiet"]
+    assert main(["run", "--data", str(gt), "--out", str(tmp_path / "a"), "--method", "mirror", *cond]) == 2
+    err = capsys.readouterr().err
+    assert "protocol needs eval12 and eval6" in err and "meta.json" in err, err
+    moved = tmp_path / "moved.yaml"
+    moved.write_text(QUICK.read_text().replace("[[45, 20], [165, 20], [285, 20]]", "[[50, 20], [165, 20], [285, 20]]")
+                     .replace("name: quick-4x3", "name: quick-moved"))
+    assert main(["run", "--data", str(gt), "--protocol", str(moved), "--out", str(tmp_path / "b"), "--method",
+                 "mirror", *cond]) == 2
+    assert "view_tables.nvs3: rendered at other angles than the protocol's" in capsys.readouterr().err
