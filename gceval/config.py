@@ -161,24 +161,12 @@ class EvalConfig(EngineOptions):
         """The results folder name: ``name`` or the method plus the options that make it a variant."""
         if self.name:
             return self.name
+        from .methods import METHODS
+
         base = self.method.rpartition(":")[2] if ":" in self.method else self.method
-        o, d = self.options, MethodOptions()
-        parts = [base]
-        if base == "ours":
-            if o.completer != d.completer:
-                parts.append(o.completer)
-            if o.learned_weights:
-                parts.append(f"weights-{Path(o.learned_weights).name}")
-            for k in ("image_completer", "depth_completer", "depth_estimator"):
-                v = getattr(o, k)
-                if v:
-                    parts.append(f"{k.split('_')[0]}-{v.rpartition(':')[2]}")
-            if o.trajectory != d.trajectory:
-                parts.append(o.trajectory)
-            if o.step_deg != d.step_deg:
-                parts.append(f"step{o.step_deg:g}")
-        if base == "precomputed" and o.pred:
-            parts.append(Path(o.pred).name)
+        # the method's class names its own variants (Method.variant_name); a bad spec is named here, first
+        variant = getattr(METHODS.load(self.method), "variant_name", None)  # a plug-in factory may have none
+        parts = [base, *(variant(self.options, MethodOptions()) if callable(variant) else [])]
         if self.align != "none":
             parts.append("aligned")
         return "-".join(parts)

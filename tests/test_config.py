@@ -117,3 +117,26 @@ def test_help_groups_flags_by_section(capsys):
     assert "--workers" in sections["engine"] and "--completer" in sections["options"]
     assert "--splat-radius-scale" in sections["options.progressive"]
     assert "--method" not in sum(sections.values(), [])  # the run's own keys stay at the top
+
+
+class NamedVariants:
+    """A plug-in method that names its own variants (no `reconstruct` is needed to derive a run name)."""
+
+    @classmethod
+    def variant_name(cls, options, defaults):
+        return [f"depth{options.poisson_depth}"] if options.poisson_depth != defaults.poisson_depth else []
+
+    def reconstruct(self, inp):  # pragma: no cover - not run here
+        raise NotImplementedError
+
+
+def test_a_method_class_names_its_own_variants():
+    """The default results folder name comes from the method's class (Method.variant_name): ours names its
+    completers, trajectory and step; a plug-in names what it wants; the oracle stays "oracle"."""
+    from gceval.config import load_eval_config
+
+    name = lambda **ov: load_eval_config(None, ov).run_name()
+    assert name(method="ours", options={"completer": "learned", "trajectory": "circular"}) == "ours-learned-circular"
+    assert name(method="oracle", options={"step_deg": 30}) == "oracle"
+    assert name(method="test_config:NamedVariants", options={"poisson_depth": 7}) == "NamedVariants-depth7"
+    assert name(method="test_config:NamedVariants") == "NamedVariants"

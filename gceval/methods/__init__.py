@@ -107,3 +107,10 @@ class Method(abc.ABC):
     def describe(self) -> dict:
         """What the results record about this method's configuration."""
         return {}
+
+    @classmethod
+    def variant_name(cls, options, defaults) -> list[str]:
+        """The parts a run of this method adds to its results folder's default name (``gceval run`` without
+        ``--name``) for the options that make it a variant: ``options`` against ``defaults`` (both
+        :class:`gceval.config.MethodOptions`). None by default; ``ours`` names its completers, trajectory and step."""
+        return []

@@ -11,6 +11,7 @@ are synthesized the same way: the final cloud warped into the camera, completed 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -42,6 +43,23 @@ class Ours(Method):
         self.uses_ground_truth = any(getattr(p, "uses_ground_truth", False)
                                      for p in (self.estimator, self.image, self.depth))
         self._state: dict[str, tuple] = {}
+
+    @classmethod
+    def variant_name(cls, o, d) -> list[str]:
+        parts = []
+        if o.completer != d.completer:
+            parts.append(o.completer)
+        if o.learned_weights:
+            parts.append(f"weights-{Path(o.learned_weights).name}")
+        for k in ("image_completer", "depth_completer", "depth_estimator"):
+            v = getattr(o, k)
+            if v:
+                parts.append(f"{k.split('_')[0]}-{v.rpartition(':')[2]}")
+        if o.trajectory != d.trajectory:
+            parts.append(o.trajectory)
+        if o.step_deg != d.step_deg:
+            parts.append(f"step{o.step_deg:g}")
+        return parts
 
     def describe(self) -> dict:
         o = self.options
@@ -108,3 +126,7 @@ class Oracle(Ours):
 
     family = "oracle"
     uses_ground_truth = True
+
+    @classmethod
+    def variant_name(cls, o, d) -> list[str]:
+        return []  # the oracle's completers are fixed; its run is "oracle" whatever the options

@@ -227,6 +227,10 @@ class Precomputed(Method):
         if not self.root.is_dir():
             raise ConfigError(f"{self.root}: no such folder (key: options.pred)")
 
+    @classmethod
+    def variant_name(cls, o, d) -> list[str]:
+        return [Path(o.pred).name] if o.pred else []
+
     def describe(self) -> dict:
         return {"pred": str(self.root.resolve())}
 
