@@ -47,9 +47,10 @@ method-env: setup
 test: setup method-env
 	$(BIN)/python -m pytest -q
 
-# The slow set (~7 min: the simulator's goals at 512 px on every shared asset, the wheel in a fresh venv, every
+# The slow set (~8 min: the simulator's goals at 512 px on every shared asset, the wheel in a fresh venv, every
 # README block in order, and the heaviest end-to-end checks: random kills of a render, the similarity alignment,
-# gceval on Ray, plug-ins from outside, a moved render folder), left out of `make test` to keep it under 10 minutes
+# gceval on Ray, plug-ins from outside, a moved render folder, a protocol file's runs end to end, the entry-point
+# method's ablation options), left out of `make test` to keep it under 10 minutes on a busy machine
 test-slow: setup
 	$(BIN)/python -m pytest -q -m slow
 

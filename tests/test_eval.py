@@ -160,6 +160,7 @@ def test_protocol_ground_truth_is_clean_enough():
         assert value >= 40.0
 
 
+@pytest.mark.slow  # make test-slow (CI): keeps make test under 10 minutes
 def test_entry_point_method_and_ablation_options(results, tmp_path, monkeypatch, capsys):
     """A package that declares a method in the `gceval.methods` entry-point group is listed and runs by its name;
     `ours --trajectory circular --step-deg 90` runs the ablation and says so in its name and summary."""

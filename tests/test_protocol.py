@@ -31,6 +31,7 @@ def quick(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow  # the end-to-end protocol runs (~50 s): make test-slow, run by CI
 def test_a_protocol_file_runs_end_to_end_with_its_own_views(quick):
     recon = [("recon4_000", 0, 10), ("recon4_001", 90, 10), ("recon4_002", 180, 10), ("recon4_003", 270, 10)]
     nvs = [("nvs3_000", 45, 20), ("nvs3_001", 165, 20), ("nvs3_002", 285, 20)]
@@ -59,6 +60,7 @@ def test_a_protocol_file_runs_end_to_end_with_its_own_views(quick):
     assert pre["assets"]["skirt"]["nvs"]["source"] == "synthesized"
 
 
+@pytest.mark.slow  # the end-to-end protocol runs (~50 s): make test-slow, run by CI
 def test_the_leaderboard_carries_the_protocols_views(quick, tmp_path):
     rc = main(["leaderboard", str(quick), "--out", str(tmp_path / "rep"), "--bootstrap", "200"])
     assert rc == 0
@@ -118,6 +120,7 @@ def test_default_protocol_fingerprint_is_unchanged():
     assert ProtocolConfig(name=str(QUICK)).settings()["protocol"]["name"] == "quick-4x3"
 
 
+@pytest.mark.slow  # the end-to-end protocol runs (~50 s): make test-slow, run by CI
 def test_a_metric_added_to_the_table_reevaluates_finished_assets(quick, monkeypatch):
     """The metric set is part of a result's fingerprint: with one more metric in the table, a finished asset (whose
     scores lack it) is no longer complete for the run; with the table as it was, it is again. (Checked on the
@@ -143,6 +146,7 @@ def test_a_metric_added_to_the_table_reevaluates_finished_assets(quick, monkeypa
     assert task.completed(job) is not None
 
 
+@pytest.mark.slow  # the end-to-end protocol runs (~50 s): make test-slow, run by CI
 def test_a_render_of_other_views_is_refused_as_data(quick, tmp_path, capsys):
     """--data made under one protocol is refused under another, the mismatch named: the default protocol needs its
     eval12 and eval6 views, and a protocol file whose table has other angles is told so."""
