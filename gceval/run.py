@@ -23,15 +23,14 @@ from gcdata.layout.render import AssetDir, RenderDir
 
 from . import __version__
 from .config import EvalConfig
-from .protocol import protocol_source
+from .protocol import EVAL6_ANGLES, EVAL12_ANGLES, protocol_source
 from .methods import METHODS
 from .results import RunDir
 
 GT_FOLDER = "ground_truth"
 SAMPLES_FOLDER = "samples"
 # the evaluation views renders made before protocols owned their views were given (gcdata's eval12 and eval6)
-LEGACY_VIEW_TABLES = {"eval12": [(i * 30.0, 0.0 if i % 2 == 0 else 20.0) for i in range(12)],
-                      "eval6": [(i * 60.0, 20.0) for i in range(6)]}
+LEGACY_VIEW_TABLES = {"eval12": EVAL12_ANGLES, "eval6": EVAL6_ANGLES}  # the default protocol's tables
 
 
 def gt_folder(cfg: EvalConfig) -> str:

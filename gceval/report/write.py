@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .metrics import TABLES
-from .figures import azimuth_figure, comparison_figure, error_map_figure, save, thumbnail
+from .figures import _protocol, azimuth_figure, comparison_figure, error_map_figure, save, thumbnail
 from .page import data_uri, html_page
 from .runs import Run, child, inside, safe_stem
 from .stats import azimuth_series, strict_json
@@ -24,12 +24,6 @@ def _gt_root(runs: list[Run], gt_root) -> Path | None:
         return Path(gt_root)
     gi = (runs[0].summary.get("inputs") or {}).get("ground_truth")
     return Path(gi) if isinstance(gi, str) and gi else None
-
-
-def _protocol(runs: list[Run]):
-    from ..protocol import protocol_of_summary
-
-    return protocol_of_summary(runs[0].summary)
 
 
 def default_views(protocol) -> list[str]:
