@@ -118,8 +118,8 @@ def main() -> None:
     if not s.ok:
         sys.exit(s.text())
     gt_seconds = time.perf_counter() - t
-    gt = next(a for a in RenderDir(work / "gt").complete_assets())
-    gt = AssetDir(gt.root)
+    key = (s.done + s.skipped)[0]  # this asset's render (the folder may hold other assets profiled before)
+    gt = RenderDir(work / "gt").asset(key)
     report = {"asset": asset.name, "resolution": cfg0.protocol.resolution, "ground_truth_render_s": gt_seconds,
               "methods": {}}
     print(f"asset {asset.name}, {cfg0.protocol.resolution} px; ground truth {'rendered' if s.done else 'cached'} "

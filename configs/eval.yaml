@@ -1,5 +1,5 @@
 # gceval run: every key is validated on load; every CLI flag sets one of them (`gceval run --help`).
-workers: 1                    # parallel worker processes (1: in this process)
+workers: 0                    # parallel worker processes (1: one; 0: one per CPU core, at most one per asset)
 worker_max_jobs: 20           # jobs a worker process does before it is replaced (0: never)
 kernel_cache: null            # folder whose .drjit keeps Dr.Jit's compiled kernels, shared by workers (null: $GCDATA_KERNEL_CACHE, else home)
 engine: local                 # local (processes on this machine) or ray (a Ray cluster: pip install 'garmentcrafter-toolkit[ray]')
@@ -31,10 +31,11 @@ options:                     # options of the methods
   random_elevation_deg: [-30.0, 60.0] # `ours`: elevation range of random views
   proxy_thickness: 0.8        # classical shape prior: depth of the inflated silhouette relative to a round cross-section
   proxy_stride: 2             # classical shape prior: pixels between proxy vertices
-  poisson_depth: 9            # Screened Poisson octree depth
+  poisson_depth: null         # Screened Poisson octree depth (default: 8 for `ours`, whose completed clouds gain nothing from 9; 9 where the evaluator meshes a point-only method's cloud, such as the oracle's exact one)
   poisson_iters: 8            # Screened Poisson solver iterations per level
   trim_distance: 3.0          # Poisson vertices farther than this many median point spacings from every point are removed (0: off)
   density_trim: 0.0           # fraction of Poisson vertices with the lowest Poisson density also removed
+  color_subdivisions: null    # midpoint subdivisions of the Poisson mesh, whose vertices then take the nearest point's colour; 0: Poisson's vertex colours (default: 1 for `ours`, 0 where the evaluator meshes)
   min_component_fraction: 0.02 # connected components with fewer faces than this fraction of the largest are removed
   pred: null                  # `precomputed`: folder of another system's outputs (PRED/ASSET/...)
   command: null               # `command`: the command line run per asset in its own environment, with {input}, {output} and {asset} replaced (docs/baselines.md)

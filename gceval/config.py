@@ -95,12 +95,17 @@ class MethodOptions(Config):
     proxy_thickness: float = key(0.8, help="classical shape prior: depth of the inflated silhouette relative to a "
                                            "round cross-section", gt=0)
     proxy_stride: int = key(2, help="classical shape prior: pixels between proxy vertices", ge=1)
-    poisson_depth: int = key(9, help="Screened Poisson octree depth", ge=1, le=16)
+    poisson_depth: int | None = key(None, help="Screened Poisson octree depth (default: 8 for `ours`, whose completed "
+                                               "clouds gain nothing from 9; 9 where the evaluator meshes a point-only "
+                                               "method's cloud, such as the oracle's exact one)", ge=1, le=16)
     poisson_iters: int = key(8, help="Screened Poisson solver iterations per level", ge=1)
     trim_distance: float = key(3.0, help="Poisson vertices farther than this many median point spacings from every "
                                          "point are removed (0: off)", ge=0)
     density_trim: float = key(0.0, help="fraction of Poisson vertices with the lowest Poisson density also removed",
                               ge=0, lt=1)
+    color_subdivisions: int | None = key(None, help="midpoint subdivisions of the Poisson mesh, whose vertices then "
+                                                    "take the nearest point's colour; 0: Poisson's vertex colours "
+                                                    "(default: 1 for `ours`, 0 where the evaluator meshes)", ge=0, le=3)
     min_component_fraction: float = key(0.02, help="connected components with fewer faces than this fraction of "
                                                    "the largest are removed", ge=0, le=1)
     pred: str | None = key(None, help="`precomputed`: folder of another system's outputs (PRED/ASSET/...)")
@@ -124,6 +129,10 @@ class EvalConfig(EngineOptions):
 
     DEFAULTS: ClassVar[Path] = CONFIGS / "eval.yaml"
 
+    # one worker per core: an asset's work is mostly single-threaded (Screened Poisson, numpy), so two assets at once
+    # use a second core that one would leave idle (benchmarks/pipeline_speed.py)
+    workers: int = key(0, help="parallel worker processes (1: one; 0: one per CPU core, at most one per asset; ray: "
+                               "tasks in flight, 0 = as many as the cluster's CPUs allow)", ge=0)
     method: str = key("ours", help="method name (`gceval methods` lists them) or module:Class")
     name: str | None = key(None, help="results folder name under OUT (default: from the method and its options)")
     assets: str | None = key(None, help="folder of garment files; default: the embedded sample garments")

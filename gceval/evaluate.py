@@ -246,12 +246,10 @@ def write_outputs(made: MethodOutputs, method: Method, method_name: str, cfg: Ev
     elif rec.mesh_file is not None:
         mesh_file = Path(rec.mesh_file)
     else:  # a point-only method: meshed here, the same way as the reference pipeline
-        from .meshing import MeshingError, poisson_mesh
+        from .meshing import MeshingError, mesh_point_cloud
 
-        o = cfg.options
         try:
-            m = poisson_mesh(rec.points, rec.normals, rec.colors, o.poisson_depth, o.poisson_iters, o.trim_distance,
-                             o.density_trim, o.min_component_fraction)
+            m = mesh_point_cloud(rec.points, rec.normals, rec.colors, cfg.options, by="evaluator")
         except MeshingError as e:
             raise MethodError(f"{gt.asset_id}: method {method_name!r}: its point cloud cannot be meshed: {e}") from None
         write_colored_mesh(out.mesh_path, m.vertices, m.faces, m.colors)

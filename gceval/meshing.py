@@ -25,12 +25,15 @@ class MeshingError(GcdataError):
 
 def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndarray | None, depth: int = 9,
                  iters: int = 8, trim_distance: float = 3.0, density_trim: float = 0.0,
-                 min_component_fraction: float = 0.02) -> ColoredMesh:
+                 min_component_fraction: float = 0.02, color_subdivisions: int = 0) -> ColoredMesh:
     """Screened Poisson (octree ``depth``, ``iters`` solver iterations per level) of oriented, coloured points;
     vertices farther than ``trim_distance`` median point spacings from every point removed (0: off), and the lowest
     ``density_trim`` fraction of Poisson's density; components with fewer faces than ``min_component_fraction`` of
-    the largest removed. Normals are estimated (10 neighbours) where not given. MeshingError (one line) when no
-    surface can be made: fewer than 10 points, normals all zero, or nothing left after trimming."""
+    the largest removed. Normals are estimated (10 neighbours) where not given. ``color_subdivisions`` > 0: the mesh
+    is split that many times (midpoints; the same surface, 4x the faces each time) and every vertex takes the colour
+    of its nearest input point, so a coarser octree keeps the colours' detail (0: Poisson's own vertex colours).
+    MeshingError (one line) when no surface can be made: fewer than 10 points, normals all zero, or nothing left
+    after trimming."""
     import pymeshlab
     from scipy.spatial import cKDTree
 
@@ -60,8 +63,8 @@ def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndar
     f = np.asarray(m.face_matrix(), np.int64)
     c = np.clip(np.asarray(m.vertex_color_matrix(), np.float64)[:, :3], 0, 1) if colors is not None else None
     keep = np.ones(len(v), bool)
+    tree = cKDTree(points) if (trim_distance > 0 or color_subdivisions > 0) and len(v) else None
     if trim_distance > 0 and len(v):
-        tree = cKDTree(points)
         spacing = float(np.median(tree.query(points, k=2, workers=-1)[0][:, 1]))
         keep &= tree.query(v, distance_upper_bound=trim_distance * spacing, workers=-1)[0] <= trim_distance * spacing
     if density_trim > 0 and len(v):
@@ -79,7 +82,43 @@ def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndar
     used = np.unique(f)
     remap = np.full(len(v), -1, np.int64)
     remap[used] = np.arange(len(used))
-    return ColoredMesh(v[used], remap[f], None if c is None else c[used])
+    v, f, c = v[used], remap[f], None if c is None else c[used]
+    if color_subdivisions > 0:
+        import trimesh
+
+        for _ in range(int(color_subdivisions)):
+            v, f = trimesh.remesh.subdivide(v, f)
+        if colors is not None:
+            nearest = tree.query(v, k=1, workers=-1)[1]
+            c = np.clip(np.asarray(colors, np.float64)[nearest], 0, 1)
+    return ColoredMesh(np.asarray(v, np.float64), np.asarray(f, np.int64), c)
+
+
+def mesh_point_cloud(points, normals, colors, options, by: str = "method") -> ColoredMesh:
+    """:func:`poisson_mesh` with the settings of a :class:`~gceval.config.MethodOptions` (``poisson_depth``,
+    ``poisson_iters``, ``trim_distance``, ``density_trim``, ``min_component_fraction``, ``color_subdivisions``): the
+    one meshing of the reference pipeline (``by="method"``) and of the evaluator's point-only methods
+    (``by="evaluator"``), each key left unset taking :func:`meshing_settings`' default for ``by``."""
+    o = options
+    s = meshing_settings(o, by)
+    return poisson_mesh(points, normals, colors, s["depth"], o.poisson_iters, o.trim_distance, o.density_trim,
+                        o.min_component_fraction, s["color_subdivisions"])
+
+
+# the defaults of the keys left unset (None): the reference pipeline's completed clouds carry completion errors far
+# larger than a depth-9 octree cell, and depth 8 (3.6x faster) with one colour subdivision scored the same
+# (embedded samples, 512 px: reconstruction PSNR -0.05 dB, LPIPS -0.004, Chamfer equal: it is measured on the points);
+# an exact cloud (the oracle's) lost up to 2 dB at depth 8, so the evaluator keeps 9 (benchmarks/pipeline_speed.py)
+MESHING_DEFAULTS = {"method": {"depth": 8, "color_subdivisions": 1}, "evaluator": {"depth": 9, "color_subdivisions": 0}}
+
+
+def meshing_settings(options, by: str = "method") -> dict:
+    """The Poisson depth and colour subdivisions ``by`` (``method``: the reference pipeline; ``evaluator``: a
+    point-only method's cloud) meshes with under ``options``: the keys as given, or :data:`MESHING_DEFAULTS`."""
+    d = MESHING_DEFAULTS[by]
+    depth, sub = getattr(options, "poisson_depth", None), getattr(options, "color_subdivisions", None)
+    return {"depth": d["depth"] if depth is None else int(depth),
+            "color_subdivisions": d["color_subdivisions"] if sub is None else int(sub)}
 
 
 def _components(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:

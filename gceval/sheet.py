@@ -23,15 +23,19 @@ HEAD_H = 36  # a column header: view name and angles
 CAPTION_H = 50  # under a method tile: its metrics, a line each
 
 
-def _geometry(mesh_path: Path, camera) -> np.ndarray:
-    """The mesh shaded by its normals (facing ratio), from ``camera``: float RGBA."""
+def _geometry(mesh_path: Path, cameras: list) -> list[np.ndarray]:
+    """The mesh shaded by its normals (facing ratio) from each camera: float RGBA images (the mesh loaded once)."""
     from gcdata.exchange import load_asset
     from gcdata.render.scene import SceneRenderer
 
-    _, mask, normals, _ = SceneRenderer(load_asset(mesh_path)).render_geometry(camera)
-    view = camera.c2w[:3, 2]
-    shade = np.clip(-(normals @ view), 0, 1) * 0.8 + 0.2
-    return np.concatenate([np.repeat(shade[..., None], 3, -1) * np.array([0.75, 0.8, 0.9]), mask[..., None]], -1)
+    renderer = SceneRenderer(load_asset(mesh_path))
+    out = []
+    for camera in cameras:
+        _, mask, normals, _ = renderer.render_geometry(camera)
+        shade = np.clip(-(normals @ camera.c2w[:3, 2]), 0, 1) * 0.8 + 0.2
+        out.append(np.concatenate([np.repeat(shade[..., None], 3, -1) * np.array([0.75, 0.8, 0.9]), mask[..., None]],
+                                  -1))
+    return out
 
 
 def _fmt(v, spec: str, none: str = "–") -> str:
@@ -57,7 +61,8 @@ def _section(title: str, views, truth: list, method: list, scores: list[str], bo
         text(d, (4, y + TILE // 2 - 9), label, 14)
         for j in range(n):
             x = LABEL_W + j * (TILE + GAP)
-            t, m = truth[j], method[j]
+            # cropped before compositing (per pixel, so the same pixels; a fraction of the work)
+            t, m = crop(truth[j], box), None if method[j] is None else crop(method[j], box)
             if i == 0:
                 img = composite(t, bg)
             elif m is None:
@@ -67,7 +72,7 @@ def _section(title: str, views, truth: list, method: list, scores: list[str], bo
             else:
                 err = np.linalg.norm(composite(m, bg) - composite(t, bg), axis=-1) / np.sqrt(3.0)
                 img = colormap(err, 0.0, 1.0, cmap="magma")
-            im.paste(tile(crop(img, box), TILE), (x, y))
+            im.paste(tile(img, TILE), (x, y))
             if i == 1:
                 for k, line in enumerate(scores[j].split("\n")):
                     text(d, (x + 2, y + TILE + 2 + 15 * k), line, 12)
@@ -111,12 +116,13 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
     text(d, (4, 2), "The input, and the method's mesh shaded by its normals", 15, bold=True)
     cols = [("input", inp, inp_rgba)]
     if res.mesh_path.is_file():
-        cols += [(f"mesh at {v.name}", v, _geometry(res.mesh_path, v.camera)) for v in e12[::max(1, len(e12) // 4)][:4]]
+        shown = e12[::max(1, len(e12) // 4)][:4]
+        cols += [(f"mesh at {v.name}", v, img) for v, img in zip(shown, _geometry(res.mesh_path, [v.camera for v in shown]))]
     for j, (label, v, img) in enumerate(cols):
         x = LABEL_W + j * (TILE + GAP)
         text(d, (x + 2, 24), label, 12)
         text(d, (x + 2, 24 + 16), f"az {v.azimuth_deg:g}°  el {v.elevation_deg:g}°", 12)
-        geo.paste(tile(crop(composite(img, bg), box), TILE), (x, 24 + HEAD_H))
+        geo.paste(tile(composite(crop(img, box), bg), TILE), (x, 24 + HEAD_H))
     parts.append(geo)
     head_h = 46
     width = max(max(p.width for p in parts), 860)  # the score line above needs ~850 px however few the views

@@ -159,3 +159,16 @@ def test_engine_knows_nothing_of_the_renderer():
                 assert not (name.startswith("..render") or name.startswith("gcdata.render")), f"{path.name}: {name}"
             elif isinstance(node, ast.Import):
                 assert not any(a.name.startswith(("gcdata.render", "mitsuba", "drjit")) for a in node.names), path.name
+
+
+def test_workers_0_is_one_per_core_at_most_one_per_job(tmp_path):
+    from gcdata.engine import local_workers
+
+    cores = os.cpu_count() or 1
+    assert local_workers(0, 100) == cores and local_workers(0, 1) == 1 and local_workers(3, 2) == 2
+    EngineOptions(workers=0).validate()  # allowed with the local engine
+    jobs = [Job(f"w{i}", f"in/w{i}.obj") for i in range(4)]
+    s = run_batch(jobs, ToyTask(tmp_path, 0.05), EngineOptions(workers=0), tmp_path, False)
+    assert s.ok and sorted(s.done) == sorted(j.key for j in jobs), s.text()
+    pids = {r["pid"] for r in s.results.values()}
+    assert (os.getpid() in pids) == (cores == 1) and len(pids) <= cores, pids

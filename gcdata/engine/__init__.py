@@ -52,8 +52,8 @@ class Job:
 class EngineOptions(Config):
     """Engine keys shared by every batch command's config."""
 
-    workers: int = key(1, help="parallel worker processes (1: in this process; ray: tasks in flight, 0 = as many as "
-                               "the cluster's CPUs allow)", ge=0)
+    workers: int = key(1, help="parallel worker processes (1: in this process; 0: one per CPU core, at most one per "
+                               "asset; ray: tasks in flight, 0 = as many as the cluster's CPUs allow)", ge=0)
     worker_max_jobs: int = key(20, help="jobs a worker process does before it is replaced (0: never)", ge=0)
     kernel_cache: str | None = key(None, help="folder whose .drjit holds Dr.Jit's compiled kernels, shared by the "
                                               "workers (default: $GCDATA_KERNEL_CACHE, else your home)")
@@ -68,9 +68,14 @@ class EngineOptions(Config):
                                          "workers")
 
     def validate(self) -> None:
-        if self.workers < 1 and self.engine != "ray":
-            raise ValueError(f"key 'workers': must be >= 1 (0 only with engine ray), got {self.workers}")
         parse_devices(self.devices)
+
+
+def local_workers(requested: int, jobs: int) -> int:
+    """Worker processes a local batch of ``jobs`` starts: ``requested`` (0: one per CPU core), never more than the
+    jobs (a worker without a job would only hold back the threads of the others)."""
+    n = (os.cpu_count() or 1) if requested == 0 else requested
+    return max(1, min(n, jobs))
 
 
 def parse_devices(devices: str | None) -> list[str]:
@@ -208,14 +213,15 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
             run_in_workers(todo, task, len(devices), options.worker_max_jobs, threads, progress.units_done, finish,
                            devices=devices)
             summary.engine = {"engine": "local", "devices": devices}
-        elif (options.workers <= 1 or len(todo) <= 1) and not task.isolated:
+        elif local_workers(options.workers, len(todo)) == 1 and not task.isolated:
             for job in todo:
                 finish(job, *run_job(task, job, progress.units_done))
-        else:
+        elif todo:
             from .local import run_in_workers
 
-            threads = max(1, (os.cpu_count() or 1) // options.workers)
-            run_in_workers(todo, task, options.workers, options.worker_max_jobs, threads, progress.units_done, finish)
+            workers = local_workers(options.workers, len(todo))
+            threads = max(1, (os.cpu_count() or 1) // workers)
+            run_in_workers(todo, task, workers, options.worker_max_jobs, threads, progress.units_done, finish)
     finally:
         progress.close()
         summary.seconds = time.perf_counter() - t0

@@ -22,6 +22,7 @@ from gcdata.views import Rig, View
 
 from ..completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS, Anchor, CompletionPipeline
 from ..config import MethodOptions
+from ..meshing import mesh_point_cloud, meshing_settings
 from . import Method, MethodInput, Reconstruction
 
 
@@ -64,10 +65,11 @@ class Ours(Method):
     def describe(self) -> dict:
         o = self.options
         return {"completers": self.specs, "trajectory": o.trajectory, "step_deg": o.step_deg,
-                "random_views": o.random_views, "poisson": {"depth": o.poisson_depth, "iters": o.poisson_iters,
-                                                            "trim_distance": o.trim_distance,
-                                                            "density_trim": o.density_trim,
-                                                            "min_component_fraction": o.min_component_fraction}}
+                "random_views": o.random_views,
+                "poisson": {"depth": meshing_settings(o)["depth"], "iters": o.poisson_iters,
+                            "trim_distance": o.trim_distance, "density_trim": o.density_trim,
+                            "min_component_fraction": o.min_component_fraction,
+                            "color_subdivisions": meshing_settings(o)["color_subdivisions"]}}
 
     def _views(self, inp: MethodInput) -> list[View]:
         o = self.options
@@ -77,8 +79,6 @@ class Ours(Method):
         return traj[1:] + rand
 
     def reconstruct(self, inp: MethodInput) -> Reconstruction:
-        from ..meshing import poisson_mesh
-
         t0 = time.perf_counter()
         o = self.options
         anchor = Anchor(inp.image, inp.camera, inp.seed, ground_truth=inp.ground_truth)
@@ -98,8 +98,7 @@ class Ours(Method):
         cloud = engine.cloud
         if len(cloud) == 0:
             raise ValueError("the progressive loop produced no points (empty input mask?)")
-        mesh = poisson_mesh(cloud.xyz, cloud.normal, cloud.rgb, o.poisson_depth, o.poisson_iters, o.trim_distance,
-                            o.density_trim, o.min_component_fraction)
+        mesh = mesh_point_cloud(cloud.xyz, cloud.normal, cloud.rgb, o)
         self._state = {inp.asset_id: (engine, pipeline, anchor)}
         return Reconstruction(cloud.xyz.astype(np.float64), cloud.rgb.astype(np.float64),
                               cloud.normal.astype(np.float64), mesh,
