@@ -29,7 +29,7 @@ class ResultAssetDir(AssetFolder):
     """One asset's results (finished when ``metrics.json`` says complete)."""
 
     ENTRIES = ("metrics.json", "points.ply", "mesh.ply", "mesh.glb", "nvs", "renders", "method.json", "work",
-               "method_error.txt")
+               "method_error.txt", "sheet.png")
     COMPLETE_FIELDS = {"reconstruction": "object", "nvs": "object", "settings_fingerprint": "string"}
 
     @property
@@ -57,6 +57,11 @@ class ResultAssetDir(AssetFolder):
     @property
     def method_path(self) -> Path:
         return self.root / "method.json"
+
+    @property
+    def sheet_path(self) -> Path:
+        """This asset's block of the run's contact sheet (made beside its scoring, in the worker)."""
+        return self.root / "sheet.png"
 
     @property
     def workdir(self) -> Path:

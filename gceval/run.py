@@ -18,7 +18,7 @@ from gcdata.config import fingerprint, to_dict
 from gcdata.engine import RUNTIME_KEYS
 from gcdata.engine import BatchSummary, Job, Task, run_batch
 from gcdata.errors import ConfigError, GcdataError, LayoutError
-from gcdata.imageio import ensure_dir
+from gcdata.imageio import ensure_dir, write_png
 from gcdata.layout.render import AssetDir, RenderDir
 
 from . import __version__
@@ -192,7 +192,22 @@ class EvalTask(Task):
         from .evaluate import evaluate_asset
 
         gt = AssetDir(self.gt_root / job.key)
-        return evaluate_asset(gt, self.method(), self.name, self.cfg, self.run_dir.asset(job.key), self.fingerprint(gt))
+        out = self.run_dir.asset(job.key)
+        metrics = evaluate_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt))
+        self.sheet_block(job.key, metrics)
+        return metrics
+
+    def sheet_block(self, aid: str, metrics: dict) -> None:
+        """This asset's block of the contact sheet, made here in the worker (the run's sheet stacks the blocks; one
+        the worker could not make is made there, and a failure is reported there)."""
+        from .sheet import asset_block
+
+        out = self.run_dir.asset(aid)
+        try:
+            doc = build_summary(self.cfg, self.method(), self.gt_root, [aid], {aid: metrics}, {})
+            write_png(out.sheet_path, np.asarray(asset_block(doc, self.run_dir, self.gt_root, aid)))
+        except GcdataError:
+            out.sheet_path.unlink(missing_ok=True)
 
     def detail(self, key: str, r: dict) -> str | None:
         from .metrics.table import format_value, table_metrics

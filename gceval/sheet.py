@@ -11,6 +11,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from gcdata.drawing import GAP, colour_bar, colormap, crop, crop_box, text, tile
+from gcdata.errors import GcdataError
 from gcdata.imageio import read_png, write_png
 from gcdata.layout.render import AssetDir
 
@@ -140,6 +141,18 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
     return block
 
 
+def _block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Image:
+    """An asset's block: the one its worker made beside the scoring (cleared whenever the asset is evaluated again),
+    else made now."""
+    path = run.asset(aid).sheet_path
+    if path.is_file():
+        try:
+            return Image.fromarray(read_png(path))
+        except GcdataError:
+            pass  # a damaged block is made again
+    return asset_block(summary, run, gt_root, aid)
+
+
 def contact_sheet(run_dir: str | Path, gt_root: str | Path, out: str | Path | None = None,
                   assets: list[str] | None = None) -> Path:
     """One PNG for a run: a block per asset (see the module docstring); returns its path."""
@@ -148,7 +161,7 @@ def contact_sheet(run_dir: str | Path, gt_root: str | Path, out: str | Path | No
     choose_variant()
     run = RunDir(run_dir)
     summary = run.summary()
-    blocks = [asset_block(summary, run, Path(gt_root), aid) for aid in (assets or sorted(summary["assets"]))]
+    blocks = [_block(summary, run, Path(gt_root), aid) for aid in (assets or sorted(summary["assets"]))]
     sep = 3 * GAP
     sheet = Image.new("RGB", (max(b.width for b in blocks), sum(b.height for b in blocks) + sep * len(blocks)), "white")
     d = ImageDraw.Draw(sheet)

@@ -232,3 +232,22 @@ def test_protocol_ground_truth_lighting_is_pinned():
         ["random_lighting: rendered True, protocol False"]
     old = {k: v for k, v in base.items() if k not in ("lighting", "random_lighting")}
     assert protocol_mismatches({"settings": old}, cfg) == []
+
+
+def test_sheet_blocks_made_by_the_workers_equal_the_drivers(results, tmp_path):
+    """Each asset's block of the contact sheet is made in its worker beside the scoring (ASSET/sheet.png); the run's
+    sheet stacks them, and one made by the driver instead (the blocks removed) is the same image."""
+    import numpy as np
+
+    from gcdata.imageio import read_png
+    from gceval.sheet import contact_sheet
+
+    run = results / "ours"
+    for aid in ASSETS_EVAL:
+        assert (run / aid / "sheet.png").is_file(), aid
+    copy = tmp_path / "ours"
+    shutil.copytree(run, copy)
+    for aid in ASSETS_EVAL:
+        (copy / aid / "sheet.png").unlink()
+    rebuilt = contact_sheet(copy, results / "ground_truth", tmp_path / "rebuilt.png")
+    assert np.array_equal(read_png(rebuilt), read_png(run / "sheet.png"))
