@@ -329,7 +329,8 @@ def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, 
                          gt.read_mask(inp_view.files), 0)  # the input view with its true depth, warped for CVCS
     with ThreadPoolExecutor(max_workers=1) as writer:
         rendered = {}
-        for v in e12 + e6:
+        # the mesh at the novel views only where it is scored there: a method's synthesized views replace it
+        for v in e12 + ([] if synthesized else e6):
             rendered[v.name] = encode_rgba(renderer.render_albedo(v.camera, proto.albedo_samples))
             writer.submit(write_png, out.render_path(v.name), rendered[v.name])
         for v in e12:

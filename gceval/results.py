@@ -12,9 +12,12 @@
           mesh.ply               its mesh (per-vertex colours), as rendered
           mesh.glb               the same mesh as binary glTF (for viewers: the leaderboard's 3D view)
           nvs/eval6_NNN.png      the novel views it synthesized (only if it synthesizes)
-          renders/VIEW.png       the mesh rendered unlit at the protocol's views (eval12_*, eval6_*)
+          renders/VIEW.png       the mesh rendered unlit at the protocol's views where they are scored: the
+                                 reconstruction views (eval12_*), and the novel views (eval6_*) of a method that
+                                 synthesizes none
           method.json            what the method reported about itself
           metrics.json           written last: per-view metrics, Chamfer, the inputs' hashes, status
+          sheet.png              this asset's block of the run's contact sheet
 
 ``gceval run --method precomputed --pred RESULTS/NAME`` reads ``points.ply``, ``mesh.*`` and ``nvs/`` back.
 """

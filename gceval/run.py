@@ -334,6 +334,17 @@ def run_folder(cfg: EvalConfig) -> Path:
     return Path(cfg.out) / name
 
 
+def expected_cost(gt: Path) -> int:
+    """What an asset's evaluation is expected to cost, for ordering the work: the garment's pixels over the ground
+    truth's views (the points a method makes, the pixels it completes and the scoring all grow with them); 0 when the
+    render does not record them."""
+    try:
+        views = AssetDir(gt).meta()["timings"]["views"]
+        return int(sum(int(v.get("foreground_pixels", 0)) for v in views))
+    except (GcdataError, KeyError, TypeError, ValueError):
+        return 0
+
+
 def _run_locked(cfg: EvalConfig, run: RunDir, method, show_progress: bool, t0: float,
                 backend: dict) -> tuple[BatchSummary, dict]:
     bench = None
@@ -344,7 +355,10 @@ def _run_locked(cfg: EvalConfig, run: RunDir, method, show_progress: bool, t0: f
     gt_root, ids, failed = prepare_ground_truth(cfg, show_progress)
     ensure_dir(run.root)
     task = EvalTask(cfg, gt_root, run, backend)
-    jobs = [Job(aid, str(Path(gt_root) / aid), ()) for aid in ids]
+    # the largest garments first: worker processes finish together instead of one running alone at the end (the
+    # order of the work only; every result and the summary are the same in any order)
+    order = sorted(ids, key=lambda aid: (-expected_cost(Path(gt_root) / aid), aid))
+    jobs = [Job(aid, str(Path(gt_root) / aid), ()) for aid in order]
     summary = BatchSummary(run.root, task.verb, detail=task.detail)
     summary.failed.update(failed)
     summary = run_batch(jobs, task, cfg, run.root, show_progress, summary)

@@ -321,3 +321,45 @@ def test_albedo_pass_is_the_texture_at_the_hit(asset_id):
     err = np.abs(img[sel, :3] - expected[sel] * a.parts[0].material.base_color)
     print(asset_id, f"albedo vs Embree + texture lookup: median {np.median(err):.1e}, p99 {np.quantile(err, 0.99):.1e}")
     assert sel.sum() > 1000 and np.median(err) < 1e-4 and np.quantile(err, 0.99) < 5e-3
+
+
+def test_albedo_rays_only_through_the_assets_box_give_the_same_image(tmp_path):
+    """render_albedo casts rays only through the pixels the asset's projected bounding box covers; the image is the
+    one the whole frame's rays give, bit for bit, whether the garment is framed, cut by the frame's edge, seen from
+    inside its box (a corner behind the camera: the whole frame) or behind the camera (nothing)."""
+    from gcdata.camera import Intrinsics, orbit_camera
+    from gcdata.exchange import load_asset
+    from gcdata.normalize import normalization_matrix
+    from gcdata.render.scene import SceneRenderer
+    from gcdata.render.variant import choose_variant
+    from gcdata.samples import write_samples
+
+    choose_variant()
+    write_samples(tmp_path, names=["tshirt"])
+    a = load_asset(tmp_path / "tshirt" / "tshirt.obj")
+    a = a.transformed(normalization_matrix(a)[0])
+    r = SceneRenderer(a)
+    k = Intrinsics.from_fov(40, 96)
+    shifted = Intrinsics(k.fx, k.fy, 8.0, k.cy, k.width, k.height)  # the garment's centre 8 px from the left edge
+    cams = {"framed": orbit_camera(k, 30.0, 10.0, 2.0), "cut by the edge": orbit_camera(shifted, 0.0, 0.0, 2.0),
+            "inside the box": orbit_camera(k, 0.0, 0.0, 0.05)}
+    away = orbit_camera(k, 0.0, 0.0, 2.0)
+    away = Camera(away.intrinsics, away.c2w @ np.diag([-1.0, 1.0, -1.0, 1.0]))  # turned round: looking away
+    cams["looking away"] = away
+    whole = lambda cam, margin=2: (0, 0, cam.width, cam.height)
+    for name, cam in cams.items():
+        box = r.pixel_box(cam)
+        got = r.render_albedo(cam, 3)
+        r.pixel_box = whole
+        ref = r.render_albedo(cam, 3)
+        del r.pixel_box
+        assert np.array_equal(got, ref), name
+        print(f"[albedo box] {name}: box {box}, garment pixels {int((ref[..., 3] > 0).sum())}")
+        if name == "framed":
+            assert box is not None and (box[2] - box[0]) * (box[3] - box[1]) < 0.8 * 96 * 96 and ref[..., 3].sum() > 100
+        if name == "cut by the edge":
+            assert box is not None and box[0] == 0 and box[2] < 96 and ref[:, 0, 3].any()
+        if name == "inside the box":
+            assert box == (0, 0, 96, 96)
+        if name == "looking away":
+            assert box is None and not ref.any()

@@ -155,6 +155,9 @@ class SceneRenderer:
             raise ValueError(f"unknown integrator {settings.integrator!r}; use 'direct' or 'path'")
         self.scene = mi.load_dict(scene)
         self._spp_cache: dict[int, int] = {}
+        verts = [np.asarray(p.vertices, np.float32) for p in asset.parts if len(p.vertices)]
+        self._bounds = (np.min([v.min(axis=0) for v in verts], axis=0).astype(np.float64),
+                        np.max([v.max(axis=0) for v in verts], axis=0).astype(np.float64)) if verts else None
         # shape -> part index (scene.shapes() order is not guaranteed to be insertion order)
         self._shape_part = {s.id(): int(s.id().split("_")[1]) for s in self.scene.shapes()}
 
@@ -307,21 +310,50 @@ class SceneRenderer:
         part_np = np.array(part, dtype=np.int16).reshape(h, w)
         return depth, part_np >= 0, normals, part_np
 
+    def pixel_box(self, camera: Camera, margin: int = 2) -> tuple[int, int, int, int] | None:
+        """(x0, y0, x1, y1): the pixels a ray can hit the asset through -- its bounding box's corners projected, widened
+        by ``margin`` pixels and clipped to the image; the whole image when a corner lies behind the camera, None when
+        the box lies wholly outside the image or behind the camera (or the asset has no vertices)."""
+        w, h = camera.width, camera.height
+        if self._bounds is None:
+            return None
+        lo, hi = self._bounds
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        cam = (corners - camera.center) @ camera.c2w[:3, :3]  # OpenCV camera frame: +z forward
+        if np.all(cam[:, 2] <= 0):
+            return None  # wholly behind the camera
+        if np.any(cam[:, 2] <= 1e-6):
+            return 0, 0, w, h
+        k = camera.intrinsics
+        u, v = k.fx * cam[:, 0] / cam[:, 2] + k.cx, k.fy * cam[:, 1] / cam[:, 2] + k.cy
+        x0, x1 = max(0, int(np.floor(u.min())) - margin), min(w, int(np.ceil(u.max())) + margin)
+        y0, y1 = max(0, int(np.floor(v.min())) - margin), min(h, int(np.ceil(v.max())) + margin)
+        return (x0, y0, x1, y1) if x0 < x1 and y0 < y1 else None
+
     def render_albedo(self, camera: Camera, samples_per_axis: int = 4) -> np.ndarray:
         """Linear premultiplied RGBA (H,W,4) float32 of the unlit surface colour (the diffuse reflectance at the hit:
         texture, vertex colour or material colour), ``samples_per_axis``^2 rays per pixel on a regular sub-pixel grid,
         alpha = the fraction of them that hit. Deterministic: no random samples.
 
-        The rays are built and summed on the Dr.Jit side, one fused kernel for all sub-pixel positions."""
+        The rays are built and summed on the Dr.Jit side, one fused kernel for all sub-pixel positions, and cast only
+        through the pixels of :meth:`pixel_box` (the others miss: the same image, a fraction of the rays)."""
         mi = self.mi
         import drjit as dr
 
         h, w = camera.height, camera.width
+        out = np.zeros((h, w, 4), np.float32)
+        box = self.pixel_box(camera)
+        if box is None:
+            return out
+        x0, y0, x1, y1 = box
+        bw, bh = x1 - x0, y1 - y0
         n = int(samples_per_axis)
         k = camera.intrinsics
-        idx = dr.arange(mi.UInt32, h * w)
-        col = mi.Float(idx % w)
-        row = mi.Float(idx // w)
+        idx = dr.arange(mi.UInt32, bh * bw)
+        # the box as opaque values: one compiled kernel for every box
+        bw_, x0_, y0_ = (dr.opaque(mi.UInt32, v) for v in (bw, x0, y0))
+        col = mi.Float(x0_ + idx % bw_)
+        row = mi.Float(y0_ + idx // bw_)
         # camera values as opaque variables, not literals: one compiled kernel serves every view
         r = camera.c2w[:3, :3]
         rot = mi.Matrix3f(*[dr.opaque(mi.Float, float(r[i, j])) for i in range(3) for j in range(3)])
@@ -343,9 +375,10 @@ class SceneRenderer:
                 colour += dr.select(valid, c, mi.Color3f(0.0))
                 hits += dr.select(valid, 1.0, 0.0)
         dr.eval(colour, hits)
-        rgb = np.array(dr.ravel(colour), dtype=np.float32).reshape(h, w, 3)
-        alpha = np.array(hits, dtype=np.float32).reshape(h, w, 1)
-        return np.concatenate([rgb, alpha], axis=-1) / float(n * n)
+        rgb = np.array(dr.ravel(colour), dtype=np.float32).reshape(bh, bw, 3)
+        alpha = np.array(hits, dtype=np.float32).reshape(bh, bw, 1)
+        out[y0:y1, x0:x1] = np.concatenate([rgb, alpha], axis=-1) / float(n * n)
+        return out
 
     def render_view(self, camera: Camera, seed: int, spp: int | None = None,
                     layers: tuple[str, ...] = DEFAULT_LAYERS) -> ViewRender:
