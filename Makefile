@@ -31,8 +31,12 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 
-setup: system-deps $(BIN)/python
+setup: system-deps $(VENV)/.installed
+
+# the editable install, redone only when pyproject.toml (dependencies, entry points) changes
+$(VENV)/.installed: $(BIN)/python pyproject.toml
 	$(BIN)/pip install -q -e '.[test,train]'
+	touch $@
 
 demo: setup
 	$(BIN)/gcdata render --samples $(OUT)/assets $(OUT)/render
