@@ -14,7 +14,7 @@ samples, at the protocol's 512 px), both given one copy of the same ground-truth
 Printed: wall seconds per asset of each peer (the whole command's wall time over its assets: what a user waits),
 their ratio per round (median over rounds; the peers alternate), the method's own seconds per asset
 (``timings.method_s``), and per asset every metric's change between the peers. Writes
-benchmarks/results/pipeline_speed.json.
+benchmarks/results/pipeline_speed_METHOD.json.
 """
 from __future__ import annotations
 
@@ -105,7 +105,7 @@ def main() -> int:
     for asset, ch in changes.items():
         print(f"  {asset}: " + ", ".join(f"{k} {v:+.4f}" for k, v in ch.items()))
     (HERE / "results").mkdir(exist_ok=True)
-    (HERE / "results" / "pipeline_speed.json").write_text(json.dumps(res, indent=1))
+    (HERE / "results" / f"pipeline_speed_{args.method}.json").write_text(json.dumps(res, indent=1))
     return 0
 
 

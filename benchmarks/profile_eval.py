@@ -100,7 +100,7 @@ def main() -> None:
     if not asset.is_file():
         sys.exit(f"{asset}: asset not found (the shared assets live in ../shared/assets)")
 
-    from gcdata.layout.render import AssetDir, RenderDir
+    from gcdata.layout.render import RenderDir
     from gcdata.render import load_render_config, render_dataset
     from gcdata.render.variant import choose_variant
     from gceval.config import load_eval_config

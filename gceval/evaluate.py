@@ -249,7 +249,7 @@ def write_outputs(made: MethodOutputs, method: Method, method_name: str, cfg: Ev
         from .meshing import MeshingError, mesh_point_cloud
 
         try:
-            m = mesh_point_cloud(rec.points, rec.normals, rec.colors, cfg.options, by="evaluator")
+            m = mesh_point_cloud(rec.points, rec.normals, rec.colors, cfg.options, cloud="fine")
         except MeshingError as e:
             raise MethodError(f"{gt.asset_id}: method {method_name!r}: its point cloud cannot be meshed: {e}") from None
         write_colored_mesh(out.mesh_path, m.vertices, m.faces, m.colors)

@@ -63,7 +63,7 @@ def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndar
     f = np.asarray(m.face_matrix(), np.int64)
     c = np.clip(np.asarray(m.vertex_color_matrix(), np.float64)[:, :3], 0, 1) if colors is not None else None
     keep = np.ones(len(v), bool)
-    tree = cKDTree(points) if (trim_distance > 0 or color_subdivisions > 0) and len(v) else None
+    tree = cKDTree(points)  # the trimming and the colour transfer ask it
     if trim_distance > 0 and len(v):
         spacing = float(np.median(tree.query(points, k=2, workers=-1)[0][:, 1]))
         keep &= tree.query(v, distance_upper_bound=trim_distance * spacing, workers=-1)[0] <= trim_distance * spacing
@@ -94,28 +94,31 @@ def poisson_mesh(points: np.ndarray, normals: np.ndarray | None, colors: np.ndar
     return ColoredMesh(np.asarray(v, np.float64), np.asarray(f, np.int64), c)
 
 
-def mesh_point_cloud(points, normals, colors, options, by: str = "method") -> ColoredMesh:
+def mesh_point_cloud(points, normals, colors, options, cloud: str = "completed") -> ColoredMesh:
     """:func:`poisson_mesh` with the settings of a :class:`~gceval.config.MethodOptions` (``poisson_depth``,
     ``poisson_iters``, ``trim_distance``, ``density_trim``, ``min_component_fraction``, ``color_subdivisions``): the
-    one meshing of the reference pipeline (``by="method"``) and of the evaluator's point-only methods
-    (``by="evaluator"``), each key left unset taking :func:`meshing_settings`' default for ``by``."""
+    one meshing of the reference pipeline and of the evaluator's point-only methods; the keys left unset take
+    :data:`MESHING_DEFAULTS` of the ``cloud`` kind."""
     o = options
-    s = meshing_settings(o, by)
+    s = meshing_settings(o, cloud)
     return poisson_mesh(points, normals, colors, s["depth"], o.poisson_iters, o.trim_distance, o.density_trim,
                         o.min_component_fraction, s["color_subdivisions"])
 
 
-# the defaults of the keys left unset (None): the reference pipeline's completed clouds carry completion errors far
-# larger than a depth-9 octree cell, and depth 8 (3.6x faster) with one colour subdivision scored the same
-# (embedded samples, 512 px: reconstruction PSNR -0.05 dB, LPIPS -0.004, Chamfer equal: it is measured on the points);
-# an exact cloud (the oracle's) lost up to 2 dB at depth 8, so the evaluator keeps 9 (benchmarks/pipeline_speed.py)
-MESHING_DEFAULTS = {"method": {"depth": 8, "color_subdivisions": 1}, "evaluator": {"depth": 9, "color_subdivisions": 0}}
+# The defaults of the keys left unset (None), by the kind of cloud (benchmarks/pipeline_speed.py):
+# * "completed": the reference pipeline's clouds, completed by its (classical or learned) completers, carry errors
+#   far larger than a depth-9 octree cell: depth 8 (3.6x faster) with one colour subdivision scored the same
+#   (embedded samples, 512 px: reconstruction PSNR -0.03 to -0.05 dB, LPIPS 0.001-0.004 lower, Chamfer equal: it is
+#   measured on the points);
+# * "fine": an exact cloud (the oracle's: every completer the ground truth) lost up to 2 dB at depth 8, so it, and
+#   any point-only method's cloud the evaluator meshes (of unknown precision: nothing of it is lost), keep depth 9.
+MESHING_DEFAULTS = {"completed": {"depth": 8, "color_subdivisions": 1}, "fine": {"depth": 9, "color_subdivisions": 0}}
 
 
-def meshing_settings(options, by: str = "method") -> dict:
-    """The Poisson depth and colour subdivisions ``by`` (``method``: the reference pipeline; ``evaluator``: a
-    point-only method's cloud) meshes with under ``options``: the keys as given, or :data:`MESHING_DEFAULTS`."""
-    d = MESHING_DEFAULTS[by]
+def meshing_settings(options, cloud: str = "completed") -> dict:
+    """The Poisson depth and colour subdivisions a ``cloud`` (``completed`` or ``fine``, :data:`MESHING_DEFAULTS`) is
+    meshed with under ``options``: the keys as given, or the defaults of its kind."""
+    d = MESHING_DEFAULTS[cloud]
     depth, sub = getattr(options, "poisson_depth", None), getattr(options, "color_subdivisions", None)
     return {"depth": d["depth"] if depth is None else int(depth),
             "color_subdivisions": d["color_subdivisions"] if sub is None else int(sub)}

@@ -34,10 +34,17 @@ def test_colour_subdivision_keeps_the_surface_and_takes_the_nearest_points_colou
     assert len(np.unique(np.round(split.colors, 6), axis=0)) <= 4 < len(np.unique(np.round(plain.colors, 6), axis=0))
 
 
-def test_meshing_defaults_of_the_pipeline_and_of_the_evaluator():
+def test_meshing_defaults_of_completed_and_exact_clouds():
+    """`ours` meshes its completed clouds at depth 8 with a colour subdivision; the oracle (every completer the ground
+    truth's, an exact cloud) and the evaluator (a point-only method's cloud) at depth 9; given keys set both."""
+    from gceval.methods import METHODS
+
     o = MethodOptions()
-    assert meshing_settings(o, "method") == MESHING_DEFAULTS["method"] == {"depth": 8, "color_subdivisions": 1}
-    assert meshing_settings(o, "evaluator") == MESHING_DEFAULTS["evaluator"] == {"depth": 9, "color_subdivisions": 0}
+    assert meshing_settings(o, "completed") == MESHING_DEFAULTS["completed"] == {"depth": 8, "color_subdivisions": 1}
+    assert meshing_settings(o, "fine") == MESHING_DEFAULTS["fine"] == {"depth": 9, "color_subdivisions": 0}
     given = MethodOptions(poisson_depth=6, color_subdivisions=2)
-    assert meshing_settings(given, "method") == meshing_settings(given, "evaluator") == {"depth": 6,
-                                                                                          "color_subdivisions": 2}
+    assert meshing_settings(given, "completed") == meshing_settings(given, "fine") == {"depth": 6,
+                                                                                        "color_subdivisions": 2}
+    depth = lambda name, **kw: METHODS.build(name, MethodOptions(**kw)).describe()["poisson"]["depth"]
+    assert depth("ours") == 8 and depth("oracle") == 9 and depth("ours", completer="oracle") == 9
+    assert depth("ours", completer="oracle", image_completer="classical") == 8  # one completer guesses: completed

@@ -43,6 +43,8 @@ class Ours(Method):
         self.depth = DEPTH_COMPLETERS.build(self.specs["depth_completer"], o)
         self.uses_ground_truth = any(getattr(p, "uses_ground_truth", False)
                                      for p in (self.estimator, self.image, self.depth))
+        # the cloud is exact where every completer is the ground truth's: it is meshed finely (gceval.meshing)
+        self.cloud = "fine" if set(self.specs.values()) == {"oracle"} else "completed"
         self._state: dict[str, tuple] = {}
 
     @classmethod
@@ -66,10 +68,10 @@ class Ours(Method):
         o = self.options
         return {"completers": self.specs, "trajectory": o.trajectory, "step_deg": o.step_deg,
                 "random_views": o.random_views,
-                "poisson": {"depth": meshing_settings(o)["depth"], "iters": o.poisson_iters,
+                "poisson": {"depth": meshing_settings(o, self.cloud)["depth"], "iters": o.poisson_iters,
                             "trim_distance": o.trim_distance, "density_trim": o.density_trim,
                             "min_component_fraction": o.min_component_fraction,
-                            "color_subdivisions": meshing_settings(o)["color_subdivisions"]}}
+                            "color_subdivisions": meshing_settings(o, self.cloud)["color_subdivisions"]}}
 
     def _views(self, inp: MethodInput) -> list[View]:
         o = self.options
@@ -98,7 +100,7 @@ class Ours(Method):
         cloud = engine.cloud
         if len(cloud) == 0:
             raise ValueError("the progressive loop produced no points (empty input mask?)")
-        mesh = mesh_point_cloud(cloud.xyz, cloud.normal, cloud.rgb, o)
+        mesh = mesh_point_cloud(cloud.xyz, cloud.normal, cloud.rgb, o, self.cloud)
         self._state = {inp.asset_id: (engine, pipeline, anchor)}
         return Reconstruction(cloud.xyz.astype(np.float64), cloud.rgb.astype(np.float64),
                               cloud.normal.astype(np.float64), mesh,
