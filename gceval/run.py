@@ -206,7 +206,7 @@ class EvalTask(Task):
         try:
             doc = build_summary(self.cfg, self.method(), self.gt_root, [aid], {aid: metrics}, {})
             write_png(out.sheet_path, np.asarray(asset_block(doc, self.run_dir, self.gt_root, aid)))
-        except GcdataError:
+        except Exception:  # a by-product after the asset's marker: never its failure (the driver makes and reports it)
             out.sheet_path.unlink(missing_ok=True)
 
     def detail(self, key: str, r: dict) -> str | None:

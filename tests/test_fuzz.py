@@ -826,7 +826,7 @@ def test_hostile_eval_config(tmp_path, capsys, name):
     print(f"[fuzz] config {name}: {err.strip()}")
 
 
-RENDER_FLAGS = {"spp_zero": ["--spp", "0"], "workers_zero": ["--workers", "0"], "fov_inf": ["--fov-deg", "inf"],
+RENDER_FLAGS = {"spp_zero": ["--spp", "0"], "workers_negative": ["--workers", "-1"], "fov_inf": ["--fov-deg", "inf"],
                 "sampler_unknown": ["--sampler", "nope"], "resolution_small": ["--resolution", "3"]}
 
 
