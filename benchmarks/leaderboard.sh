@@ -9,8 +9,8 @@
 # where Chromium / pdflatex are installed screenshot.png, page_check.json and leaderboard_tables.pdf; the
 # runs go to $RUNS (default benchmarks/results/leaderboard_runs; the ground truth is rendered once and cached there).
 # ASSETS defaults to ../shared/assets; SPLIT to none (every asset), or a splits.json whose test split is scored --
-# benchmarks/leaderboard_subset.json holds the three outfits of the committed leaderboard (the full set of 16 takes
-# hours on 2 cores). PERF=1 also runs the performance benchmarks (each against its peer, side by side) and writes
+# benchmarks/leaderboard_subset.json holds three outfits for a quick look (the committed leaderboard is the full set of
+# 16; its README states the machine and the wall time). PERF=1 also runs the performance benchmarks (each against its peer, side by side) and writes
 # their printed ratios to REPORT/performance.txt (about an hour; the torch and Cycles peers need their setup scripts
 # in benchmarks/peers/).
 set -euo pipefail
@@ -24,7 +24,13 @@ run() { "$BIN/gceval" run --assets "$ASSETS" --split "$SPLIT" --out "$RUNS" --qu
 for m in oracle ours mirror; do run --method "$m"; done
 run --method ours --trajectory circular
 for s in 30 90 120; do run --method ours --step-deg "$s"; done
-"$BIN/gceval" leaderboard "$RUNS" --out "$REPORT"
+# the main board: these runs only (RUNS may hold others, such as the held-out learned run below, which would shrink
+# the common set); the ablation tables come from the runs' recorded options
+"$BIN/gceval" leaderboard "$RUNS"/{oracle,ours,mirror,ours-circular,ours-step30,ours-step90,ours-step120} --out "$REPORT"
+# the learned completers only on assets they never trained on (benchmarks/learned_split.json's test split: 6 outfits
+# and their 3 format copies), beside the classical runs above, ranked on those common assets: REPORT/held_out/
+run --method ours --completer learned --split benchmarks/learned_split.json
+"$BIN/gceval" leaderboard "$RUNS/oracle" "$RUNS/ours" "$RUNS/mirror" "$RUNS/ours-learned" --out "$REPORT/held_out"
 if command -v chromium >/dev/null 2>&1; then
   # the page as a reader opens it (3D viewer on SwiftShader): full-page screenshot, console errors, the viewer's pixels
   "$BIN/python" scripts/page_check.py "$REPORT/leaderboard.html" "$REPORT/screenshot.png" > "$REPORT/page_check.json" \
@@ -34,7 +40,7 @@ if command -v pdflatex >/dev/null 2>&1; then
   # leaderboard.tex compiled as a paper would \input it: REPORT/leaderboard_tables.pdf
   TEX="$(mktemp -d)"
   cp "$REPORT/leaderboard.tex" "$TEX/"
-  printf '\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n\\input{leaderboard.tex}\n\\end{document}\n' \
+  printf '\\documentclass{article}\n\\usepackage{booktabs,graphicx}\n\\begin{document}\n\\input{leaderboard.tex}\n\\end{document}\n' \
     > "$TEX/tables.tex"
   (cd "$TEX" && pdflatex -interaction=nonstopmode -halt-on-error tables.tex >/dev/null) \
     && cp "$TEX/tables.pdf" "$REPORT/leaderboard_tables.pdf" && echo "tables: $REPORT/leaderboard_tables.pdf" \
