@@ -308,16 +308,20 @@ def test_leaderboard_tex_compiles_with_pdflatex(ci, runs, tmp_path):
     if subprocess.run(["kpsewhich", "booktabs.sty"], capture_output=True, text=True).stdout.strip() == "":
         pytest.skip("booktabs.sty not installed (texlive-latex-recommended)")
     _write_summary(runs.parent / "hostile", _summary("tex & % $ # _ { } ~ ^ \\ é"), "x")
-    assert main(["leaderboard", str(runs), str(runs.parent / "hostile"), "--out", str(tmp_path),
-                 "--latex-ci", ci]) == 0
+    # a run name as long as option variants make them: its table is wider than article's text, and is scaled down
+    _write_summary(runs.parent / "long", _summary("ours-learned-weights-shipped-image-MyCompleter-circular-step30"),
+                   "x")
+    assert main(["leaderboard", str(runs), str(runs.parent / "hostile"), str(runs.parent / "long"), "--out",
+                 str(tmp_path), "--latex-ci", ci]) == 0
     tex = (tmp_path / "leaderboard.tex").read_text()
     assert tex.count("Protocol garmentcrafter-v1") == 1 and r"\toprule" in tex and r"$\uparrow$" in tex
-    (tmp_path / "doc.tex").write_text("\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
+    (tmp_path / "doc.tex").write_text("\\documentclass{article}\n\\usepackage{booktabs,graphicx}\n\\begin{document}\n"
                                       "\\input{leaderboard.tex}\n\\end{document}\n")
     r = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "doc.tex"], cwd=tmp_path,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout[-2000:]
     assert (tmp_path / "doc.pdf").read_bytes()[:5] == b"%PDF-"
+    assert "Overfull \\hbox" not in r.stdout, r.stdout[-2000:]  # every table fits article's text width
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed (apt-get install "

@@ -192,13 +192,14 @@ def _tex_value(v: dict, dec: int, ci: str) -> str:
 
 
 def latex_table(t: dict, board: dict, ci: str = "pm", title: str | None = None, label: str | None = None) -> str:
-    """One booktabs table (a ``table`` float) of a leaderboard table; ``ci``: ``pm`` (± the larger half-width of the
-    95% CI) or ``brackets`` ([low, high])."""
+    """One booktabs table (a ``table`` float) of a leaderboard table, scaled down to the text width where it is
+    wider; ``ci``: ``pm`` (± the larger half-width of the 95% CI) or ``brackets`` ([low, high])."""
     mets = t["metrics"]
     arrows = {"↑": r"$\uparrow$", "↓": r"$\downarrow$"}
     head = " & ".join([r"\#", "Method"] + [f"{tex_escape(m['label'])} {arrows[arrow(m)]}" for m in mets])
     lines = [r"\begin{table}[t]", r"\centering", r"\small", r"\setlength{\tabcolsep}{3.5pt}",
-             r"\begin{tabular}{r l " + "r" * len(mets) + "}",
+             # set in a box first: a table wider than the text is scaled down to the text width (graphicx)
+             r"\setbox0=\hbox{\begin{tabular}{r l " + "r" * len(mets) + "}",
              r"\toprule", head + r" \\", r"\midrule"]
     upper = False
     for row in t["rows"]:
@@ -209,7 +210,8 @@ def latex_table(t: dict, board: dict, ci: str = "pm", title: str | None = None, 
         cells = [str(row["rank"]) if row["rank"] else "--", name] + \
             [_tex_value(row["metrics"][m["key"]], m["decimals"], ci) for m in mets]
         lines.append(" & ".join(cells) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}",
+    lines += [r"\bottomrule", r"\end{tabular}}%",
+              r"\ifdim\wd0>\linewidth\resizebox{\linewidth}{!}{\usebox0}\else\usebox0\fi",
               rf"\caption{{{tex_escape(title or t['title'])}. "
               + ("Mean $\\pm$ half-width of the 95\\% bootstrap CI over assets. " if ci == "pm" else
                  "Mean [95\\% bootstrap CI over assets]. ")
@@ -223,8 +225,8 @@ def latex_table(t: dict, board: dict, ci: str = "pm", title: str | None = None, 
 
 def latex(board: dict, ci: str = "pm") -> str:
     """leaderboard.tex: every measured table as booktabs floats, for ``\\input`` into a document that loads booktabs
-    (the protocol caption once, as a comment and a footnote-sized paragraph before the first table)."""
-    parts = ["% gceval leaderboard -- needs \\usepackage{booktabs} in the preamble; \\input{leaderboard.tex}",
+    and graphicx (the protocol caption once, as a comment and a footnote-sized paragraph before the first table)."""
+    parts = ["% gceval leaderboard -- needs \\usepackage{booktabs,graphicx} in the preamble; \\input{leaderboard.tex}",
              r"{\footnotesize\noindent " + tex_escape(caption(board)) + r"\par}"]
     for key, t in board["tables"].items():
         parts.append(latex_table(t, board, ci, label=f"tab:gceval-{key}"))
