@@ -40,7 +40,7 @@ from .config import EvalConfig
 from .methods import GroundTruth, Method, MethodInput, Reconstruction
 from .metrics import chamfer, default_lpips, image_metrics
 from .metrics.cvcs import cvcs
-from .metrics.table import IMAGE_METRICS  # the per-view image metrics, from the one metric table
+from .metrics.table import image_metric_keys  # the per-view image metrics, from the one metric table
 from .results import ResultAssetDir
 
 
@@ -312,13 +312,14 @@ def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, 
     renderer = SceneRenderer(mesh_asset)
     lpips = default_lpips()
     bg = proto.background
+    keys = image_metric_keys()
 
     def score(pred_rgba8: np.ndarray, view) -> tuple[dict, np.ndarray]:
         # both sides from their 8-bit values through one decode: the same bytes give the same floats (PSNR inf)
         pred = composite(unit_float(pred_rgba8), bg)
         r = image_metrics(pred, composite(unit_float(gt.read_rgba8(view.files)), bg), background=bg,
-                          lpips_model=lpips)
-        return {k: _finite(float(r[k])) for k in IMAGE_METRICS}, pred
+                          metrics=keys, lpips_model=lpips)
+        return {k: _finite(float(r[k])) for k in keys}, pred
 
     # the renders are scored as the 8-bit images written (PNG is lossless: the same values as reading them back);
     # a writer thread encodes the files beside the scoring
@@ -350,51 +351,124 @@ def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, 
         pred = (pv, pf)
     ch = chamfer(pred, (gv, gf), proto.chamfer_samples, asset_rng(cfg.seed, key, "chamfer"), proto.fscore_threshold)
     ch["seed"] = cfg.seed
-    return {"reconstruction": {**_means(recon_views, IMAGE_METRICS), "chamfer": ch["chamfer"], "fscore": ch["fscore"],
+    return {"reconstruction": {**_means(recon_views, keys), "chamfer": ch["chamfer"], "fscore": ch["fscore"],
                                "per_view": recon_views, "chamfer_detail": ch, "rendered_from": str(mesh_file.name),
                                "meshed_by": meshed_by},
-            "nvs": {**_means(nvs_views, IMAGE_METRICS + ("cvcs",)), "per_view": nvs_views,
+            "nvs": {**_means(nvs_views, keys + ("cvcs",)), "per_view": nvs_views,
                     "source": OWN_VIEWS_SOURCE if own_views else "synthesized" if synthesized
                     else "rendered reconstruction", **({"cameras": nvs_cameras} if own_views else {})},
             "alignment": alignment, "warnings": warnings, "texture_problems": mesh_asset.texture_problems}
 
 
-def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfig, out: ResultAssetDir,
-                   settings_fingerprint: str) -> dict:
-    """Run ``method`` on one protocol asset and score it; writes ``out`` (metrics.json last) and returns the metrics.
-    The phases: :func:`run_method`, :func:`write_outputs`, :func:`score_outputs`; a method's own needs (the
-    oracle's ground-truth renderer) stay in the method, which gets :class:`gceval.methods.GroundTruth` only."""
-    t0 = time.perf_counter()
-    proto = cfg.protocol
+@dataclass
+class AssetContext:
+    """What scoring one asset starts from: the protocol's views of its ground truth and the method's input."""
+
+    meta: dict
+    key: str  # the asset's seeding key
+    inp_view: object
+    e12: list  # the reconstruction views
+    e6: list  # the novel views
+    inp: MethodInput
+
+
+def asset_context(gt: AssetDir, method: Method, cfg: EvalConfig, out: ResultAssetDir) -> AssetContext:
     meta = gt.complete_meta()
     key = meta["seeding"]["asset_key"]
     protocol = cfg.protocol.definition()
     inp_view, e12, e6 = protocol_views(gt, protocol)
-    out.workdir.mkdir(parents=True, exist_ok=True)
-    sweep_temp_files(out.root)
     truth = None
     if getattr(method, "uses_ground_truth", False):
-        truth = GroundTruth(gt, proto.spp, asset_seed(cfg.seed, key, "oracle"))
+        truth = GroundTruth(gt, cfg.protocol.spp, asset_seed(cfg.seed, key, "oracle"))
     inp = MethodInput(gt.asset_id, gt.read_rgba(inp_view.files), inp_view.camera, asset_seed(cfg.seed, key, "method"),
                       out.workdir, truth, {v.name: v.camera for v in e12 + e6}, cfg.method_timeout_s, protocol)
+    return AssetContext(meta, key, inp_view, e12, e6, inp)
 
-    made = run_method(method, method_name, inp, cfg, gt, out, e6)
+
+def _metrics_record(gt: AssetDir, ctx: AssetContext, scored: dict, fingerprints: dict, timings: dict,
+                    **extra) -> dict:
+    return {"status": "complete", "asset_id": gt.asset_id,
+            **scored,  # reconstruction, nvs, alignment, warnings, texture_problems
+            "inputs": input_hashes(gt, ctx.meta), **fingerprints, "method_seed": ctx.inp.seed, "timings": timings,
+            **extra}
+
+
+def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfig, out: ResultAssetDir,
+                   settings_fingerprint: str, outputs_fingerprint: str | None = None) -> dict:
+    """Run ``method`` on one protocol asset and score it; writes ``out`` (metrics.json last) and returns the metrics.
+    The phases: :func:`run_method`, :func:`write_outputs`, :func:`score_outputs`; a method's own needs (the
+    oracle's ground-truth renderer) stay in the method, which gets :class:`gceval.methods.GroundTruth` only.
+    ``outputs_fingerprint``: what the method's outputs depend on (the settings less the metric set), recorded so
+    that a later run with other metrics can re-score them (:func:`rescore_asset`)."""
+    t0 = time.perf_counter()
+    out.workdir.mkdir(parents=True, exist_ok=True)
+    sweep_temp_files(out.root)
+    ctx = asset_context(gt, method, cfg, out)
+    made = run_method(method, method_name, ctx.inp, cfg, gt, out, ctx.e6)
     t_s = time.perf_counter()
-    written = write_outputs(made, method, method_name, cfg, gt, out, e6)
-    scored = score_outputs(made, written, method, cfg, gt, out, inp, inp_view, key, e12, e6)
-    metrics = {
-        "status": "complete", "asset_id": gt.asset_id,
-        **scored,  # reconstruction, nvs, alignment, warnings, texture_problems
-        "inputs": input_hashes(gt, meta),
-        "settings_fingerprint": settings_fingerprint,
-        "method_seed": inp.seed,
-        "timings": {"method_s": round(made.method_s, 3), "scoring_s": round(time.perf_counter() - t_s, 3),
-                    "total_s": round(time.perf_counter() - t0, 3)},
-    }
+    written = write_outputs(made, method, method_name, cfg, gt, out, ctx.e6)
+    scored = score_outputs(made, written, method, cfg, gt, out, ctx.inp, ctx.inp_view, ctx.key, ctx.e12, ctx.e6)
+    fingerprints = {"settings_fingerprint": settings_fingerprint,
+                    **({"outputs_fingerprint": outputs_fingerprint} if outputs_fingerprint else {})}
+    metrics = _metrics_record(gt, ctx, scored, fingerprints, {
+        "method_s": round(made.method_s, 3), "scoring_s": round(time.perf_counter() - t_s, 3),
+        "total_s": round(time.perf_counter() - t0, 3)})
     try:
         out.workdir.rmdir()  # scratch space the method did not use
     except OSError:
         pass
+    out.write_meta(metrics)
+    return metrics
+
+
+def rescorable(out: ResultAssetDir, cfg: EvalConfig, method: Method, outputs_fingerprint: str) -> bool:
+    """Can this finished asset be scored again from its saved outputs instead of running the method again? Only when
+    its outputs were made under the same settings (the metric set aside: ``outputs_fingerprint``), in the method's
+    own frame (no alignment, no frame file, not outputs made elsewhere, which are cheap to read anyway), with the
+    protocol's novel views or none (not views at the method's own cameras), and every file it was scored from is
+    still there."""
+    if cfg.force or cfg.align != "none" or cfg.frame or getattr(method, "reads_outputs", False):
+        return False
+    if not out.is_complete() or not out.method_path.is_file():
+        return False
+    try:
+        prev, written = out.meta(), read_json(out.method_path)
+    except (GcdataError, OSError, ValueError):
+        return False
+    if prev.get("outputs_fingerprint") != outputs_fingerprint or prev.get("nvs", {}).get("source") == OWN_VIEWS_SOURCE:
+        return False
+    mesh = out.root / str(written.get("mesh", ""))
+    return bool(written.get("mesh")) and mesh.is_file() and mesh.resolve().is_relative_to(out.root.resolve())
+
+
+def rescore_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfig, out: ResultAssetDir,
+                  settings_fingerprint: str, outputs_fingerprint: str) -> dict:
+    """Score a finished asset again from its saved outputs (points.ply, its mesh, nvs/) without running the method:
+    what a re-run does when only the metric set changed (:func:`rescorable`). The scores are those a fresh
+    evaluation gives (the scoring reads the same files); ``timings.method_s`` is the original run's, and
+    ``rescored`` records the fingerprint scored before."""
+    from .methods.precomputed import OutputFolder
+
+    t0 = time.perf_counter()
+    prev, written_meta = out.meta(), read_json(out.method_path)
+    ctx = asset_context(gt, method, cfg, out)
+    folder = OutputFolder(out.root, out.root, cfg.options.max_faces, [v.name for v in ctx.e6])
+    rec = folder.reconstruction()
+    synthesized = bool(written_meta.get("synthesizes"))
+    nvs8 = {}
+    if synthesized:
+        from gcdata.imageio import read_png
+
+        nvs8 = {v.name: read_png(folder.file(f"nvs/{v.name}.png") or out.nvs_path(v.name)) for v in ctx.e6}
+    made = MethodOutputs(rec, synthesized, None, None, float(prev.get("timings", {}).get("method_s", 0.0)))
+    written = WrittenOutputs(out.root / written_meta["mesh"], written_meta.get("meshed_by", "method"), nvs8)
+    scored = score_outputs(made, written, method, cfg, gt, out, ctx.inp, ctx.inp_view, ctx.key, ctx.e12, ctx.e6)
+    metrics = _metrics_record(
+        gt, ctx, scored, {"settings_fingerprint": settings_fingerprint, "outputs_fingerprint": outputs_fingerprint},
+        {"method_s": made.method_s, "scoring_s": round(time.perf_counter() - t0, 3),
+         "total_s": round(time.perf_counter() - t0, 3)},
+        rescored={"from_settings_fingerprint": prev.get("settings_fingerprint"),
+                  "why": "the metric set changed since: the saved outputs were scored again, the method not run"})
     out.write_meta(metrics)
     return metrics
 
@@ -424,9 +498,11 @@ def score_own_views(gt: AssetDir, views, placed, cfg: EvalConfig, key: str, out:
         writer.submit(write_png, out.nvs_path(v.name), pred8)
         writer.submit(write_png, out.root / "nvs_gt" / f"{v.name}.png", gt8)
         pred = composite(pred8.astype(np.float64) / 255.0, bg)
-        r = image_metrics(pred, composite(gt8.astype(np.float64) / 255.0, bg), background=bg, lpips_model=lpips)
+        keys = image_metric_keys()
+        r = image_metrics(pred, composite(gt8.astype(np.float64) / 255.0, bg), background=bg, metrics=keys,
+                          lpips_model=lpips)
         c = cvcs_or_none(pred, cam, observed)
-        per_view[v.name] = {**{k: _finite(float(r[k])) for k in IMAGE_METRICS}, "cvcs": c["cvcs"],
+        per_view[v.name] = {**{k: _finite(float(r[k])) for k in keys}, "cvcs": c["cvcs"],
                             "cvcs_known_pixels": c["known_pixels"]}
         cameras[v.name] = cam.to_dict()
     write_json(out.root / "nvs" / "cameras.json", {"convention": "opencv", "views": [

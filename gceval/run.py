@@ -168,10 +168,15 @@ class EvalTask(Task):
             self._method = METHODS.build(self.cfg.method, self.cfg.options)
         return self._method
 
-    def fingerprint(self, gt: AssetDir) -> str:
+    def fingerprint(self, gt: AssetDir, metrics: bool = True) -> str:
+        """What a finished asset's results depend on; ``metrics=False``: what its outputs depend on (the method's
+        settings and the ground truth, not the metric set they were scored with)."""
         meta = gt.meta()
-        return fingerprint({**self.cfg.method_settings(), "gt": {"source": meta["source"]["sha256"],
-                                                               "render": meta.get("settings_fingerprint")}})
+        settings = self.cfg.method_settings()
+        if not metrics:
+            settings.pop("metrics")
+        return fingerprint({**settings, "gt": {"source": meta["source"]["sha256"],
+                                               "render": meta.get("settings_fingerprint")}})
 
     def completed(self, job: Job) -> dict | None:
         out = self.run_dir.asset(job.key)
@@ -188,12 +193,28 @@ class EvalTask(Task):
 
         setup_backend("auto", self.cfg.kernel_cache, threads, state=self.backend)
 
+    def execute(self, job: Job, progress) -> dict:
+        """A finished asset whose outputs were made under these settings, and only the metric set changed since, is
+        scored again from its saved outputs (:func:`gceval.evaluate.rescore_asset`: the method is not run, nothing
+        is cleared; a kill leaves its old marker, whose fingerprint no longer matches); any other runs afresh."""
+        from .evaluate import rescorable, rescore_asset
+
+        gt = AssetDir(self.gt_root / job.key)
+        out = self.run_dir.asset(job.key)
+        outputs_fp = self.fingerprint(gt, metrics=False)
+        if not rescorable(out, self.cfg, self.method(), outputs_fp):
+            return super().execute(job, progress)
+        metrics = rescore_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt), outputs_fp)
+        self.sheet_block(job.key, metrics)
+        return metrics
+
     def run(self, job: Job, progress) -> dict:
         from .evaluate import evaluate_asset
 
         gt = AssetDir(self.gt_root / job.key)
         out = self.run_dir.asset(job.key)
-        metrics = evaluate_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt))
+        metrics = evaluate_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt),
+                                 self.fingerprint(gt, metrics=False))
         self.sheet_block(job.key, metrics)
         return metrics
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -144,6 +145,70 @@ def test_a_metric_added_to_the_table_reevaluates_finished_assets(quick, monkeypa
     assert task.completed(job) is None
     monkeypatch.setattr(table, "METRICS", original)
     assert task.completed(job) is not None
+
+
+def mean_absolute_error(a, b, mask=None) -> float:
+    """A test's image metric (an outside function named by its spec, as a user's would be)."""
+    return float(np.abs(np.asarray(a, np.float64) - np.asarray(b, np.float64)).mean())
+
+
+@pytest.mark.slow  # uses the protocol runs above
+@pytest.mark.parametrize("name", ["mirror", "oracle"])  # renders of its mesh; novel views it synthesized
+def test_a_metric_added_to_the_table_is_scored_from_the_saved_outputs(quick, tmp_path, monkeypatch, name):
+    """One more image metric in the table: a re-run scores it on a finished asset from its saved outputs -- the
+    method is not run again (here it would raise) -- with every other value as it was, and the new one computed from
+    the files scored (the mesh's renders, or the views the method synthesized) against the ground truth."""
+    import shutil
+
+    from gcdata.engine import Job
+    from gcdata.imageio import composite_over, read_png
+    from gcdata.layout.render import AssetDir
+    from gceval.config import load_eval_config
+    from gceval.methods import METHODS
+    from gceval.metrics import table
+    from gceval.results import RunDir
+    from gceval.run import EvalTask
+
+    run = tmp_path / name
+    gt_root = quick / "ground_truth-quick-4x3"
+    shutil.copytree(quick / name, run)
+    cfg = load_eval_config(None, {"protocol": {"name": str(QUICK), "resolution": 64, "spp": 2,
+                                               "chamfer_samples": 3000, "albedo_samples": 1},
+                                  "options": {"poisson_depth": 6, "random_views": 0}, "method": name})
+    task = EvalTask(cfg, gt_root, RunDir(run))
+    job = Job("skirt", "skirt")
+    before = json.loads((run / "skirt" / "metrics.json").read_text())
+    method_json = (run / "skirt" / "method.json").read_bytes()
+    extra = table.MetricSpec("mae", "MAE", -1, 4, ("reconstruction", "nvs"), "image",
+                             f"{__name__}:mean_absolute_error", "a test's metric")
+    monkeypatch.setattr(table, "METRICS", (*table.METRICS, extra))
+    assert task.completed(job) is None  # scored without it: not complete
+
+    def refuse(*a, **k):
+        raise AssertionError("the method ran again")
+
+    cls = type(METHODS.build(name, cfg.options))
+    monkeypatch.setattr(cls, "reconstruct", refuse)
+    after = task.execute(job, lambda n: None)
+    assert task.completed(job) is not None
+    assert after["rescored"]["from_settings_fingerprint"] == before["settings_fingerprint"]
+    assert after["timings"]["method_s"] == before["timings"]["method_s"]
+    assert (run / "skirt" / "method.json").read_bytes() == method_json
+    gt = AssetDir(gt_root / "skirt")
+    views = {v.name: v for v in gt.views()}
+    synthesized = json.loads(method_json)["synthesizes"]
+    assert synthesized == (name == "oracle")
+    for t in ("reconstruction", "nvs"):
+        for view, old in before[t]["per_view"].items():
+            new = after[t]["per_view"][view]
+            assert {k: v for k, v in new.items() if k != "mae"} == old, (t, view)
+            pred = run / "skirt" / ("nvs" if t == "nvs" and synthesized else "renders") / f"{view}.png"
+            want = mean_absolute_error(composite_over(read_png(pred) / 255.0, "white"),
+                                       composite_over(gt.read_rgba8(views[view].files) / 255.0, "white"))
+            assert new["mae"] == pytest.approx(want, abs=1e-12), (t, view)
+        assert after[t]["mae"] == pytest.approx(np.mean([v["mae"] for v in after[t]["per_view"].values()]))
+    for k in ("chamfer", "fscore", "psnr", "lpips", "ssim"):
+        assert after["reconstruction"][k] == before["reconstruction"][k]
 
 
 @pytest.mark.slow  # the end-to-end protocol runs (~50 s): make test-slow, run by CI

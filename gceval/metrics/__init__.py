@@ -41,6 +41,14 @@ def image_metrics(a, b, mask=None, background: str = "white", metrics=("psnr", "
         out["ssim"] = ssim(a, b, m)
     if "lpips" in metrics:
         out["lpips"] = (lpips_model or default_lpips())(a, b, m)
+    extra = [k for k in metrics if k not in ("psnr", "ssim", "lpips")]
+    if extra:  # any other image metric of the metric table: computed by the function its spec names
+        from .table import metric_function, spec
+
+        for k in extra:
+            if spec(k).kind != "image":
+                raise ValueError(f"metric {k!r} is not an image metric (kind {spec(k).kind!r})")
+            out[k] = float(metric_function(k)(a, b, m))
     out["options"] = {
         "background": background,
         "region": "mask" if m is not None else "full_frame",

@@ -3,9 +3,10 @@ that report it, its convention and the function that computes it. The summary's 
 scorer's per-view metrics, the CLI's progress line and the report's tables all read this table (NerfBaselines keeps
 its metric facts as data the same way).
 
-To add a metric: its function in ``gceval/metrics/``, one :class:`MetricSpec` here, and its value in the scorer's
-result (:func:`gceval.evaluate.evaluate_asset`: an image metric of :data:`IMAGE_KINDS` is computed per view by
-:func:`gceval.metrics.image_metrics` from its key).
+To add an image metric: its function ``f(a, b, mask) -> float`` in ``gceval/metrics/`` and one :class:`MetricSpec`
+here; the scorer computes it per view (:func:`gceval.metrics.image_metrics`) and a re-run scores it on finished
+assets from their saved outputs, without running the method again. A geometry or consistency metric also needs its
+value in the scorer's result (:func:`gceval.evaluate.score_outputs`).
 """
 from __future__ import annotations
 
@@ -45,11 +46,36 @@ METRICS: tuple[MetricSpec, ...] = (
                FSCORE_CONVENTION),
     MetricSpec("cvcs", "CVCS", +1, 4, ("nvs",), "consistency", "gceval.metrics.cvcs:cvcs", CVCS_CONVENTION),
 )
-BY_KEY = {m.key: m for m in METRICS}
 TABLE_NAMES = ("reconstruction", "nvs")
 IMAGE_KINDS = ("image",)
-#: the image metrics computed per view (in table order)
-IMAGE_METRICS = tuple(m.key for m in METRICS if m.kind in IMAGE_KINDS)
+#: the image metrics :func:`gceval.metrics.image_metrics` computes itself (any other image metric of the table is
+#: computed by its spec's function)
+BUILTIN_IMAGE_METRICS = ("psnr", "ssim", "lpips")
+
+
+def spec(key: str) -> MetricSpec:
+    """The spec of ``key`` (read at call time, so that a table extended at run time is seen everywhere)."""
+    for m in METRICS:
+        if m.key == key:
+            return m
+    raise KeyError(f"no metric {key!r} in the metric table (known: {', '.join(m.key for m in METRICS)})")
+
+
+def image_metric_keys() -> tuple[str, ...]:
+    """The image metrics computed per view, in table order."""
+    return tuple(m.key for m in METRICS if m.kind in IMAGE_KINDS)
+
+
+def metric_function(key: str):
+    """The function a spec names (``module:function``), imported: an image metric's is called as
+    ``f(a, b, mask)`` on two composited float (H, W, 3) images in [0, 1] and returns a float."""
+    from importlib import import_module
+
+    module, _, name = spec(key).function.partition(":")
+    try:
+        return getattr(import_module(module), name)
+    except (ImportError, AttributeError) as e:
+        raise ImportError(f"metric {key!r}: its function {spec(key).function!r} cannot be imported ({e})") from None
 
 
 def table_metrics(table: str) -> tuple[MetricSpec, ...]:
@@ -68,4 +94,4 @@ def conventions() -> dict[str, str]:
 
 def format_value(key: str, value) -> str:
     """A value as the CLI prints it: the table's decimals, '-' for none."""
-    return "-" if value is None else f"{value:.{BY_KEY[key].decimals}f}"
+    return "-" if value is None else f"{value:.{spec(key).decimals}f}"
