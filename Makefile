@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps report-deps demo test test-slow test-blas lint typecheck wheel-check bench clean method-env
+.PHONY: setup system-deps report-deps demo test test-slow test-blas lint typecheck wheel-check bench clean method-env configs
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -103,6 +103,10 @@ bench: setup
 	$(BIN)/python benchmarks/render_speed.py
 	$(BIN)/python benchmarks/metrics_speed.py
 	$(BIN)/python benchmarks/simulate_speed.py
+
+# configs/: each config's defaults written out from its dataclass (run after changing a key; a test checks it)
+configs: setup
+	$(BIN)/python scripts/write_configs.py
 
 clean:
 	rm -rf $(OUT) .pytest_cache

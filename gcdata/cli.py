@@ -10,7 +10,8 @@ from .render.job import RenderConfig
 from .simulate.job import SimulateConfig
 
 cli = CommandLine("gcdata", "GarmentCrafter data toolkit: render garment assets and simulate training pairs.")
-CONFIGS = {"render": RenderConfig, "simulate": SimulateConfig}
+CONFIGS = cli.configs  # `gcdata config NAME`
+CONFIGS.update(render=RenderConfig, simulate=SimulateConfig)
 
 
 def _command() -> str:
@@ -164,7 +165,8 @@ def cmd_fetch(args, cfg) -> int:
     return 0 if summary.ok else 1
 
 
-@cli.command("config", "print a packaged default config (render, simulate, variants) to copy and edit",
+@cli.command("config", "print the default config (render, simulate, variants) as commented YAML, to copy "
+                       "and edit",
              arguments=lambda p: p.add_argument("name", choices=sorted(CONFIGS)))
 def cmd_config(args, cfg) -> int:
     return print_config(CONFIGS, args.name)

@@ -2,8 +2,8 @@
 
 A command is a function ``run(args, cfg) -> exit status`` registered with :meth:`CommandLine.command`, optionally
 with a config dataclass (its keys become flags, see :func:`gcdata.config.add_config_flags`, plus ``--config FILE``)
-and a function adding positional arguments. :meth:`CommandLine.main` parses, loads the config (the packaged YAML,
-then ``--config``, then the flags), runs the command and turns every user-facing error
+and a function adding positional arguments. :meth:`CommandLine.main` parses, loads the config (the dataclass's
+defaults, then ``--config``, then the flags), runs the command and turns every user-facing error
 (:class:`gcdata.errors.GcdataError`) into one line on stderr with exit status 2. Batch commands return 1 when an
 asset failed.
 """
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from .config import add_config_flags, default_config_path, load_config, overrides_from_args
+from .config import add_config_flags, config_yaml, load_config, overrides_from_args
 from .errors import ConfigError, GcdataError
 
 
@@ -48,6 +48,7 @@ class CommandLine:
         self.prog = prog
         self.description = description
         self.commands: dict[str, Command] = {}
+        self.configs: dict[str, type] = {}  # PROG config NAME: the config classes by name
 
     def command(self, name: str, help: str, config: type | None = None,
                 arguments: Callable[[argparse.ArgumentParser], None] | None = None, progress: bool = False):
@@ -66,9 +67,9 @@ class CommandLine:
             if c.arguments is not None:
                 c.arguments(p)
             if c.config is not None:
-                default = default_config_path(c.config)
-                shown = (f"the package's {default.name} (`{self.prog} config {default.stem}` prints it)" if default
-                         else "none, the built-in defaults apply")
+                named = [n for n, cls in self.configs.items() if cls is c.config]
+                shown = "none, the built-in defaults apply" + (
+                    f" (`{self.prog} config {named[0]}` prints them as YAML)" if named else "")
                 p.add_argument("--config", type=Path, default=None, help=f"YAML config; default: {shown}")
                 add_config_flags(p, c.config)
             if c.progress:
@@ -109,8 +110,8 @@ class CommandLine:
 
 
 def print_config(config_classes: dict[str, type], name: str) -> int:
-    """Print the packaged YAML of config ``name`` (for ``PROG config NAME``)."""
+    """Print the defaults of config ``name`` as YAML (for ``PROG config NAME``)."""
     if name not in config_classes:
         raise ConfigError(f"no config named {name!r}; known: {', '.join(sorted(config_classes))}")
-    sys.stdout.write(default_config_path(config_classes[name]).read_text(encoding="utf-8"))
+    sys.stdout.write(config_yaml(config_classes[name]))
     return 0

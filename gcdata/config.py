@@ -1,9 +1,9 @@
 """YAML configs validated against dataclass schemas, and the command-line flags derived from them.
 
 Each command has one config dataclass whose fields are its keys: :func:`key` declares a field with its default and
-help text. The package ships one YAML file per config (``gcdata/configs/*.yaml``, the defaults a command loads when
-no ``--config`` is given); the top-level ``configs/`` folder of the checkout holds identical copies for users to read
-and edit (a test keeps them equal). :func:`load_config` reads a YAML file, rejects unknown keys and wrong types with
+help text: the defaults are set there, once. :func:`config_yaml` writes them out as a commented YAML file
+(``PROG config NAME`` prints it; the checkout's top-level ``configs/`` holds those files for users to read and copy,
+and a test keeps them equal to it). :func:`load_config` reads a YAML file, rejects unknown keys and wrong types with
 an error naming the file and the key, and applies overrides (dotted keys reach nested sections:
 ``progressive.outlier_removal``). :func:`add_config_flags` derives one flag per key (name, type, help) so every
 flag is a key and no flag is mapped by hand.
@@ -31,12 +31,10 @@ import yaml
 
 from .errors import ConfigError
 
-PACKAGE_CONFIGS = Path(__file__).resolve().parent / "configs"
-
 T = TypeVar("T")
 
 __all__ = ["ConfigError", "Config", "key", "load_config", "from_mapping", "to_dict", "fingerprint", "add_config_flags",
-           "overrides_from_args", "PACKAGE_CONFIGS"]
+           "overrides_from_args", "config_yaml"]
 
 
 def key(default: Any = dataclasses.MISSING, *, help: str, factory=None, flag: str | None = None, cli: bool = True,
@@ -209,16 +207,39 @@ def from_mapping(cls: type[T], data: dict, source: str = "config", prefix: str =
     return obj
 
 
-def default_config_path(cls) -> Path | None:
-    """The YAML file a config class loads by default (its ``DEFAULTS`` class attribute), if it has one."""
-    return getattr(cls, "DEFAULTS", None)
+def config_yaml(cls) -> str:
+    """The defaults of config class ``cls`` as a YAML file, each key with its help as a comment: what
+    ``PROG config NAME`` prints and the checkout's ``configs/NAME.yaml`` holds. Written from the dataclass, so each
+    default is set once, beside its key (a test keeps ``configs/`` equal to this)."""
+    doc = " ".join((cls.__doc__ or cls.__name__).split("\n\n")[0].split())
+    lines = [f"# {doc.replace('``', '')}",
+             f"# The defaults, written from {cls.__module__}.{cls.__qualname__} (each is set there, once); every key is "
+             "validated on load.", ""][:2]
+
+    def scalar(v: Any) -> str:
+        if isinstance(v, tuple):
+            v = list(v)
+        text = yaml.safe_dump(v, default_flow_style=True, width=10_000, allow_unicode=True).strip()
+        return text[:-3].strip() if text.endswith("...") else text
+
+    def section(c, obj, indent: str) -> None:
+        for f in dataclasses.fields(c):
+            v = getattr(obj, f.name)
+            comment = " ".join(str(f.metadata.get("help", "")).split())
+            if dataclasses.is_dataclass(v):
+                lines.append(f"{indent}{f.name}:".ljust(30) + f" # {comment}".rstrip())
+                section(type(v), v, indent + "  ")
+                continue
+            lines.append((f"{indent}{f.name}: {scalar(v)}".ljust(30) + f" # {comment}").rstrip(" #"))
+
+    section(cls, cls(), "")
+    return "\n".join(lines) + "\n"
 
 
 def load_config(cls: type[T], path: str | Path | None = None, overrides: dict | None = None) -> T:
-    """The YAML file (default: the one shipped with the package for ``cls``), then ``overrides`` (CLI flags; None
-    values ignored); keys missing from the file keep the dataclass defaults."""
+    """The YAML file, if any, then ``overrides`` (CLI flags; None values ignored); keys missing from the file keep
+    the dataclass defaults."""
     data: dict = {}
-    path = path if path is not None else default_config_path(cls)
     source = "defaults"
     if path is not None:
         path = Path(path)

@@ -21,12 +21,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import ClassVar
 
 import numpy as np
 
 from .camera import transform_points
-from .config import PACKAGE_CONFIGS, key
+from .config import key
 from .errors import ConfigError
 from .seeding import named_rng
 
@@ -35,7 +34,6 @@ from .seeding import named_rng
 class VariantsConfig:
     """``gcdata variants``: garments made from garments (procedural fabrics, smooth deformations, plane cuts)."""
 
-    DEFAULTS: ClassVar[Path] = PACKAGE_CONFIGS / "variants.yaml"
 
     count: int = key(40, help="variants to write (sources taken in turn)")
     seed: int = key(0, help="seeds every draw (recorded in variants.json)")

@@ -126,7 +126,8 @@ def cmd_chamfer(args, cfg) -> int:
 # -- run / methods / config --------------------------------------------------------------------------------------
 from gceval.config import EvalConfig  # noqa: E402  (light: dataclasses only)
 
-CONFIGS = {"eval": EvalConfig}  # + train (below)
+CONFIGS = cli.configs  # `gceval config NAME`: eval, train (below)
+CONFIGS["eval"] = EvalConfig
 
 
 @cli.command("run", "evaluate a method under the protocol: RESULTS/NAME/summary.json and per-asset results",
@@ -241,7 +242,8 @@ def cmd_protocols(args, cfg) -> int:
     return 0
 
 
-@cli.command("config", "print a packaged default config (eval, train) to copy and edit",
+@cli.command("config", "print the default config (eval, train) as commented YAML, to copy "
+                       "and edit",
              arguments=lambda p: p.add_argument("name", choices=sorted(CONFIGS)))
 def cmd_config(args, cfg) -> int:
     from gcdata.clitools import print_config

@@ -6,15 +6,13 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from pathlib import Path
-from typing import ClassVar, Literal
+from typing import Literal
 
 from gcdata.config import Config, key, load_config, to_dict
 from gcdata.engine import EngineOptions
 from gcdata.progressive import ProgressiveConfig
 from gcdata.render.scene import SAMPLERS
 
-CONFIGS = Path(__file__).resolve().parent / "configs"
 
 
 @dataclass
@@ -127,7 +125,6 @@ class MethodOptions(Config):
 class EvalConfig(EngineOptions):
     """Keys of ``configs/eval.yaml`` (every `gceval run` flag sets one of them)."""
 
-    DEFAULTS: ClassVar[Path] = CONFIGS / "eval.yaml"
 
     # one worker per core: an asset's work is mostly single-threaded (Screened Poisson, numpy), so two assets at once
     # use a second core that one would leave idle (benchmarks/pipeline_speed.py)

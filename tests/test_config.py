@@ -9,11 +9,30 @@ from gcdata.simulate import SimulateConfig, load_simulate_config
 
 
 def test_config_files_hold_the_defaults():
-    from gceval.config import EvalConfig, load_eval_config
+    """Each configs/NAME.yaml loads back to its dataclass's defaults (the YAML is written from them)."""
+    from conftest import ROOT
+    from gcdata.cli import CONFIGS
+    from gceval.cli import CONFIGS as EVAL_CONFIGS
 
+    for name, cls in {**CONFIGS, **EVAL_CONFIGS}.items():
+        assert dataclasses.asdict(load_config(cls, ROOT / "configs" / f"{name}.yaml")) == dataclasses.asdict(cls()), name
     assert dataclasses.asdict(load_render_config()) == dataclasses.asdict(RenderConfig())
     assert dataclasses.asdict(load_simulate_config()) == dataclasses.asdict(SimulateConfig())
-    assert dataclasses.asdict(load_eval_config()) == dataclasses.asdict(EvalConfig())
+
+
+def test_config_command_prints_yaml_that_loads_back(tmp_path, capsys):
+    """`gcdata config render` prints the defaults as YAML; edited and given back with --config, it is what runs."""
+    from gcdata.cli import main
+
+    assert main(["config", "render"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("# ") and "resolution: 512" in text and "# image width and height, pixels" in text
+    p = tmp_path / "render.yaml"
+    p.write_text(text.replace("resolution: 512", "resolution: 96"))
+    assert load_render_config(p).resolution == 96
+    with pytest.raises(SystemExit):
+        main(["config", "nope"])
+    assert "invalid choice: 'nope'" in capsys.readouterr().err
 
 
 def test_unknown_key_is_named(tmp_path):

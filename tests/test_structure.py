@@ -35,13 +35,19 @@ def test_gcdata_never_imports_gceval():
     assert any(m.split(".")[0] == "gcdata" for p in (ROOT / "gceval").rglob("*.py") for m in _imports(p))
 
 
-def test_packaged_configs_equal_the_checkout_copies():
-    """configs/ (what users read and edit) holds exactly the files the package ships and loads by default."""
-    shipped = {p.name: p.read_bytes() for pkg in ("gcdata", "gceval") for p in (ROOT / pkg / "configs").glob("*.yaml")}
-    checkout = {p.name: p.read_bytes() for p in (ROOT / "configs").glob("*.yaml")}
-    assert shipped and shipped.keys() == checkout.keys()
-    for name in shipped:
-        assert shipped[name] == checkout[name], f"configs/{name} differs from the packaged copy"
+def test_configs_folder_is_written_from_the_dataclasses():
+    """configs/ (what users read and copy) holds exactly what `PROG config NAME` prints, written from each config's
+    dataclass, where the default is set once (scripts/write_configs.py rewrites it after a key changes)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("write_configs", ROOT / "scripts" / "write_configs.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    want = mod.config_files()
+    have = {p.name: p.read_text(encoding="utf-8") for p in (ROOT / "configs").glob("*.yaml")}
+    assert want and have.keys() == want.keys()
+    for name in want:
+        assert have[name] == want[name], f"configs/{name} is stale: run scripts/write_configs.py"
 
 
 def _config_classes():

@@ -12,13 +12,12 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
 
 import numpy as np
 
 from .. import __version__
 from ..camera import Intrinsics
-from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
+from ..config import fingerprint, key, load_config, to_dict
 from ..engine import RUNTIME_KEYS, BatchSummary, EngineOptions, Job, Task, run_batch
 from ..errors import AssetError, CollisionError, LayoutError
 from ..exchange import SUPPORTED_SUFFIXES, find_assets, load_asset
@@ -38,7 +37,6 @@ from .scene import SAMPLERS
 class RenderConfig(EngineOptions):
     """Keys of ``configs/render.yaml`` (every `gcdata render` flag sets one of them)."""
 
-    DEFAULTS: ClassVar[Path] = PACKAGE_CONFIGS / "render.yaml"
 
     resolution: int = key(512, help="image width and height, pixels", ge=16, le=8192)
     spp: int = key(16, help="samples per pixel of the RGB pass (some samplers round it up; meta.json records the "

@@ -3,9 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
 
-from ..config import PACKAGE_CONFIGS, fingerprint, key, load_config, to_dict
+from ..config import fingerprint, key, load_config, to_dict
 from ..engine import RUNTIME_KEYS, BatchSummary, EngineOptions, Job, Task, run_batch
 from ..errors import LayoutError
 from ..imageio import sweep_temp_files, write_bytes_atomic
@@ -24,7 +23,6 @@ TASKS = ("recon", "edit")
 class SimulateConfig(EngineOptions):
     """Keys of ``configs/simulate.yaml`` (every `gcdata simulate` flag sets one of them)."""
 
-    DEFAULTS: ClassVar[Path] = PACKAGE_CONFIGS / "simulate.yaml"
 
     task: str = key("recon", help="pair types, comma-separated: recon (progressive reconstruction pairs), edit "
                                   "(editing pairs); recon,edit makes the joint dataset")

@@ -30,7 +30,7 @@ import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, ClassVar
+from typing import Callable
 
 import numpy as np
 
@@ -41,7 +41,6 @@ from ..completers.learned import (DEPTH_INPUTS, DEPTH_OUTPUTS, FORMAT, IMAGE_INP
                                   anchor_base, classical_base, compose_depth, compose_image, depth_inputs,
                                   image_inputs, pose_channels, reference_depth, resize, resize_masked,
                                   resize_masked_rgb)
-from ..config import CONFIGS
 from . import TrainingError, require_torch
 
 MODEL_NAMES = ("f_img", "f_depth")
@@ -51,7 +50,6 @@ MODEL_NAMES = ("f_img", "f_depth")
 class TrainConfig:
     """Keys of ``configs/train.yaml`` (every `gceval train-completers` flag sets one)."""
 
-    DEFAULTS: ClassVar[Path] = CONFIGS / "train.yaml"
 
     out: str = key("run", help="run folder: checkpoint, history, loss curve, export/ (the ONNX files)")
     device: str = key("cpu", help="cpu or cuda (when torch sees a GPU)")
