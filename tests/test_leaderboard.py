@@ -10,11 +10,15 @@ import pytest
 from gceval.leaderboard import Run, build_table, bootstrap_ci, paired_test
 
 
-def _run(name, values: dict, upper_bound=False, table="reconstruction"):
-    """A run holding the given per-asset values of every metric of ``table`` (PSNR-like numbers)."""
+def _run(name, values: dict, upper_bound=False, table="reconstruction", method=None, **options):
+    """A run holding the given per-asset values of every metric of ``table`` (PSNR-like numbers); ``method`` and
+    ``options`` (over the defaults) are recorded as `gceval run` records them."""
+    from gcdata.config import to_dict
+    from gceval.config import MethodOptions
     from gceval.leaderboard import TABLES
 
-    summary = {"method": {"name": name, "uses_ground_truth": upper_bound},
+    summary = {"method": {"name": name, "uses_ground_truth": upper_bound, "method": method or name,
+                          "options": {**to_dict(MethodOptions()), **options}},
                "assets": {a: {"status": "complete"} for a in values}}
     r = Run(name, None, summary)
     r.values = {t: {k: (dict(values) if t == table else {}) for k, *_ in TABLES[t]} for t in TABLES}
@@ -139,14 +143,20 @@ def test_ablation_runs_make_their_own_tables_not_main_rows():
     from gceval.leaderboard import build_leaderboard
 
     vals = {f"g{i}": 20.0 + i for i in range(4)}
-    runs = [_run("ours", vals), _run("ours-circular", {k: v - 0.5 for k, v in vals.items()}),
-            _run("ours-step90", {k: v - 1 for k, v in vals.items()}), _run("mirror", {k: v - 2 for k, v in vals.items()})]
+    less = lambda d: {k: v - d for k, v in vals.items()}
+    # the tables come from the recorded options, whatever the runs are named
+    runs = [_run("ours", vals), _run("round", less(0.5), method="ours", trajectory="circular"),
+            _run("ours-step90", less(1), method="ours", step_deg=90.0), _run("mirror", less(2)),
+            _run("ours-learned", less(0.2), method="ours", completer="learned"),  # another option: a main row
+            _run("ours-learned-step90", less(0.3), method="ours", completer="learned", step_deg=90.0)]
     board = build_leaderboard(runs)
-    assert [r["run"] for r in board["tables"]["reconstruction"]["rows"]] == ["ours", "mirror"]
+    assert [r["run"] for r in board["tables"]["reconstruction"]["rows"]] == ["ours", "ours-learned", "mirror"]
     traj = board["ablations"]["trajectory"]
-    assert traj["variants"] == {"ours": "zigzag", "ours-circular": "circular"}
+    assert traj["variants"] == {"ours": "zigzag", "round": "circular"} and traj["option"] == "trajectory"
     assert board["ablations"]["step"]["variants"] == {"ours": "60", "ours-step90": "90"}
     assert next(r for r in traj["rows"] if r["run"] == "ours")["metrics"]["psnr"]["best"]
+    # a run of the same options under another name is not a second variant; a lone variant makes no table
+    assert list(build_leaderboard([_run("ours", vals), _run("copy", vals, method="ours")])["ablations"]) == []
 
 
 def test_rows_come_by_rank_with_the_best_bold_and_the_second_underlined(tmp_path):

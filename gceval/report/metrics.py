@@ -24,6 +24,13 @@ def table_title(table: str, protocol=None) -> str:
 
 
 TABLE_TITLES = {t: table_title(t) for t in ("reconstruction", "nvs")}  # the default protocol's
-#: the ablation tables, built from runs named as `gceval run` names them (``ours`` is zigzag at 60 degrees)
-ABLATIONS = {"trajectory": [("zigzag", "ours"), ("circular", "ours-circular")],
-             "step": [("30", "ours-step30"), ("60", "ours"), ("90", "ours-step90"), ("120", "ours-step120")]}
+class Ablation(NamedTuple):
+    """An ablation table: the runs of ``method`` whose recorded options (``summary.json`` ``method.options``) differ
+    in ``option`` alone, labelled by its value -- whatever the runs are named."""
+
+    method: str
+    option: str
+
+
+#: the paper's ablations: the trajectory (zigzag, circular) and its step (30, 60, 90, 120 degrees)
+ABLATIONS = {"trajectory": Ablation("ours", "trajectory"), "step": Ablation("ours", "step_deg")}

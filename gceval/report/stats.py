@@ -214,7 +214,8 @@ def build_leaderboard(runs: list[Run], seed: int = 0, n_boot: int = 2000) -> dic
         raise LayoutError("no runs to report")
     protocols = {json.dumps(_protocol_key(r.summary), sort_keys=True) for r in runs}
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x1EADB0]))
-    main = [r for r in runs if not any(r.name == v for ab in ABLATIONS.values() for _, v in ab if v != "ours")]
+    ablations, variants = ablation_groups(runs)
+    main = [r for r in runs if id(r) not in variants]  # an ablation's variants: not main rows
     common = set.intersection(*(r.assets for r in runs))
     nonfinite = [f"{r.name}: {t} {k} is {v} on {a}" for r in runs for t, ks in r.nonfinite.items()
                  for k, per in ks.items() for a, v in sorted(per.items())]
@@ -234,14 +235,50 @@ def build_leaderboard(runs: list[Run], seed: int = 0, n_boot: int = 2000) -> dic
         "ablations": {},
         "paper": paper_numbers(),
     }
-    by_name = {r.name: r for r in runs}
-    for ab, variants in ABLATIONS.items():
-        have = [(label, by_name[n]) for label, n in variants if n in by_name]
-        if len(have) >= 2:
-            t = build_table([r for _, r in have], "reconstruction", rng, n_boot)
-            t["variants"] = {r.name: label for label, r in have}
-            board["ablations"][ab] = t
+    for ab, group in ablations.items():
+        t = build_table([r for _, r, _ in group], "reconstruction", rng, n_boot)
+        t["variants"] = {r.name: label for label, r, _ in group}
+        t["option"] = ABLATIONS[ab].option
+        board["ablations"][ab] = t
     return board
+
+
+def _option_label(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def ablation_groups(runs: list[Run]) -> tuple[dict[str, list[tuple[str, Run, bool]]], set[int]]:
+    """Per ablation of :data:`ABLATIONS`: (label, run, holds the default value) of the runs of its method whose
+    recorded options are alike but for its option (and whose outputs were placed alike), in the option's order --
+    the group with the default value and the most distinct values, where there are several; none with fewer than
+    two values. Also the ids of every variant run (in any such group, away from the default value): the report
+    shows them in the ablation tables, not as main rows."""
+    from gcdata.config import to_dict
+
+    from ..config import MethodOptions
+
+    defaults = to_dict(MethodOptions())
+    out, variants = {}, set()
+    for name, ab in ABLATIONS.items():
+        groups: dict[str, dict] = {}
+        for r in sorted(runs, key=lambda r: r.name):
+            m = r.summary.get("method") or {}
+            opts = m.get("options")
+            if m.get("method") != ab.method or not isinstance(opts, dict) or ab.option not in opts:
+                continue
+            rest = json.dumps([{k: v for k, v in opts.items() if k != ab.option},
+                               (r.summary.get("alignment") or {}).get("mode")], sort_keys=True, default=str)
+            groups.setdefault(rest, {}).setdefault(json.dumps(opts[ab.option]), (opts[ab.option], r))
+        candidates = [g for g in groups.values() if len(g) >= 2]
+        default = defaults.get(ab.option)
+        variants |= {id(r) for g in candidates for v, r in g.values() if v != default}
+        if not candidates:
+            continue
+        best = max(candidates, key=lambda g: (any(v == default for v, _ in g.values()), len(g)))
+        ordered = sorted(best.values(), key=lambda vr: (not isinstance(vr[0], (int, float)), vr[0]
+                                                        if isinstance(vr[0], (int, float)) else str(vr[0])))
+        out[name] = [(_option_label(v), r, v == default) for v, r in ordered]
+    return out, variants
 
 
 def strict_json(board: dict) -> str:
