@@ -6,7 +6,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 OUT     ?= out
 
-.PHONY: setup system-deps report-deps demo test test-slow test-blas lint typecheck wheel-check bench clean method-env configs
+.PHONY: setup system-deps report-deps demo test test-slow test-blas lint typecheck wheel-check bench clean method-env configs nerfstudio-venv
 
 # Debian's default LLVM 15 crashes Dr.Jit 1.5 (LLVM ERROR: Cannot select ... fmaximum); libllvm19 works.
 system-deps:
@@ -103,6 +103,11 @@ bench: setup
 	$(BIN)/python benchmarks/render_speed.py
 	$(BIN)/python benchmarks/metrics_speed.py
 	$(BIN)/python benchmarks/simulate_speed.py
+
+# nerfstudio's own data loaders in a venv of their own (never a dependency): tests/test_export.py then checks a render
+# folder with them (benchmarks/nerfstudio_check.py); without the venv that test skips
+nerfstudio-venv:
+	bash benchmarks/peers/setup_nerfstudio.sh
 
 # configs/: each config's defaults written out from its dataclass (run after changing a key; a test checks it)
 configs: setup

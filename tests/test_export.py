@@ -307,6 +307,21 @@ def test_render_folder_is_nerfstudio_ready(data):
             assert np.allclose(loaded, ours, rtol=2.5e-7, atol=0)
 
 
+NS_VENV = ROOT / "benchmarks" / ".venv-nerfstudio" / "bin" / "python"
+
+
+@pytest.mark.skipif(not NS_VENV.exists(), reason="no nerfstudio venv (make nerfstudio-venv, which CI runs): checked "
+                                                 "against nerfstudio's loading code only")
+def test_nerfstudio_itself_loads_a_render_folder(data):
+    """nerfstudio's own NerfstudioDataParser and depth loader, in their venv, read a render folder: every frame, the
+    poses and intrinsics as written, and the depth equal to the EXR z-depth to float32 precision, 0 on background
+    (benchmarks/nerfstudio_check.py)."""
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "nerfstudio_check.py"), str(data / "render" / "tshirt")],
+                       capture_output=True, text=True, timeout=600, env={**os.environ, "NS_PY": str(NS_VENV)})
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "-> OK" in r.stdout and "background 0" in r.stdout
+
+
 def test_source_record_is_relative_with_licence_and_provenance():
     """A source as datasets record it: relative to the input root, the licence its index.json gives, the nearest
     PROVENANCE.md and that file's row for the asset's folder (the card's attribution)."""
