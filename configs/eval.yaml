@@ -65,6 +65,7 @@ options:                       # options of the methods
     free_space_tolerance: 0.005 # a sample is seen empty this far in front of an observed depth
     clip_far_depth: true       # at the steps below, merge only depth nearer than the origin
     clip_far_azimuths_deg: [120.0, -120.0] # azimuths (degrees) of the far-depth clipping
+method_option: []              # the method's own options, KEY=VALUE each (values as YAML scalars), for a method that declares them (its Options dataclass; `gceval run --method NAME --help` lists them)
 protocol:                      # the protocol (--protocol: its views) and the conditions it is scored under
   name: garmentcrafter-v1      # the protocol: a registered name (`gceval protocols`) or a protocol YAML file (its input view and view sets)
   resolution: 512              # ground-truth and scored image size, pixels

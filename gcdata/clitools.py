@@ -41,6 +41,7 @@ class Command:
     config: type | None = None
     arguments: Callable[[argparse.ArgumentParser], None] | None = None
     progress: bool = False  # adds --quiet (no progress bars)
+    epilog: Callable[[list[str]], str | None] | None = None  # more --help text, from the command line given
 
 
 class CommandLine:
@@ -51,10 +52,12 @@ class CommandLine:
         self.configs: dict[str, type] = {}  # PROG config NAME: the config classes by name
 
     def command(self, name: str, help: str, config: type | None = None,
-                arguments: Callable[[argparse.ArgumentParser], None] | None = None, progress: bool = False):
-        """Decorator registering ``run(args, cfg)`` as ``PROG NAME``."""
+                arguments: Callable[[argparse.ArgumentParser], None] | None = None, progress: bool = False,
+                epilog: Callable[[list[str]], str | None] | None = None):
+        """Decorator registering ``run(args, cfg)`` as ``PROG NAME``; ``epilog(argv)``: text --help adds after the
+        flags (what depends on other flags given, such as the chosen method's own options)."""
         def deco(fn):
-            self.commands[name] = Command(name, help, fn, config, arguments, progress)
+            self.commands[name] = Command(name, help, fn, config, arguments, progress, epilog)
             return fn
         return deco
 
@@ -62,8 +65,12 @@ class CommandLine:
         parser = argparse.ArgumentParser(prog=self.prog, description=self.description)
         parser.add_argument("--version", action="version", version=f"{self.prog} ({DISTRIBUTION}) {package_version()}")
         sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+        asks_help = any(a in ("-h", "--help") for a in getattr(self, "argv", []))
         for c in self.commands.values():
-            p = sub.add_parser(c.name, help=c.help, description=c.help)
+            epilog = c.epilog(list(self.argv)) if c.epilog is not None and asks_help else None
+            p = sub.add_parser(c.name, help=c.help, description=c.help, epilog=epilog,
+                               formatter_class=argparse.RawDescriptionHelpFormatter if epilog else
+                               argparse.HelpFormatter)
             if c.arguments is not None:
                 c.arguments(p)
             if c.config is not None:

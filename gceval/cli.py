@@ -130,8 +130,34 @@ CONFIGS = cli.configs  # `gceval config NAME`: eval, train (below)
 CONFIGS["eval"] = EvalConfig
 
 
+def _method_options_help(argv: list[str]) -> str | None:
+    """`gceval run --method NAME --help`: the options NAME declares of its own (its Options dataclass), if any."""
+    import dataclasses
+    import textwrap
+
+    name = next((argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--method"), None)
+    name = name or next((a.partition("=")[2] for a in argv if a.startswith("--method=")), None)
+    if not name:
+        return "The chosen method's own options: `gceval run --method NAME --help`."
+    from gceval.methods import METHODS
+
+    try:
+        cls = getattr(METHODS.load(name), "Options", None)
+    except Exception as e:  # help prints whatever the spec is; running it names the error
+        return f"method {name!r}: cannot be loaded ({e})"
+    if cls is None:
+        return f"method {name!r} declares no options of its own: the options above apply."
+    lines = [f"options of method {name!r} (--method-option KEY=VALUE ...):"]
+    defaults = cls()
+    for f in dataclasses.fields(cls):
+        help_ = " ".join(str(f.metadata.get("help", "")).split())
+        lines.append(textwrap.fill(f"{f.name} (default {getattr(defaults, f.name)!r}): {help_}", width=100,
+                                   initial_indent="  ", subsequent_indent="      "))
+    return "\n".join(lines)
+
+
 @cli.command("run", "evaluate a method under the protocol: RESULTS/NAME/summary.json and per-asset results",
-             config=EvalConfig, progress=True)
+             config=EvalConfig, progress=True, epilog=_method_options_help)
 def cmd_run(args, cfg: EvalConfig) -> int:
     from gceval.run import run_eval
 

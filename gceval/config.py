@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from gcdata.config import Config, key, load_config, to_dict
+from gcdata.errors import ConfigError
 from gcdata.engine import EngineOptions
 from gcdata.progressive import ProgressiveConfig
 from gcdata.render.scene import SAMPLERS
@@ -148,6 +149,9 @@ class EvalConfig(EngineOptions):
     benchmark: str | None = key(None, help="a test-set manifest (`gceval benchmark create`, or `samples` for the "
                                            "built-in one): every file of --assets is checked against it first")
     options: MethodOptions = key(help="options of the methods", factory=MethodOptions)
+    method_option: list[str] = key(help="the method's own options, KEY=VALUE each (values as YAML scalars), for a "
+                                        "method that declares them (its Options dataclass; `gceval run --method NAME "
+                                        "--help` lists them)", factory=list)
     protocol: ProtocolConfig = key(help="the protocol (--protocol: its views) and the conditions it is scored under",
                                    factory=ProtocolConfig)
 
@@ -162,6 +166,32 @@ class EvalConfig(EngineOptions):
         if self.benchmark and self.data:
             raise ValueError("keys 'benchmark' and 'data': a manifest checks garment files (--assets or the "
                              "samples), not a render")
+
+    def method_options(self):
+        """The method's own options (its ``Options`` dataclass, from ``method_option``), or None for a method that
+        declares none; ConfigError naming the key when an entry is malformed, unknown or invalid."""
+        import yaml
+
+        from gcdata.config import from_mapping
+
+        from .methods import METHODS
+
+        cls = getattr(METHODS.load(self.method), "Options", None)
+        values: dict = {}
+        for entry in self.method_option:
+            k, eq, v = entry.partition("=")
+            if not eq or not k.strip():
+                raise ConfigError(f"key 'method_option': entries are KEY=VALUE, got {entry!r}")
+            try:
+                values[k.strip()] = yaml.safe_load(v) if v.strip() else ""
+            except yaml.YAMLError:
+                values[k.strip()] = v
+        if cls is None:
+            if values:
+                raise ConfigError(f"key 'method_option': method {self.method!r} declares no options of its own "
+                                  f"(got {', '.join(sorted(values))}); its options are the --options flags")
+            return None
+        return from_mapping(cls, values, f"method {self.method!r} option (--method-option)")
 
     def run_name(self) -> str:
         """The results folder name: ``name`` or the method plus the options that make it a variant."""
@@ -181,7 +211,9 @@ class EvalConfig(EngineOptions):
         """What the results of a run depend on, beyond the assets (for resume checks and the summary)."""
         from .metrics.table import TABLE_NAMES, table_keys
 
+        own = self.method_options()
         out = {"method": self.method, "options": to_dict(self.options), "protocol": self.protocol.settings(),
+               **({"method_options": to_dict(own)} if own is not None else {}),  # only where a method declares them
                "seed": self.seed,
                # the metric set: a finished asset scored without a metric added since is evaluated again
                "metrics": {t: list(table_keys(t)) for t in TABLE_NAMES}}

@@ -150,6 +150,13 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
     return out / gt_folder(cfg), sorted(summary.done + summary.skipped), failed
 
 
+def build_method(cfg: EvalConfig):
+    """The run's method: built with the options every method gets and, for one that declares its own (``Options``),
+    those too (``method_options``)."""
+    own = cfg.method_options()
+    return METHODS.build(cfg.method, cfg.options, **({"method_options": own} if own is not None else {}))
+
+
 class EvalTask(Task):
     verb = "evaluated"
     isolated = True  # the method may be anyone's plug-in: its crash or os._exit fails its asset, not the run
@@ -165,7 +172,7 @@ class EvalTask(Task):
 
     def method(self):
         if self._method is None:
-            self._method = METHODS.build(self.cfg.method, self.cfg.options)
+            self._method = build_method(self.cfg)
         return self._method
 
     def fingerprint(self, gt: AssetDir, metrics: bool = True) -> str:
@@ -285,7 +292,10 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
     return {
         "schema": "gceval-summary/1",
         "method": {"name": cfg.run_name(), "method": cfg.method, "spec": spec.spec, "origin": spec.origin,
-                   "options": to_dict(cfg.options), "describe": method.describe(),
+                   "options": to_dict(cfg.options),
+                   **({"method_options": to_dict(method.method_options)}
+                      if getattr(method, "method_options", None) is not None else {}),
+                   "describe": method.describe(),
                    "uses_ground_truth": bool(getattr(method, "uses_ground_truth", False)),
                    "seed": cfg.seed},
         "protocol": {**to_dict(cfg.protocol), "name": prot.name, "file": protocol_source(cfg.protocol.name),
@@ -336,7 +346,7 @@ def run_eval(cfg: EvalConfig, show_progress: bool = True) -> tuple[BatchSummary,
     t0 = time.perf_counter()
     cfg = with_resolved_paths(cfg)
     backend = setup_backend("auto", cfg.kernel_cache)  # before this process's first Dr.Jit import
-    method = METHODS.build(cfg.method, cfg.options)  # a bad name, spec or option fails here, before any work
+    method = build_method(cfg)  # a bad name, spec or option fails here, before any work
     run = RunDir(run_folder(cfg))  # a name that would leave --out fails here, before any work
     with output_lock(cfg.out):
         return _run_locked(cfg, run, method, show_progress, t0, backend)

@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+from gcdata.config import Config, key
 from gceval.completers import DepthCompleter
 from gceval.methods import ColoredMesh, Method, Reconstruction
 
@@ -19,6 +21,31 @@ class Ellipsoid(Method):
         colour = inp.image[alpha, :3].mean(axis=0)
         s = trimesh.creation.icosphere(subdivisions=3)
         v = s.vertices * np.array([0.35, 0.5, 0.15])
+        return Reconstruction(points=v, colors=np.tile(colour, (len(v), 1)),
+                              mesh=ColoredMesh(v, s.faces, np.tile(colour, (len(v), 1))), info={"plugin": True})
+
+
+@dataclass
+class EllipsoidOptions(Config):
+    """The options ScaledEllipsoid declares of its own."""
+
+    half_height: float = key(0.5, help="half the ellipsoid's height, normalised units", gt=0, le=1)
+    colour: str = key("mean", help="mean: the input's mean colour; white", choices=("mean", "white"))
+
+
+class ScaledEllipsoid(Ellipsoid):
+    """A plug-in method with options of its own (--method-option half_height=0.3 colour=white)."""
+
+    Options = EllipsoidOptions
+
+    def reconstruct(self, inp):
+        import trimesh
+
+        o = self.method_options
+        alpha = inp.image[..., 3] > 0.5
+        colour = inp.image[alpha, :3].mean(axis=0) if o.colour == "mean" else np.ones(3)
+        s = trimesh.creation.icosphere(subdivisions=3)
+        v = s.vertices * np.array([0.35, o.half_height, 0.15])
         return Reconstruction(points=v, colors=np.tile(colour, (len(v), 1)),
                               mesh=ColoredMesh(v, s.faces, np.tile(colour, (len(v), 1))), info={"plugin": True})
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 from conftest import ASSETS, ROOT, require_shared
@@ -108,6 +109,39 @@ def test_plugins_from_outside_the_package(results, monkeypatch):
     s = _summary(results, "ours-image-NearestColourCompleter-depth-FlatDepth")
     assert s["method"]["describe"]["completers"]["depth_completer"] == "plugin_parts:FlatDepth"
     assert s["reconstruction"]["psnr"] > 8 and len(s["assets"]) == 2
+
+
+def test_a_plugin_method_declares_options_of_its_own(results, capsys):
+    """A method's own options (its Options dataclass): listed by `--method NAME --help`, set by --method-option,
+    validated against the dataclass (the bad key or value named), given to the method, recorded in summary.json and
+    part of the results' fingerprint (another value re-evaluates); a method that declares none refuses them."""
+    split = ["--assets", results / "split", "--name", "scaled"]
+    with pytest.raises(SystemExit):
+        main(["run", "--method", "plugin_parts:ScaledEllipsoid", "--help"])
+    text = capsys.readouterr().out
+    assert "options of method 'plugin_parts:ScaledEllipsoid'" in text and "half_height (default 0.5)" in text
+    assert "colour (default 'mean')" in text
+    for bad, says in ((["half_height=2"], "key 'half_height': must be > 0 and <= 1, got 2.0"), (["size=3"], "size"),
+                      (["colour"], "entries are KEY=VALUE")):
+        rc, _ = _run(results, "--method", "plugin_parts:ScaledEllipsoid", "--method-option", *bad, *split)
+        assert rc == 2 and says in capsys.readouterr().err, bad
+    rc, _ = _run(results, "--method", "mirror", "--method-option", "half_height=0.3", *split)
+    assert rc == 2 and "declares no options of its own" in capsys.readouterr().err
+    rc, _ = _run(results, "--method", "plugin_parts:ScaledEllipsoid", "--method-option", "half_height=0.3",
+                 "colour=white", *split)
+    assert rc == 0
+    s = _summary(results, "scaled")
+    assert s["method"]["method_options"] == {"half_height": 0.3, "colour": "white"}
+    from gcdata.exchange import load_point_cloud
+
+    pts = load_point_cloud(results / "scaled" / "skirt" / "points.ply")
+    assert np.ptp(pts[:, 1]) == pytest.approx(0.6, abs=1e-3)  # the option reached the method
+    fp = json.loads((results / "scaled" / "skirt" / "metrics.json").read_text())["settings_fingerprint"]
+    rc, _ = _run(results, "--method", "plugin_parts:ScaledEllipsoid", "--method-option", "half_height=0.4", *split)
+    assert rc == 0
+    again = json.loads((results / "scaled" / "skirt" / "metrics.json").read_text())
+    assert again["settings_fingerprint"] != fp and _summary(results, "scaled")["method"]["method_options"] == {
+        "half_height": 0.4, "colour": "mean"}
 
 
 @pytest.mark.parametrize("method, reason", [

@@ -14,13 +14,29 @@ does not is scored on renders of its reconstruction, and the results say which. 
 
 Built-ins are listed in :data:`BUILTINS`; a package adds its own through the entry-point group ``gceval.methods``,
 and ``gceval run --method mypkg.module:MyMethod`` runs any class directly. A method is constructed with the run's
-:class:`gceval.run.MethodOptions` and may ignore what it does not use.
+:class:`gceval.config.MethodOptions` and may ignore what it does not use.
+
+A method's own options: a class attribute ``Options``, a config dataclass (:class:`gcdata.config.Config` with
+:func:`gcdata.config.key` fields, each with its default and help). They are set with
+``--method-option KEY=VALUE ...`` (or the ``method_option`` list in YAML), validated against that dataclass (an
+error names the key), listed by ``gceval run --method NAME --help``, recorded in ``summary.json``
+(``method.method_options``) and in the results' fingerprint, and given to the constructor as ``method_options``::
+
+    @dataclass
+    class MyOptions(Config):
+        steps: int = key(50, help="denoising steps", ge=1)
+
+    class MyMethod(Method):
+        Options = MyOptions
+        def reconstruct(self, inp):
+            n = self.method_options.steps
 """
 from __future__ import annotations
 
 import abc
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -88,9 +104,12 @@ class Method(abc.ABC):
 
     uses_ground_truth = False  # True only for upper bounds that look at the ground truth (the oracle)
     synthesizes = False  # True: synthesize() gives the novel views that are scored
+    #: the method's own options: a config dataclass, or None (see the module docstring)
+    Options: ClassVar[type | None] = None
 
-    def __init__(self, options=None):
+    def __init__(self, options=None, method_options=None):
         self.options = options
+        self.method_options = method_options if method_options is not None or self.Options is None else self.Options()
 
     @abc.abstractmethod
     def reconstruct(self, inp: MethodInput) -> Reconstruction:
