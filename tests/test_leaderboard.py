@@ -10,11 +10,15 @@ import pytest
 from gceval.leaderboard import Run, build_table, bootstrap_ci, paired_test
 
 
-def _run(name, values: dict, upper_bound=False, table="reconstruction"):
-    """A run holding the given per-asset values of every metric of ``table`` (PSNR-like numbers)."""
+def _run(name, values: dict, upper_bound=False, table="reconstruction", method=None, **options):
+    """A run holding the given per-asset values of every metric of ``table`` (PSNR-like numbers); ``method`` and
+    ``options`` (over the defaults) are recorded as `gceval run` records them."""
+    from gcdata.config import to_dict
+    from gceval.config import MethodOptions
     from gceval.leaderboard import TABLES
 
-    summary = {"method": {"name": name, "uses_ground_truth": upper_bound},
+    summary = {"method": {"name": name, "uses_ground_truth": upper_bound, "method": method or name,
+                          "options": {**to_dict(MethodOptions()), **options}},
                "assets": {a: {"status": "complete"} for a in values}}
     r = Run(name, None, summary)
     r.values = {t: {k: (dict(values) if t == table else {}) for k, *_ in TABLES[t]} for t in TABLES}
@@ -139,14 +143,20 @@ def test_ablation_runs_make_their_own_tables_not_main_rows():
     from gceval.leaderboard import build_leaderboard
 
     vals = {f"g{i}": 20.0 + i for i in range(4)}
-    runs = [_run("ours", vals), _run("ours-circular", {k: v - 0.5 for k, v in vals.items()}),
-            _run("ours-step90", {k: v - 1 for k, v in vals.items()}), _run("mirror", {k: v - 2 for k, v in vals.items()})]
+    less = lambda d: {k: v - d for k, v in vals.items()}
+    # the tables come from the recorded options, whatever the runs are named
+    runs = [_run("ours", vals), _run("round", less(0.5), method="ours", trajectory="circular"),
+            _run("ours-step90", less(1), method="ours", step_deg=90.0), _run("mirror", less(2)),
+            _run("ours-learned", less(0.2), method="ours", completer="learned"),  # another option: a main row
+            _run("ours-learned-step90", less(0.3), method="ours", completer="learned", step_deg=90.0)]
     board = build_leaderboard(runs)
-    assert [r["run"] for r in board["tables"]["reconstruction"]["rows"]] == ["ours", "mirror"]
+    assert [r["run"] for r in board["tables"]["reconstruction"]["rows"]] == ["ours", "ours-learned", "mirror"]
     traj = board["ablations"]["trajectory"]
-    assert traj["variants"] == {"ours": "zigzag", "ours-circular": "circular"}
+    assert traj["variants"] == {"ours": "zigzag", "round": "circular"} and traj["option"] == "trajectory"
     assert board["ablations"]["step"]["variants"] == {"ours": "60", "ours-step90": "90"}
     assert next(r for r in traj["rows"] if r["run"] == "ours")["metrics"]["psnr"]["best"]
+    # a run of the same options under another name is not a second variant; a lone variant makes no table
+    assert list(build_leaderboard([_run("ours", vals), _run("copy", vals, method="ours")])["ablations"]) == []
 
 
 def test_rows_come_by_rank_with_the_best_bold_and_the_second_underlined(tmp_path):
@@ -308,16 +318,20 @@ def test_leaderboard_tex_compiles_with_pdflatex(ci, runs, tmp_path):
     if subprocess.run(["kpsewhich", "booktabs.sty"], capture_output=True, text=True).stdout.strip() == "":
         pytest.skip("booktabs.sty not installed (texlive-latex-recommended)")
     _write_summary(runs.parent / "hostile", _summary("tex & % $ # _ { } ~ ^ \\ é"), "x")
-    assert main(["leaderboard", str(runs), str(runs.parent / "hostile"), "--out", str(tmp_path),
-                 "--latex-ci", ci]) == 0
+    # a run name as long as option variants make them: its table is wider than article's text, and is scaled down
+    _write_summary(runs.parent / "long", _summary("ours-learned-weights-shipped-image-MyCompleter-circular-step30"),
+                   "x")
+    assert main(["leaderboard", str(runs), str(runs.parent / "hostile"), str(runs.parent / "long"), "--out",
+                 str(tmp_path), "--latex-ci", ci]) == 0
     tex = (tmp_path / "leaderboard.tex").read_text()
     assert tex.count("Protocol garmentcrafter-v1") == 1 and r"\toprule" in tex and r"$\uparrow$" in tex
-    (tmp_path / "doc.tex").write_text("\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
+    (tmp_path / "doc.tex").write_text("\\documentclass{article}\n\\usepackage{booktabs,graphicx}\n\\begin{document}\n"
                                       "\\input{leaderboard.tex}\n\\end{document}\n")
     r = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "doc.tex"], cwd=tmp_path,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout[-2000:]
     assert (tmp_path / "doc.pdf").read_bytes()[:5] == b"%PDF-"
+    assert "Overfull \\hbox" not in r.stdout, r.stdout[-2000:]  # every table fits article's text width
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed (apt-get install "
