@@ -179,6 +179,19 @@ def _drag_changes_every_viewport(b: Browser) -> list[bool]:
     return [a != c for a, c in zip(before, b.js(CANVAS_HASHES))]
 
 
+def _palette_png(png: bytes) -> bytes:
+    """The screenshot as a 256-colour PNG (Pillow's median cut): a full page of figures is tens of thousands of
+    pixels tall, about 10 MB as truecolour, about a third of that with a palette -- still enough to look at."""
+    import io
+
+    from PIL import Image
+
+    with Image.open(io.BytesIO(png)) as im:
+        buf = io.BytesIO()
+        im.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(buf, "PNG", optimize=True)
+    return buf.getvalue()
+
+
 def check_page(page: str | Path, screenshot: str | Path | None = None, sort_column: int = 3, clicks: int = 2,
                timeout: float = 90) -> dict:
     """Load ``page``; returns {errors, viewer (loaded, failed), canvas_pixels (per viewport), drag_changed (per
@@ -202,7 +215,7 @@ def check_page(page: str | Path, screenshot: str | Path | None = None, sort_colu
                    {"width": WIDTH, "height": height, "deviceScaleFactor": 1, "mobile": False}, session=True)
             shot = b.call("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True}, session=True,
                           timeout=timeout)
-            Path(screenshot).write_bytes(base64.b64decode(shot["data"]))
+            Path(screenshot).write_bytes(_palette_png(base64.b64decode(shot["data"])))
         turned = _drag_changes_every_viewport(b) if loaded and loaded[0] else None
         sort = b.js(SORT % (sort_column, clicks))
         return {"errors": b.errors(), "viewer": loaded, "canvas_pixels": pixels, "drag_changed": turned, "sort": sort,

@@ -376,3 +376,27 @@ def test_lpips_spatial_map_is_where_the_images_differ():
     mask = np.zeros((64, 96), bool)
     mask[4:40, 30:] = True
     assert m[mask].mean() == pytest.approx(model(a, b, mask), rel=1e-6)
+
+
+def test_viewer_decimates_large_reconstructions_keeping_their_colours():
+    """The page's viewer embeds a reconstruction over VIEWER_MAX_FACES decimated (pymeshlab quadric edge collapse),
+    its vertex colours kept; a smaller one as it is."""
+    import trimesh
+
+    from gcdata.asset import Material, MeshPart
+    from gcdata.exchange.gltf import glb_bytes
+    from gceval.report.viewer import decimated_glb
+
+    s = trimesh.creation.icosphere(subdivisions=5)  # 20,480 faces
+    colours = np.clip(0.5 + 0.5 * s.vertices, 0, 1)  # a colour that varies smoothly with position
+    glb = glb_bytes([MeshPart("m", s.vertices, s.faces, Material("m", np.ones(3)), vertex_colors=colours)])
+    small, before = decimated_glb(glb, max_faces=50_000)
+    assert small == glb and before is None
+    out, before = decimated_glb(glb, max_faces=2_000)
+    assert before == 20_480 and len(out) < len(glb) / 5
+    loaded = trimesh.load(trimesh.util.wrap_as_stream(out), file_type="glb", force="mesh")
+    assert 1_500 <= len(loaded.faces) <= 2_000
+    v = np.asarray(loaded.vertices)
+    got = np.asarray(loaded.visual.vertex_colors)[:, :3] / 255.0
+    assert np.abs(got - np.clip(0.5 + 0.5 * v / np.linalg.norm(v, axis=1, keepdims=True), 0, 1)).max() < 0.08
+    assert decimated_glb(glb, max_faces=2_000)[0] == out  # deterministic

@@ -26,6 +26,10 @@ MODULES = {"three": "three.module.min.js",
 RELATIVE_IMPORTS = {"'../utils/BufferGeometryUtils.js'": "'three/addons/utils/BufferGeometryUtils.js'"}
 #: meshes larger than this in total are not embedded (the viewer says so instead): the page must stay openable
 MAX_EMBED_BYTES = 48 * 1024 * 1024
+#: a reconstruction with more faces is embedded decimated to this many (quadric edge collapse, pymeshlab; its vertex
+#: colours kept): the viewer is for looking, the scores come from the full mesh. A Poisson mesh at depth 8-9 has
+#: 0.3-0.5 M faces (~8 MB of GLB each), which made a 16-asset page ~38 MB.
+VIEWER_MAX_FACES = 100_000
 
 
 def _vendored(name: str) -> str:
@@ -62,6 +66,39 @@ def reconstruction_glb(run: Run, asset: str) -> bytes | None:
     return glb_bytes(load_asset(res.mesh_path, asset).parts)
 
 
+def decimated_glb(glb: bytes, max_faces: int = VIEWER_MAX_FACES) -> tuple[bytes, int | None]:
+    """A vertex-coloured (untextured) GLB with more than ``max_faces`` faces, decimated to that many for the viewer;
+    others as they are. Returns (GLB bytes, the face count before, or None when nothing was done)."""
+    import tempfile
+
+    import numpy as np
+    import pymeshlab
+
+    from gcdata.asset import MeshPart
+    from gcdata.exchange import load_asset
+    from gcdata.exchange.gltf import glb_bytes
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mesh.glb"
+        path.write_bytes(glb)
+        asset = load_asset(path, "viewer")
+    if any(p.textured for p in asset.parts) or any(p.vertex_colors is None for p in asset.parts):
+        return glb, None
+    v, f, _ = asset.merged()
+    if len(f) <= max_faces:
+        return glb, None
+    colors = np.concatenate([p.vertex_colors for p in asset.parts])
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(v, np.float64), face_matrix=np.asarray(f, np.int32),
+                               v_color_matrix=np.concatenate([np.clip(colors, 0, 1), np.ones((len(v), 1))], 1)))
+    ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(max_faces), preservenormal=True)
+    m = ms.current_mesh()
+    part = MeshPart("reconstruction", np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64),
+                    asset.parts[0].material,
+                    vertex_colors=np.clip(np.asarray(m.vertex_color_matrix(), np.float64)[:, :3], 0, 1))
+    return glb_bytes([part]), len(f)
+
+
 def viewer_meshes(runs: list[Run], gt_root: Path | None, asset: str) -> tuple[list[dict], str]:
     """[{label, glb (base64), unlit}] for the ground truth and each run that has a mesh of ``asset``, and a note (what is
     missing, or why nothing is embedded)."""
@@ -69,16 +106,23 @@ def viewer_meshes(runs: list[Run], gt_root: Path | None, asset: str) -> tuple[li
     gt = Path(gt_root) / asset / "mesh.glb" if gt_root is not None else None
     if gt is not None and gt.is_file():
         items.append(("ground truth", gt.read_bytes(), False))  # lit; the reconstructions unlit
+    decimated = []
     for r in runs:
         b = reconstruction_glb(r, asset)
         if b is None:
             missing.append(r.name)
         else:
+            b, before = decimated_glb(b)
+            if before is not None:
+                decimated.append(f"{r.name} ({before:,} faces)")
             items.append((r.name, b, True))
     total = sum(len(b) for _, b, _ in items)
     if total > MAX_EMBED_BYTES:
         return [], f"the meshes of {asset} total {total / 2**20:.0f} MiB, more than the page embeds"
-    note = f"no mesh for {', '.join(missing)}" if missing else ""
+    notes = ([f"no mesh for {', '.join(missing)}"] if missing else []) + (
+        [f"shown decimated to {VIEWER_MAX_FACES:,} faces (scored in full): {', '.join(decimated)}"] if decimated
+        else [])
+    note = "; ".join(notes)
     return [{"label": label, "glb": base64.b64encode(b).decode(), "unlit": unlit} for label, b, unlit in items], note
 
 
