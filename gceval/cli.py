@@ -163,12 +163,13 @@ def cmd_run(args, cfg: EvalConfig) -> int:
 
     summary, doc = run_eval(cfg, show_progress=not args.quiet)
     print(summary.text())
-    f = lambda x, p=3: "-" if x is None else f"{x:.{p}f}"
-    r, n = doc["reconstruction"], doc["nvs"]
-    print(f"{doc['method']['name']} over {doc['counts']['complete']} assets: reconstruction LPIPS {f(r['lpips'])} "
-          f"PSNR {f(r['psnr'], 2)} SSIM {f(r['ssim'])} Chamfer {f(r['chamfer'], 4)} F-score {f(r['fscore'])}; "
-          f"NVS LPIPS {f(n['lpips'])} PSNR {f(n['psnr'], 2)} SSIM {f(n['ssim'])} CVCS {f(n['cvcs'], 4)}"
-          + ("  [saw the ground truth: an upper bound]" if doc["method"]["uses_ground_truth"] else ""))
+    from gceval.metrics.table import format_value, spec
+
+    chosen = doc["protocol"].get("metrics") or {}  # the protocol's metrics per table, as the summary records them
+    line = lambda t: " ".join(f"{spec(k).label} {format_value(k, doc[t].get(k))}" for k in chosen.get(t, []))
+    print(f"{doc['method']['name']} over {doc['counts']['complete']} assets: reconstruction {line('reconstruction')}; "
+          f"NVS {line('nvs')}" + ("  [saw the ground truth: an upper bound]" if doc["method"]["uses_ground_truth"]
+                                  else ""))
     print(f"-> {summary.out_dir / 'summary.json'}")
     return 0 if summary.ok else 1
 
@@ -193,10 +194,10 @@ def cmd_leaderboard(args, cfg: LeaderboardConfig) -> int:
     print(f"{len(runs)} runs, ranked on {len(board['common_assets'])} common assets"
           + ("" if board["protocols_agree"] else "; WARNING: the runs' protocols differ"))
     for row in rec["rows"]:
-        m = row["metrics"]
-        f = lambda k, d: "-" if m[k]["mean"] is None else f"{m[k]['mean']:.{d}f}"
-        print(f"  {row['rank'] or '-':>2} {row['run']:<28} PSNR {f('psnr', 2)}  LPIPS {f('lpips', 4)}  Chamfer "
-              f"{f('chamfer', 4)}" + ("  (upper bound)" if row["upper_bound"] else ""))
+        cells = [f"{x['label']} " + ("-" if row["metrics"][x["key"]]["mean"] is None else
+                                     f"{row['metrics'][x['key']]['mean']:.{x['decimals']}f}") for x in rec["metrics"]]
+        print(f"  {row['rank'] or '-':>2} {row['run']:<28} " + "  ".join(cells)
+              + ("  (upper bound)" if row["upper_bound"] else ""))
     for line in board["nonfinite_values"]:
         print(f"  WARNING: non-finite value, not ranked: {line}")
     for kind, path in paths.items():

@@ -209,14 +209,14 @@ class EvalConfig(EngineOptions):
 
     def method_settings(self) -> dict:
         """What the results of a run depend on, beyond the assets (for resume checks and the summary)."""
-        from .metrics.table import TABLE_NAMES, table_keys
+        from .metrics.table import TABLE_NAMES
 
         own = self.method_options()
         out = {"method": self.method, "options": to_dict(self.options), "protocol": self.protocol.settings(),
                **({"method_options": to_dict(own)} if own is not None else {}),  # only where a method declares them
                "seed": self.seed,
                # the metric set: a finished asset scored without a metric added since is evaluated again
-               "metrics": {t: list(table_keys(t)) for t in TABLE_NAMES}}
+               "metrics": {t: list(self.protocol.definition().table_keys(t)) for t in TABLE_NAMES}}
         if self.align != "none" or self.frame:  # only then, so that earlier runs' results stay valid
             from .align import read_frame_file
 

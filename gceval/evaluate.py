@@ -312,14 +312,18 @@ def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, 
     renderer = SceneRenderer(mesh_asset)
     lpips = default_lpips()
     bg = proto.background
-    keys = image_metric_keys()
+    protocol = proto.definition()
+    chosen = {t: protocol.table_keys(t) for t in ("reconstruction", "nvs")}  # what the protocol's tables report
+    keys_of = {t: tuple(k for k in image_metric_keys() if k in chosen[t]) for t in chosen}
 
-    def score(pred_rgba8: np.ndarray, view) -> tuple[dict, np.ndarray]:
+    def score(pred_rgba8: np.ndarray, view, table: str) -> tuple[dict, np.ndarray]:
         # both sides from their 8-bit values through one decode: the same bytes give the same floats (PSNR inf)
         pred = composite(unit_float(pred_rgba8), bg)
+        if not keys_of[table]:
+            return {}, pred
         r = image_metrics(pred, composite(unit_float(gt.read_rgba8(view.files)), bg), background=bg,
-                          metrics=keys, lpips_model=lpips)
-        return {k: _finite(float(r[k])) for k in keys}, pred
+                          metrics=keys_of[table], lpips_model=lpips)
+        return {k: _finite(float(r[k])) for k in keys_of[table]}, pred
 
     # the renders are scored as the 8-bit images written (PNG is lossless: the same values as reading them back);
     # a writer thread encodes the files beside the scoring
@@ -335,26 +339,35 @@ def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, 
             rendered[v.name] = encode_rgba(renderer.render_albedo(v.camera, proto.albedo_samples))
             writer.submit(write_png, out.render_path(v.name), rendered[v.name])
         for v in e12:
-            recon_views[v.name] = score(rendered[v.name], v)[0]
+            recon_views[v.name] = score(rendered[v.name], v, "reconstruction")[0]
         if own_views:
-            nvs_views, nvs_cameras = score_own_views(gt, own_views, placed, cfg, key, out, observed, lpips, writer)
+            nvs_views, nvs_cameras = score_own_views(gt, own_views, placed, cfg, key, out, observed, lpips, writer,
+                                                     keys_of["nvs"], "cvcs" in chosen["nvs"])
         else:
             for v in e6:
-                s, pred = score(nvs8[v.name] if synthesized else rendered[v.name], v)
-                c = cvcs_or_none(pred, v.camera, observed)
-                nvs_views[v.name] = {**s, "cvcs": c["cvcs"], "cvcs_known_pixels": c["known_pixels"]}
+                s, pred = score(nvs8[v.name] if synthesized else rendered[v.name], v, "nvs")
+                nvs_views[v.name] = s
+                if "cvcs" in chosen["nvs"]:
+                    c = cvcs_or_none(pred, v.camera, observed)
+                    nvs_views[v.name].update(cvcs=c["cvcs"], cvcs_known_pixels=c["known_pixels"])
     pts = load_point_cloud(out.points_path) if rec.points is not None else None
     if pts is not None:
         pred = pts
     else:
         pv, pf, _ = mesh_asset.merged()
         pred = (pv, pf)
-    ch = chamfer(pred, (gv, gf), proto.chamfer_samples, asset_rng(cfg.seed, key, "chamfer"), proto.fscore_threshold)
-    ch["seed"] = cfg.seed
-    return {"reconstruction": {**_means(recon_views, keys), "chamfer": ch["chamfer"], "fscore": ch["fscore"],
-                               "per_view": recon_views, "chamfer_detail": ch, "rendered_from": str(mesh_file.name),
+    geometry, detail = {}, {}
+    if "chamfer" in chosen["reconstruction"] or "fscore" in chosen["reconstruction"]:
+        ch = chamfer(pred, (gv, gf), proto.chamfer_samples, asset_rng(cfg.seed, key, "chamfer"),
+                     proto.fscore_threshold)
+        ch["seed"] = cfg.seed
+        geometry = {k: ch[k] for k in ("chamfer", "fscore") if k in chosen["reconstruction"]}
+        detail = {"chamfer_detail": ch}
+    return {"reconstruction": {**_means(recon_views, keys_of["reconstruction"]), **geometry,
+                               "per_view": recon_views, **detail, "rendered_from": str(mesh_file.name),
                                "meshed_by": meshed_by},
-            "nvs": {**_means(nvs_views, keys + ("cvcs",)), "per_view": nvs_views,
+            "nvs": {**_means(nvs_views, keys_of["nvs"] + (("cvcs",) if "cvcs" in chosen["nvs"] else ())),
+                    "per_view": nvs_views,
                     "source": OWN_VIEWS_SOURCE if own_views else "synthesized" if synthesized
                     else "rendered reconstruction", **({"cameras": nvs_cameras} if own_views else {})},
             "alignment": alignment, "warnings": warnings, "texture_problems": mesh_asset.texture_problems}
@@ -477,7 +490,7 @@ OWN_VIEWS_SOURCE = "synthesized at the method's own cameras (the ground truth re
 
 
 def score_own_views(gt: AssetDir, views, placed, cfg: EvalConfig, key: str, out: ResultAssetDir, observed, lpips,
-                    writer) -> tuple[dict, dict]:
+                    writer, keys: tuple[str, ...], with_cvcs: bool = True) -> tuple[dict, dict]:
     """Novel views a method synthesized at its own cameras (nvs/cameras.json): the ground truth is rendered at each
     (the protocol's settings and lighting, seeded per asset), and both are scored as the protocol's views are. The
     cameras move with the outputs when they were aligned. Writes the method's images, their cameras and the
@@ -498,12 +511,12 @@ def score_own_views(gt: AssetDir, views, placed, cfg: EvalConfig, key: str, out:
         writer.submit(write_png, out.nvs_path(v.name), pred8)
         writer.submit(write_png, out.root / "nvs_gt" / f"{v.name}.png", gt8)
         pred = composite(pred8.astype(np.float64) / 255.0, bg)
-        keys = image_metric_keys()
         r = image_metrics(pred, composite(gt8.astype(np.float64) / 255.0, bg), background=bg, metrics=keys,
-                          lpips_model=lpips)
-        c = cvcs_or_none(pred, cam, observed)
-        per_view[v.name] = {**{k: _finite(float(r[k])) for k in keys}, "cvcs": c["cvcs"],
-                            "cvcs_known_pixels": c["known_pixels"]}
+                          lpips_model=lpips) if keys else {}
+        per_view[v.name] = {k: _finite(float(r[k])) for k in keys}
+        if with_cvcs:
+            c = cvcs_or_none(pred, cam, observed)
+            per_view[v.name].update(cvcs=c["cvcs"], cvcs_known_pixels=c["known_pixels"])
         cameras[v.name] = cam.to_dict()
     write_json(out.root / "nvs" / "cameras.json", {"convention": "opencv", "views": [
         {"file": f"{n}.png", "c2w": c["c2w_opencv"], "intrinsics": c["intrinsics"]} for n, c in cameras.items()]})

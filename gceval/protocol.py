@@ -16,7 +16,10 @@ built-in protocol's values::
     description: 4 reconstruction views at 10 degrees elevation, 3 novel views
     input_view: recon4_000
     reconstruction: {trajectory: recon4, angles: [[0, 10], [90, 10], [180, 10], [270, 10]]}
-    nvs: {trajectory: nvs3, angles: [[45, 20], [165, 20], [285, 20]]}
+    nvs: {trajectory: nvs3, angles: [[45, 20], [165, 20], [285, 20]], metrics: [lpips, psnr]}
+
+A table's ``metrics`` (default: all the metric table gives it) choose what it reports: the scorer computes only
+those, and the summary, the fingerprint and the reports carry exactly them.
 
 View names are ``TRAJECTORY_NNN`` (``eval12_000``, ...); the input view is one of them, and the method sees its
 image and camera only. Angles are degrees (:mod:`gcdata.camera`: azimuth about +Y from the front, elevation up).
@@ -45,6 +48,8 @@ class ViewSet(Config):
     trajectory: str = key("eval12", help="the views' name in the ground-truth render (views are TRAJECTORY_NNN)")
     angles: list[tuple[float, float]] = key(help="[azimuth, elevation] of each view, degrees",
                                             factory=lambda: list(EVAL12_ANGLES))
+    metrics: list[str] | None = key(None, help="the table's metrics: keys of the metric table that report this "
+                                               "table (gceval/metrics/table.py); null: every one of them")
 
     def validate(self) -> None:
         if not self.angles:
@@ -95,6 +100,28 @@ class Protocol(Config):
         if self.input_view not in self.view_names():
             raise ValueError(f"key 'input_view': {self.input_view!r} is not one of the protocol's views "
                              f"({self.reconstruction.names[0]}, ...)")
+        from .metrics.table import table_keys
+
+        for table, vs in self.view_sets().items():
+            if vs.metrics is None:
+                continue
+            known = table_keys(table)
+            bad = [m for m in vs.metrics if m not in known]
+            if bad or not vs.metrics or len(set(vs.metrics)) != len(vs.metrics):
+                why = (f"{bad[0]!r} is not a metric of the {table} table" if bad else
+                       "at least one metric" if not vs.metrics else "a metric named twice")
+                raise ValueError(f"key '{table}.metrics': {why} (its metrics: {', '.join(known)})")
+
+    def table_keys(self, table: str) -> tuple[str, ...]:
+        """The metrics ``table`` reports under this protocol, in the metric table's order."""
+        from .metrics.table import table_keys
+
+        chosen = self.view_sets()[table].metrics
+        return tuple(k for k in table_keys(table) if chosen is None or k in chosen)
+
+    def metrics(self) -> dict[str, list[str]]:
+        """{table: its metrics} (the summary's ``protocol.metrics``)."""
+        return {t: list(self.table_keys(t)) for t in self.view_sets()}
 
     def view_sets(self) -> dict[str, ViewSet]:
         """{table: its views}: ``reconstruction`` and ``nvs``, in that order."""
@@ -175,10 +202,15 @@ def protocol_of_summary(summary: dict) -> Protocol:
     if not views.get("reconstruction") or not views.get("nvs"):
         return PROTOCOLS[DEFAULT_PROTOCOL]
 
+    from .metrics.table import table_keys
+
     def view_set(table: str) -> ViewSet:
         items = views[table]
+        chosen = (rec.get("metrics") or {}).get(table)
+        chosen = [k for k in chosen if k in table_keys(table)] if isinstance(chosen, list) else None
         return ViewSet(items[0]["name"].rsplit("_", 1)[0],
-                       [(float(v["azimuth_deg"]), float(v["elevation_deg"])) for v in items])
+                       [(float(v["azimuth_deg"]), float(v["elevation_deg"])) for v in items],
+                       chosen if chosen and tuple(chosen) != table_keys(table) else None)
 
     recon, nvs = view_set("reconstruction"), view_set("nvs")
     input_view = rec.get("input_view") or str(views.get("input") or "").split(" ")[0] or recon.names[0]

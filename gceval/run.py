@@ -240,8 +240,9 @@ class EvalTask(Task):
     def detail(self, key: str, r: dict) -> str | None:
         from .metrics.table import format_value, table_metrics
 
+        chosen = self.cfg.protocol.definition().table_keys
         line = lambda t, label: f"{label} " + " ".join(f"{m.label} {format_value(m.key, (r.get(t) or {}).get(m.key))}"
-                                                      for m in table_metrics(t))
+                                                      for m in table_metrics(t) if m.key in chosen(t))
         return f"{line('reconstruction', 'recon')} | {line('nvs', 'NVS')}"
 
 
@@ -283,11 +284,11 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
     from gcdata import __version__ as gcdata_version
     from gcdata.render.job import versions
 
-    from .metrics.table import conventions, table_keys
+    from .metrics.table import conventions
 
     done = {k: results[k] for k in ids if k in results}
     prot = cfg.protocol.definition()
-    recon_keys, nvs_keys = table_keys("reconstruction"), table_keys("nvs")
+    recon_keys, nvs_keys = prot.table_keys("reconstruction"), prot.table_keys("nvs")
     spec = METHODS.resolve(cfg.method)
     return {
         "schema": "gceval-summary/1",
@@ -300,6 +301,7 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
                    "seed": cfg.seed},
         "protocol": {**to_dict(cfg.protocol), "name": prot.name, "file": protocol_source(cfg.protocol.name),
                      "description": prot.description, "citation": prot.citation, "views": prot.record(),
+                     "metrics": prot.metrics(),
                      "ground_truth": {"renderer": "gcdata render (Mitsuba 3, direct lighting under a uniform white "
                                                   "environment)", "settings": cfg.protocol.render_settings()},
                      "reconstruction_rendering": "the method's mesh rendered unlit (surface colour only, "

@@ -83,6 +83,9 @@ def test_the_leaderboard_carries_the_protocols_views(quick, tmp_path):
     ("nvs: {trajectory: n, angles: [[0, 95]]}", "key 'nvs.angles'"),
     ("views: [1, 2]", "views"),
     ("name: garmentcrafter-v1\nnvs: {trajectory: n3, angles: [[0, 20]]}", "registered protocol with other views"),
+    ("name: x\nreconstruction: {trajectory: eval12, angles: [[0, 0]], metrics: [cvcs]}",
+     "key 'reconstruction.metrics': 'cvcs' is not a metric of the reconstruction table"),
+    ("name: x\nnvs: {trajectory: eval6, angles: [[0, 20]], metrics: []}", "key 'nvs.metrics': at least one metric"),
 ])
 def test_bad_protocol_files_are_named(tmp_path, capsys, body, reason):
     p = tmp_path / "bad.yaml"
@@ -145,6 +148,38 @@ def test_a_metric_added_to_the_table_reevaluates_finished_assets(quick, monkeypa
     assert task.completed(job) is None
     monkeypatch.setattr(table, "METRICS", original)
     assert task.completed(job) is not None
+
+
+@pytest.mark.slow  # uses the protocol runs above
+def test_a_protocol_chooses_the_metrics_of_its_tables(quick, tmp_path):
+    """A protocol file's tables name their metrics: the scorer computes those only (no Chamfer, no CVCS here), and
+    the summary, the progress line's values and the report carry exactly them."""
+    gt = quick / "ground_truth-quick-4x3"
+    chosen = tmp_path / "chosen.yaml"
+    chosen.write_text(QUICK.read_text().replace("name: quick-4x3", "name: quick-chosen")
+                      .replace("[270, 10]]\n", "[270, 10]]\n  metrics: [psnr, fscore]\n")
+                      + "  metrics: [lpips]\n")
+    assert main(["run", "--data", str(gt), "--protocol", str(chosen), "--out", str(tmp_path), "--method", "mirror",
+                 *SMALL]) == 0
+    s = json.loads((tmp_path / "mirror" / "summary.json").read_text())
+    assert s["protocol"]["metrics"] == {"reconstruction": ["psnr", "fscore"], "nvs": ["lpips"]}
+    from gceval.metrics.table import METRICS
+
+    every = {m.key for m in METRICS}
+    a = s["assets"]["skirt"]
+    assert every & set(a["reconstruction"]) == {"psnr", "fscore"} and every & set(a["nvs"]) == {"lpips"}
+    assert every & set(s["reconstruction"]) == {"psnr", "fscore"} and every & set(s["nvs"]) == {"lpips"}
+    assert {k for v in a["reconstruction"]["per_view"].values() for k in v} == {"psnr"}
+    assert {k for v in a["nvs"]["per_view"].values() for k in v} == {"lpips"}
+    m = json.loads((tmp_path / "mirror" / "skirt" / "metrics.json").read_text())
+    assert "cvcs" not in m["nvs"] and "chamfer" not in m["reconstruction"] and "fscore" in m["reconstruction"]
+    before = json.loads((quick / "mirror" / "skirt" / "metrics.json").read_text())
+    assert m["reconstruction"]["fscore"] == before["reconstruction"]["fscore"]  # the same outputs, the same scores
+    assert m["nvs"]["lpips"] == before["nvs"]["lpips"]
+    assert main(["leaderboard", str(tmp_path / "mirror"), "--out", str(tmp_path / "rep")]) == 0
+    board = json.loads((tmp_path / "rep" / "leaderboard.json").read_text())
+    assert [x["key"] for x in board["tables"]["reconstruction"]["metrics"]] == ["psnr", "fscore"]
+    assert [x["key"] for x in board["tables"]["nvs"]["metrics"]] == ["lpips"]
 
 
 def mean_absolute_error(a, b, mask=None) -> float:

@@ -95,10 +95,9 @@ def apart_reasons(runs: list[Run]) -> dict[str, str]:
     return out
 
 
-def _order_rows(rows: list[dict], table: str) -> list[dict]:
-    """Ranked rows by their mean rank over the metrics they were ranked on (ties: the first metric's rank, then the
-    name), then the rows without ranks (upper bounds, runs with no values); each ranked row gets ``rank``."""
-    keys = [m.key for m in TABLES[table]]
+def _order_rows(rows: list[dict], keys: list[str]) -> list[dict]:
+    """Ranked rows by their mean rank over the metrics (``keys``) they were ranked on (ties: the first metric's rank,
+    then the name), then the rows without ranks (upper bounds, runs with no values); each ranked row gets ``rank``."""
 
     def mean_rank(row):
         r = [row["metrics"][k]["rank"] for k in keys if row["metrics"][k].get("rank") is not None]
@@ -119,16 +118,21 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
     """One table: per run the mean and CI of each metric on the common assets (and on its own), the best and second
     row per metric among the ranked runs (ties: every run at that value), and each ranked row's paired test against
     the best. ``common``: the assets to rank on (default: those every run scored). Rows come ordered by rank."""
+    from ..protocol import protocol_of_summary
+
     if common is None:
         common = set.intersection(*(r.assets for r in runs)) if runs else set()
     common_sorted = sorted(common)
     apart = apart_reasons(runs)
+    # the metrics the runs' protocol gives this table (the first run's; runs under other protocols are set apart)
+    chosen = protocol_of_summary(runs[0].summary).table_keys(table) if runs else tuple(m.key for m in TABLES[table])
+    mets = [m for m in TABLES[table] if m.key in chosen]
     rows = []
     for r in runs:
         row = {"run": r.name, "upper_bound": r.upper_bound, "describe": r.describe(), "assets": len(r.assets),
                "missing_from_common": sorted(common - r.assets), "extra_assets": sorted(r.assets - common),
                "apart": apart.get(r.name), "aligned": comparability(r.summary)[1] != "none", "metrics": {}}
-        for key, label, direction, dec in TABLES[table]:
+        for key, label, direction, dec in mets:
             vals = r.values[table][key]
             bad = {a: v for a, v in (r.nonfinite.get(table, {}).get(key) or {}).items() if a in common}
             on_common = [vals[a] for a in common_sorted if a in vals]
@@ -141,7 +145,7 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
                                    "nonfinite": dict(sorted(bad.items()))}
         rows.append(row)
     ranked = [row for row in rows if not row["upper_bound"] and not row["apart"]]
-    for key, label, direction, dec in TABLES[table]:
+    for key, label, direction, dec in mets:
         for row in rows:
             row["metrics"][key].update(best=False, second=False)
         cands = [row for row in ranked if row["metrics"][key]["mean"] is not None]
@@ -171,13 +175,11 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
             t = paired_test([run.values[table][key][a] for a in both], [ref_run.values[table][key][a] for a in both],
                             rng, n_boot * 5)
             row["metrics"][key]["vs_best"] = {"against": ref["run"], **t}
-    from ..protocol import protocol_of_summary
-
     title = table_title(table, protocol_of_summary(runs[0].summary)) if runs else TABLE_TITLES[table]
     return {"table": table, "title": title, "common_assets": common_sorted,
-            "rows": _order_rows(rows, table),
+            "rows": _order_rows(rows, [m.key for m in mets]),
             "metrics": [{"key": k, "label": l, "direction": "higher is better" if d > 0 else "lower is better",
-                         "decimals": dec} for k, l, d, dec in TABLES[table]]}
+                         "decimals": dec} for k, l, d, dec in mets]}
 
 
 def azimuth_series(runs: list[Run], table: str, metric: str, assets: list[str], rng: np.random.Generator | None = None,
