@@ -89,7 +89,9 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
     res = run.asset(aid)
     from .protocol import protocol_of_summary
 
-    inp, e12, e6 = protocol_views(gt, protocol_of_summary(summary))
+    protocol = protocol_of_summary(summary)
+    inp, e12, e6 = protocol_views(gt, protocol)
+    on = {t: set(protocol.table_keys(t)) for t in ("reconstruction", "nvs")}  # the metrics the tables report
     bg = (summary.get("protocol") or {}).get("background", "white")
     m = summary["assets"][aid]
     rec, nvs = m["reconstruction"], m["nvs"]
@@ -101,8 +103,11 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
 
     def scores(table: dict, v, cvcs: bool = False) -> str:
         s = (table.get("per_view") or {}).get(v.name) or {}
-        line = f"PSNR {psnr(s)} dB\nLPIPS {_fmt(s.get('lpips'), '.3f')}"
-        return line + (f"\nCVCS {_fmt(s.get('cvcs'), '.3f', '– (unseen)')}" if cvcs else f"\nSSIM {_fmt(s.get('ssim'), '.3f')}")
+        keys = on["nvs" if cvcs else "reconstruction"]
+        lines = [("psnr", f"PSNR {psnr(s)} dB"), ("lpips", f"LPIPS {_fmt(s.get('lpips'), '.3f')}"),
+                 ("cvcs", f"CVCS {_fmt(s.get('cvcs'), '.3f', '– (unseen)')}") if cvcs else
+                 ("ssim", f"SSIM {_fmt(s.get('ssim'), '.3f')}")]
+        return "\n".join(text_ for k, text_ in lines if k in keys)
 
     nvs_src = res.nvs_path if nvs.get("source") == "synthesized" else res.render_path
     parts = [
@@ -130,10 +135,11 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
     block = Image.new("RGB", (width, head_h + sum(p.height + GAP for p in parts)), "white")
     d = ImageDraw.Draw(block)
     text(d, (4, 4), f"{summary['method']['name']} / {aid}", 18, bold=True)
-    text(d, (4, 26), f"reconstruction: PSNR {_fmt(rec.get('psnr'), '.2f')}  SSIM {_fmt(rec.get('ssim'), '.3f')}  "
-                     f"LPIPS {_fmt(rec.get('lpips'), '.3f')}  Chamfer {_fmt(rec.get('chamfer'), '.4f')}  "
-                     f"F {_fmt(rec.get('fscore'), '.3f')}   |   novel views: PSNR {_fmt(nvs.get('psnr'), '.2f')}  "
-                     f"LPIPS {_fmt(nvs.get('lpips'), '.3f')}  CVCS {_fmt(nvs.get('cvcs'), '.4f')}", 13)
+    head = {"reconstruction": [("psnr", "PSNR", ".2f"), ("ssim", "SSIM", ".3f"), ("lpips", "LPIPS", ".3f"),
+                               ("chamfer", "Chamfer", ".4f"), ("fscore", "F", ".3f")],
+            "nvs": [("psnr", "PSNR", ".2f"), ("lpips", "LPIPS", ".3f"), ("cvcs", "CVCS", ".4f")]}
+    line = lambda t, vals: "  ".join(f"{label} {_fmt(vals.get(k), f)}" for k, label, f in head[t] if k in on[t])
+    text(d, (4, 26), f"reconstruction: {line('reconstruction', rec)}   |   novel views: {line('nvs', nvs)}", 13)
     y = head_h
     for p in parts:
         block.paste(p, (0, y))

@@ -171,6 +171,7 @@ def test_a_protocol_chooses_the_metrics_of_its_tables(quick, tmp_path):
     assert every & set(s["reconstruction"]) == {"psnr", "fscore"} and every & set(s["nvs"]) == {"lpips"}
     assert {k for v in a["reconstruction"]["per_view"].values() for k in v} == {"psnr"}
     assert {k for v in a["nvs"]["per_view"].values() for k in v} == {"lpips"}
+    assert (tmp_path / "mirror" / "sheet.png").is_file() and (tmp_path / "mirror" / "skirt" / "sheet.png").is_file()
     m = json.loads((tmp_path / "mirror" / "skirt" / "metrics.json").read_text())
     assert "cvcs" not in m["nvs"] and "chamfer" not in m["reconstruction"] and "fscore" in m["reconstruction"]
     before = json.loads((quick / "mirror" / "skirt" / "metrics.json").read_text())

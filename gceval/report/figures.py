@@ -116,9 +116,14 @@ def _label(view: str, angles) -> str:
 
 
 def _metric_line(s: dict) -> str:
-    p, l = s.get("psnr"), s.get("lpips")
-    ps = "∞" if p is None and s else (f"{p:.2f}" if p is not None else "–")
-    return f"PSNR {ps} dB\nLPIPS {l:.3f}" if l is not None else f"PSNR {ps} dB"
+    """A view's PSNR and LPIPS under its tile: those of the two the view was scored with (a protocol may report
+    one only); PSNR recorded as null is an identical image (infinite)."""
+    lines = []
+    if "psnr" in s:
+        lines.append(f"PSNR {'∞' if s['psnr'] is None else format(s['psnr'], '.2f')} dB")
+    if s.get("lpips") is not None:
+        lines.append(f"LPIPS {s['lpips']:.3f}")
+    return "\n".join(lines) or "–"
 
 
 def comparison_figure(runs: list[Run], gt_root: Path, asset: str, views: list[str], background: str = "white"):
