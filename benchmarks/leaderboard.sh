@@ -29,8 +29,13 @@ for s in 30 90 120; do run --method ours --step-deg "$s"; done
 "$BIN/gceval" leaderboard "$RUNS"/{oracle,ours,mirror,ours-circular,ours-step30,ours-step90,ours-step120} --out "$REPORT"
 # the learned completers only on assets they never trained on (benchmarks/learned_split.json's test split: 6 outfits
 # and their 3 format copies), beside the classical runs above, ranked on those common assets: REPORT/held_out/
-run --method ours --completer learned --split benchmarks/learned_split.json
-"$BIN/gceval" leaderboard "$RUNS/oracle" "$RUNS/ours" "$RUNS/mirror" "$RUNS/ours-learned" --out "$REPORT/held_out"
+# and the paper's ablations run again with the learned completers (their own ablation tables there)
+HELD=(--completer learned --split benchmarks/learned_split.json)
+run --method ours "${HELD[@]}"
+run --method ours "${HELD[@]}" --trajectory circular
+for s in 30 90 120; do run --method ours "${HELD[@]}" --step-deg "$s"; done
+"$BIN/gceval" leaderboard "$RUNS"/{oracle,ours,mirror,ours-learned,ours-learned-circular,ours-learned-step30,ours-learned-step90,ours-learned-step120} \
+  --out "$REPORT/held_out"
 if command -v chromium >/dev/null 2>&1; then
   # the page as a reader opens it (3D viewer on SwiftShader): full-page screenshot, console errors, the viewer's pixels
   "$BIN/python" scripts/page_check.py "$REPORT/leaderboard.html" "$REPORT/screenshot.png" > "$REPORT/page_check.json" \
