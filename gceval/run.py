@@ -204,14 +204,17 @@ class EvalTask(Task):
         """A finished asset whose outputs were made under these settings, and only the metric set changed since, is
         scored again from its saved outputs (:func:`gceval.evaluate.rescore_asset`: the method is not run, nothing
         is cleared; a kill leaves its old marker, whose fingerprint no longer matches); any other runs afresh."""
-        from .evaluate import rescorable, rescore_asset
+        from .evaluate import MethodError, rescorable, rescore_asset
 
         gt = AssetDir(self.gt_root / job.key)
         out = self.run_dir.asset(job.key)
         outputs_fp = self.fingerprint(gt, metrics=False)
         if not rescorable(out, self.cfg, self.method(), outputs_fp):
             return super().execute(job, progress)
-        metrics = rescore_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt), outputs_fp)
+        try:
+            metrics = rescore_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt), outputs_fp)
+        except MethodError:  # the saved outputs cannot be read back as scored (a mesh outside the layout): run afresh
+            return super().execute(job, progress)
         self.sheet_block(job.key, metrics)
         return metrics
 
