@@ -472,7 +472,9 @@ def rescore_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfi
     if synthesized:
         from gcdata.imageio import read_png
 
-        nvs8 = {v.name: read_png(folder.file(f"nvs/{v.name}.png") or out.nvs_path(v.name)) for v in ctx.e6}
+        if folder.nvs_kind() != "protocol":  # a partial nvs/ is named there (MethodError: evaluated afresh)
+            raise MethodError(f"{out.root / 'nvs'}: the novel views it synthesized are not all there")
+        nvs8 = {v.name: read_png(out.nvs_path(v.name)) for v in ctx.e6}
     made = MethodOutputs(rec, synthesized, None, None, float(prev.get("timings", {}).get("method_s", 0.0)))
     written = WrittenOutputs(out.root / written_meta["mesh"], written_meta.get("meshed_by", "method"), nvs8)
     scored = score_outputs(made, written, method, cfg, gt, out, ctx.inp, ctx.inp_view, ctx.key, ctx.e12, ctx.e6)

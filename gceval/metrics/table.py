@@ -48,9 +48,6 @@ METRICS: tuple[MetricSpec, ...] = (
 )
 TABLE_NAMES = ("reconstruction", "nvs")
 IMAGE_KINDS = ("image",)
-#: the image metrics :func:`gceval.metrics.image_metrics` computes itself (any other image metric of the table is
-#: computed by its spec's function)
-BUILTIN_IMAGE_METRICS = ("psnr", "ssim", "lpips")
 
 
 def spec(key: str) -> MetricSpec:
