@@ -30,18 +30,6 @@ options:                       # options of the methods
   step_deg: 60.0               # `ours`: trajectory step, degrees (30, 60, 90, 120)
   random_views: 4              # `ours`: random views completed after the trajectory
   random_elevation_deg: [-30.0, 60.0] # `ours`: elevation range of random views
-  proxy_thickness: 0.8         # classical shape prior: depth of the inflated silhouette relative to a round cross-section
-  proxy_stride: 2              # classical shape prior: pixels between proxy vertices
-  poisson_depth: null          # Screened Poisson octree depth (default: 8 for `ours`, whose completed clouds gain nothing from 9; 9 where the evaluator meshes a point-only method's cloud, such as the oracle's exact one)
-  poisson_iters: 8             # Screened Poisson solver iterations per level
-  trim_distance: 3.0           # Poisson vertices farther than this many median point spacings from every point are removed (0: off)
-  density_trim: 0.0            # fraction of Poisson vertices with the lowest Poisson density also removed
-  color_subdivisions: null     # midpoint subdivisions of the Poisson mesh, whose vertices then take the nearest point's colour; 0: Poisson's vertex colours (default: 1 for `ours`, 0 where the evaluator meshes)
-  min_component_fraction: 0.02 # connected components with fewer faces than this fraction of the largest are removed
-  pred: null                   # `precomputed`: folder of another system's outputs (PRED/ASSET/...)
-  command: null                # `command`: the command line run per asset in its own environment, with {input}, {output} and {asset} replaced (docs/baselines.md)
-  command_env: []              # `command`: KEY=VALUE entries added to the subprocess environment
-  max_faces: 2000000           # `precomputed`, `command`: a predicted mesh with more faces is refused
   progressive:                 # `ours`: the progressive engine's measures
     splat_radius_scale: 1.0    # surfel radius multiplier; 0 = nearest-pixel splat (no gap closing)
     grazing_cos_min: 0.5       # surfel radius grows as 1/cos(view angle) down to this cosine
@@ -65,6 +53,18 @@ options:                       # options of the methods
     free_space_tolerance: 0.005 # a sample is seen empty this far in front of an observed depth
     clip_far_depth: true       # at the steps below, merge only depth nearer than the origin
     clip_far_azimuths_deg: [120.0, -120.0] # azimuths (degrees) of the far-depth clipping
+  proxy_thickness: 0.8         # classical shape prior: depth of the inflated silhouette relative to a round cross-section
+  proxy_stride: 2              # classical shape prior: pixels between proxy vertices
+  poisson_depth: null          # Screened Poisson octree depth (default: 8 for `ours`, whose completed clouds gain nothing from 9; 9 where the evaluator meshes a point-only method's cloud, such as the oracle's exact one)
+  poisson_iters: 8             # Screened Poisson solver iterations per level
+  trim_distance: 3.0           # Poisson vertices farther than this many median point spacings from every point are removed (0: off)
+  density_trim: 0.0            # fraction of Poisson vertices with the lowest Poisson density also removed
+  color_subdivisions: null     # midpoint subdivisions of the Poisson mesh, whose vertices then take the nearest point's colour; 0: Poisson's vertex colours (default: 1 for `ours`, 0 where the evaluator meshes)
+  min_component_fraction: 0.02 # connected components with fewer faces than this fraction of the largest are removed
+  max_faces: 2000000           # `precomputed`, `command`: a predicted mesh with more faces is refused
+  pred: null                   # `precomputed`: folder of another system's outputs (PRED/ASSET/...)
+  command: null                # `command`: the command line run per asset in its own environment, with {input}, {output} and {asset} replaced (docs/baselines.md)
+  command_env: []              # `command`: KEY=VALUE entries added to the subprocess environment
 method_option: []              # the method's own options, KEY=VALUE each (values as YAML scalars), for a method that declares them (its Options dataclass; `gceval run --method NAME --help` lists them)
 protocol:                      # the protocol (--protocol: its views) and the conditions it is scored under
   name: garmentcrafter-v1      # the protocol: a registered name (`gceval protocols`) or a protocol YAML file (its input view and view sets)

@@ -131,9 +131,12 @@ CONFIGS["eval"] = EvalConfig
 
 
 def _method_options_help(argv: list[str]) -> str | None:
-    """`gceval run --method NAME --help`: the options NAME declares of its own (its Options dataclass), if any."""
+    """`gceval run --method NAME --help`: the sections of the options above that NAME reads (its
+    ``option_sections``: their flags), and the options it declares of its own (its Options dataclass), if any."""
     import dataclasses
     import textwrap
+
+    from gcdata.config import config_flags
 
     name = next((argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--method"), None)
     name = name or next((a.partition("=")[2] for a in argv if a.startswith("--method=")), None)
@@ -142,12 +145,26 @@ def _method_options_help(argv: list[str]) -> str | None:
     from gceval.methods import METHODS
 
     try:
-        cls = getattr(METHODS.load(name), "Options", None)
+        method = METHODS.load(name)
     except Exception as e:  # help prints whatever the spec is; running it names the error
         return f"method {name!r}: cannot be loaded ({e})"
+    lines = []
+    sections = getattr(method, "option_sections", ())
+    if sections:
+        flags = {dotted: flag for flag, dotted, _, _ in config_flags(EvalConfig)}
+        lines.append(f"method {name!r} reads these options of the run:")
+        for s in sections:
+            names = [flag for f in dataclasses.fields(s) for dotted, flag in flags.items()
+                     if dotted == f"options.{f.name}" or dotted.startswith(f"options.{f.name}.")]
+            doc = " ".join((s.__doc__ or s.__name__).replace(":mod:", "").replace("`", "").split())
+            lines.append(textwrap.fill(f"{s.__name__}: {doc} {', '.join(names)}", width=100, initial_indent="  ",
+                                       subsequent_indent="      ", break_on_hyphens=False))
+    cls = getattr(method, "Options", None)
     if cls is None:
-        return f"method {name!r} declares no options of its own: the options above apply."
-    lines = [f"options of method {name!r} (--method-option KEY=VALUE ...):"]
+        lines.append(f"method {name!r} declares no options of its own (--method-option)."
+                     if sections else f"method {name!r} declares no options of its own: the options above apply.")
+        return "\n".join(lines)
+    lines.append(f"options of method {name!r} (--method-option KEY=VALUE ...):")
     defaults = cls()
     for f in dataclasses.fields(cls):
         help_ = " ".join(str(f.metadata.get("help", "")).split())

@@ -71,8 +71,8 @@ class ProtocolConfig(Config):
 
 
 @dataclass
-class MethodOptions(Config):
-    """Options the built-in methods take (a plug-in method gets them too and uses what it wants)."""
+class OursOptions(Config):
+    """The options of `ours` (and `oracle`): its completers, trajectory and random views."""
 
     completer: str = key("classical", help="completer family of `ours`: classical, learned or oracle (sets the three "
                                            "below)")
@@ -91,9 +91,23 @@ class MethodOptions(Config):
     random_views: int = key(4, help="`ours`: random views completed after the trajectory", ge=0)
     random_elevation_deg: tuple[float, float] = key((-30.0, 60.0), help="`ours`: elevation range of random views",
                                                     ge=-90, le=90)
+    progressive: ProgressiveConfig = key(help="`ours`: the progressive engine's measures", factory=ProgressiveConfig)
+
+
+@dataclass
+class ShapePriorOptions(Config):
+    """The classical shape prior (the inflated silhouette): the classical completers of `ours` and `mirror`."""
+
     proxy_thickness: float = key(0.8, help="classical shape prior: depth of the inflated silhouette relative to a "
                                            "round cross-section", gt=0)
     proxy_stride: int = key(2, help="classical shape prior: pixels between proxy vertices", ge=1)
+
+
+@dataclass
+class MeshingOptions(Config):
+    """Screened Poisson meshing of a cloud (:mod:`gceval.meshing`): `ours`, and the evaluator where a method gives
+    points only."""
+
     poisson_depth: int | None = key(None, help="Screened Poisson octree depth (default: 8 for `ours`, whose completed "
                                                "clouds gain nothing from 9; 9 where the evaluator meshes a point-only "
                                                "method's cloud, such as the oracle's exact one)", ge=1, le=16)
@@ -107,19 +121,45 @@ class MethodOptions(Config):
                                                     "(default: 1 for `ours`, 0 where the evaluator meshes)", ge=0, le=3)
     min_component_fraction: float = key(0.02, help="connected components with fewer faces than this fraction of "
                                                    "the largest are removed", ge=0, le=1)
+
+
+@dataclass
+class ImportedOutputsOptions(Config):
+    """Outputs made elsewhere (`precomputed`, `command`)."""
+
+    max_faces: int = key(2_000_000, help="`precomputed`, `command`: a predicted mesh with more faces is refused",
+                         ge=1)
+
+
+@dataclass
+class PrecomputedOptions(ImportedOutputsOptions):
+    """`precomputed`: another system's outputs read from a folder."""
+
     pred: str | None = key(None, help="`precomputed`: folder of another system's outputs (PRED/ASSET/...)")
+
+
+@dataclass
+class CommandOptions(ImportedOutputsOptions):
+    """`command`: another system run per asset in its own environment."""
+
     command: str | None = key(None, help="`command`: the command line run per asset in its own environment, with "
                                          "{input}, {output} and {asset} replaced (docs/baselines.md)")
     command_env: list[str] = key(help="`command`: KEY=VALUE entries added to the subprocess environment",
                                  factory=list)
-    max_faces: int = key(2_000_000, help="`precomputed`, `command`: a predicted mesh with more faces is refused",
-                         ge=1)
-    progressive: ProgressiveConfig = key(help="`ours`: the progressive engine's measures", factory=ProgressiveConfig)
 
     def validate(self) -> None:
         for e in self.command_env:
             if "=" not in e or not e.partition("=")[0]:
                 raise ValueError(f"key 'options.command_env': entries are KEY=VALUE, got {e!r}")
+
+
+@dataclass
+class MethodOptions(CommandOptions, PrecomputedOptions, MeshingOptions, ShapePriorOptions, OursOptions):
+    """The options of the built-in methods, one section each (:class:`OursOptions`, :class:`ShapePriorOptions`,
+    :class:`MeshingOptions`, :class:`PrecomputedOptions`, :class:`CommandOptions`; a method names the sections it
+    reads in ``option_sections``): the ``options`` keys of ``configs/eval.yaml`` and the flags of `gceval run`. A
+    plug-in method gets them too, and declares options of its own in an ``Options`` dataclass. (The bases are listed
+    last section first: a dataclass orders inherited keys from the last base.)"""
 
 
 @dataclass

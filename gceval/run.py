@@ -299,6 +299,7 @@ def build_summary(cfg: EvalConfig, method, gt_root: Path, ids: list[str], result
                    "options": to_dict(cfg.options),
                    **({"method_options": to_dict(method.method_options)}
                       if getattr(method, "method_options", None) is not None else {}),
+                   "options_read": method.options_read(),
                    "describe": method.describe(),
                    "uses_ground_truth": bool(getattr(method, "uses_ground_truth", False)),
                    "seed": cfg.seed},

@@ -159,3 +159,35 @@ def test_a_method_class_names_its_own_variants():
     assert name(method="oracle", options={"step_deg": 30}) == "oracle"
     assert name(method="test_config:NamedVariants", options={"poisson_depth": 7}) == "NamedVariants-depth7"
     assert name(method="test_config:NamedVariants") == "NamedVariants"
+
+
+def test_each_builtin_method_names_the_option_sections_it_reads(capsys):
+    """The run's options are the union of per-method sections (one dataclass each): every key belongs to a section,
+    each built-in names the sections it reads, `--method NAME --help` lists their flags, and the bag's keys (and so
+    every existing result's fingerprint) are what they were before the split."""
+    import dataclasses
+
+    from gceval.cli import main as gceval_main
+    from gceval.config import MeshingOptions, MethodOptions, OursOptions, ShapePriorOptions
+    from gceval.methods import BUILTINS, METHODS
+
+    sections = [b for b in MethodOptions.__mro__[1:] if dataclasses.is_dataclass(b)]
+    keys = [f.name for f in dataclasses.fields(MethodOptions)]
+    assert sorted(keys) == sorted({f.name for s in sections for f in dataclasses.fields(s)})
+    assert set(keys) == {"completer", "image_completer", "depth_completer", "depth_estimator", "learned_silhouette",
+                         "learned_weights", "trajectory", "step_deg", "random_views", "random_elevation_deg",
+                         "proxy_thickness", "proxy_stride", "poisson_depth", "poisson_iters", "trim_distance",
+                         "density_trim", "color_subdivisions", "min_component_fraction", "pred", "command",
+                         "command_env", "max_faces", "progressive"}
+    read = {name: METHODS.load(name).options_read() for name in BUILTINS}
+    assert set().union(*read.values()) == set(keys)  # no key that no built-in reads
+    assert METHODS.load("ours").option_sections == (OursOptions, ShapePriorOptions, MeshingOptions)
+    assert read["mirror"] == ["proxy_thickness", "proxy_stride"] and "pred" in read["precomputed"]
+    with pytest.raises(SystemExit):
+        gceval_main(["run", "--method", "mirror", "--help"])
+    out = capsys.readouterr().out.split("method 'mirror' reads these options of the run:")[1]
+    assert "ShapePriorOptions" in out and "--proxy-stride" in out and "--completer" not in out
+    with pytest.raises(SystemExit):
+        gceval_main(["run", "--method", "ours", "--help"])
+    out = capsys.readouterr().out.split("method 'ours' reads these options of the run:")[1]
+    assert "--step-deg" in out and "--outlier-k" in out and "--poisson-depth" in out and "--pred" not in out

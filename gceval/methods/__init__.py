@@ -14,7 +14,10 @@ does not is scored on renders of its reconstruction, and the results say which. 
 
 Built-ins are listed in :data:`BUILTINS`; a package adds its own through the entry-point group ``gceval.methods``,
 and ``gceval run --method mypkg.module:MyMethod`` runs any class directly. A method is constructed with the run's
-:class:`gceval.config.MethodOptions` and may ignore what it does not use.
+:class:`gceval.config.MethodOptions` (the flags of `gceval run`) and may ignore what it does not use; it names the
+sections of it that it reads in ``option_sections`` (``ours``: :class:`~gceval.config.OursOptions`,
+:class:`~gceval.config.ShapePriorOptions`, :class:`~gceval.config.MeshingOptions`), which
+``gceval run --method NAME --help`` lists and ``summary.json`` records (``method.options_read``).
 
 A method's own options: a class attribute ``Options``, a config dataclass (:class:`gcdata.config.Config` with
 :func:`gcdata.config.key` fields, each with its default and help). They are set with
@@ -106,6 +109,8 @@ class Method(abc.ABC):
     synthesizes = False  # True: synthesize() gives the novel views that are scored
     #: the method's own options: a config dataclass, or None (see the module docstring)
     Options: ClassVar[type | None] = None
+    #: the sections of the run's :class:`gceval.config.MethodOptions` this method reads (config dataclasses)
+    option_sections: ClassVar[tuple[type, ...]] = ()
 
     def __init__(self, options=None, method_options=None):
         self.options = options
@@ -126,6 +131,14 @@ class Method(abc.ABC):
     def describe(self) -> dict:
         """What the results record about this method's configuration."""
         return {}
+
+    @classmethod
+    def options_read(cls) -> list[str]:
+        """The keys of the run's options this method reads: those of its ``option_sections``, in order."""
+        import dataclasses
+
+        keys = [f.name for s in cls.option_sections for f in dataclasses.fields(s)]
+        return list(dict.fromkeys(keys))
 
     @classmethod
     def variant_name(cls, options, defaults) -> list[str]:

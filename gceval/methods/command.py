@@ -35,7 +35,7 @@ from gcdata.errors import ConfigError
 from gcdata.imageio import ensure_dir, to_uint8, write_png
 from gcdata.layout import write_json
 
-from ..config import MethodOptions
+from ..config import CommandOptions, MeshingOptions, MethodOptions
 from . import Method, MethodInput, Reconstruction
 from .precomputed import OutputFolder, _method_error
 
@@ -81,6 +81,7 @@ class Command(Method):
     """A command run per asset in its own environment (--command 'CMD {input} {output} {asset}')."""
 
     reads_outputs = True
+    option_sections = (CommandOptions, MeshingOptions)  # meshing: for outputs that are points only
 
     def __init__(self, options: MethodOptions | None = None):
         super().__init__(options or MethodOptions())

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from ..completers import Anchor
 from ..completers.classical import proxy_for
-from ..config import MethodOptions
+from ..config import MethodOptions, ShapePriorOptions
 from . import ColoredMesh, Method, MethodInput, Reconstruction
 
 
 class Mirror(Method):
     """The frontal surface closed by its mirror image behind it (no learning; a floor)."""
+
+    option_sections = (ShapePriorOptions,)
 
     def __init__(self, options: MethodOptions | None = None):
         super().__init__(options or MethodOptions())

@@ -11,6 +11,7 @@ are synthesized the same way: the final cloud warped into the camera, completed 
 from __future__ import annotations
 
 import time
+from typing import ClassVar
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from gcdata.trajectory import circular, random_views, zigzag
 from gcdata.views import Rig, View
 
 from ..completers import DEPTH_COMPLETERS, DEPTH_ESTIMATORS, IMAGE_COMPLETERS, Anchor, CompletionPipeline
-from ..config import MethodOptions
+from ..config import MeshingOptions, MethodOptions, OursOptions, ShapePriorOptions
 from ..meshing import mesh_point_cloud, meshing_settings
 from . import Method, MethodInput, Reconstruction
 
@@ -31,6 +32,7 @@ class Ours(Method):
 
     synthesizes = True
     family: str | None = None  # forces a completer family (the oracle)
+    option_sections: ClassVar[tuple[type, ...]] = (OursOptions, ShapePriorOptions, MeshingOptions)
 
     def __init__(self, options: MethodOptions | None = None):
         super().__init__(options or MethodOptions())
@@ -127,6 +129,7 @@ class Oracle(Ours):
 
     family = "oracle"
     uses_ground_truth = True
+    option_sections = (OursOptions, MeshingOptions)
 
     @classmethod
     def variant_name(cls, o, d) -> list[str]:

@@ -32,7 +32,7 @@ from gcdata.camera import OPENCV_TO_OPENGL, Camera, Intrinsics
 from gcdata.errors import ConfigError, GcdataError
 from gcdata.imageio import read_png
 
-from ..config import MethodOptions
+from ..config import MeshingOptions, MethodOptions, PrecomputedOptions
 from . import Method, MethodInput, Reconstruction
 
 MESH_NAMES = ("mesh.ply", "mesh.glb", "mesh.obj")
@@ -218,6 +218,7 @@ class Precomputed(Method):
     """Another system's saved outputs, read from --pred DIR (points, mesh, novel views per asset)."""
 
     reads_outputs = True  # outputs made elsewhere: their frame is checked (or aligned) before scoring
+    option_sections = (PrecomputedOptions, MeshingOptions)  # meshing: for outputs that are points only
 
     def __init__(self, options: MethodOptions | None = None):
         super().__init__(options or MethodOptions())
