@@ -14,7 +14,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from .config import add_config_flags, config_yaml, load_config, overrides_from_args
 from .errors import ConfigError, GcdataError
@@ -101,7 +101,7 @@ class CommandLine:
         args = self.parser().parse_args(argv)
         c = self.commands[args.command]
         try:
-            cfg = None
+            cfg: Any = None
             if c.config is not None:
                 cfg = load_config(c.config, args.config, overrides_from_args(args, c.config))
             return int(c.run(args, cfg) or 0)

@@ -25,7 +25,7 @@ import math
 import types
 import typing
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import yaml
 
@@ -115,10 +115,10 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
         kt, vt = args if args else (Any, Any)
         return {_check_type(k, kt, f"{where} (a name)"): _check_type(v, vt, f"{where}.{k}") for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
-        if isinstance(value, tp):
+        if isinstance(value, cast(type, tp)):
             return value
         source, _, k = where.rpartition(": key ")
-        return from_mapping(tp, value, source, prefix=k.strip("'") + ".")
+        return from_mapping(cast(type, tp), value, source, prefix=k.strip("'") + ".")
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: must be true or false, got {_quote(value)}")
@@ -157,9 +157,10 @@ class Config:
     :class:`ConfigError` naming the key (and, from :func:`load_config`, the file)."""
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
+        for f in dataclasses.fields(cast(Any, self)):  # every subclass is a dataclass
             where = f"{type(self).__name__}: key {f.name!r}"
-            object.__setattr__(self, f.name, _check_field(getattr(self, f.name), _hints(type(self))[f.name],
+            hints = _hints(type(self))  # type: ignore[arg-type]  # a class is Hashable; mypy sees its unbound __hash__
+            object.__setattr__(self, f.name, _check_field(getattr(self, f.name), hints[f.name],
                                                           f.metadata, where))
         try:
             self.validate()
@@ -179,8 +180,8 @@ def from_mapping(cls: type[T], data: dict, source: str = "config", prefix: str =
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: key {prefix.rstrip('.')!r} must be a mapping of keys to values, got {_quote(data)}"
                           if prefix else f"{source}: must be a mapping of keys to values, got {_quote(data)}")
-    hints = _hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = _hints(cls)  # type: ignore[arg-type]  # a class is Hashable; mypy sees its unbound __hash__
+    fields = {f.name: f for f in dataclasses.fields(cast(Any, cls))}
     odd = [k for k in data if not isinstance(k, str)]
     if odd:
         raise ConfigError(f"{source}: key {_quote(odd[0])} is not a name (keys are words such as {prefix}seed)")
@@ -257,14 +258,15 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: dict | 
         if loaded is None:
             loaded = {}
         if not isinstance(loaded, dict):
-            kind = {list: "a list", str: "a string"}.get(type(loaded), f"a single value ({type(loaded).__name__})")
+            kinds: dict[type, str] = {list: "a list", str: "a string"}
+            kind = kinds.get(type(loaded), f"a single value ({type(loaded).__name__})")
             raise ConfigError(f"{path}: must be a mapping of keys to values (lines such as `seed: 0`), but the "
                               f"document is {kind}: {_quote(loaded)}")
         data.update(loaded)
     cfg = from_mapping(cls, data, source)
     if overrides:
         clean = {k: v for k, v in overrides.items() if v is not None}
-        merged = dataclasses.asdict(cfg)
+        merged = dataclasses.asdict(cast(Any, cfg))
         for k, v in clean.items():  # dotted keys ('progressive.outlier_removal') reach nested sections
             head, _, rest = k.partition(".")
             if rest and isinstance(merged.get(head), dict):
