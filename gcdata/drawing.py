@@ -90,7 +90,7 @@ def colour_bar(height: int, lo: float, hi: float, label: str, cmap: str = "virid
 
 def tile(img: np.ndarray, size: int) -> Image.Image:
     """An RGB uint8 image resized to ``size`` x ``size`` (Lanczos), framed by a thin grey line."""
-    im = Image.fromarray(to_rgb8(img)).resize((size, size), Image.LANCZOS)
+    im = Image.fromarray(to_rgb8(img)).resize((size, size), Image.Resampling.LANCZOS)
     ImageDraw.Draw(im).rectangle((0, 0, size - 1, size - 1), outline=FRAME)
     return im
 

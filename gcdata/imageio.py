@@ -13,6 +13,7 @@ import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -203,7 +204,7 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
         a = to_uint8(a)
     if a.ndim == 3 and a.shape[2] == 1:
         a = a[..., 0]
-    mode = {2: "L", 3: {3: "RGB", 4: "RGBA"}}.get(a.ndim)
+    mode: Any = {2: "L", 3: {3: "RGB", 4: "RGBA"}}.get(a.ndim)
     if isinstance(mode, dict):
         mode = mode.get(a.shape[2])
     if mode is None:
@@ -237,6 +238,7 @@ def read_png(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
     from PIL import Image, UnidentifiedImageError
 
     path = Path(path)
+    im: Image.Image  # the opened file, then its conversion
     if data is not None:
         fast = _spng_decode(data)
         if fast is not None:
@@ -301,8 +303,8 @@ def composite_over(rgba: np.ndarray, background: float | tuple | str = 1.0) -> n
     paths (image files read for metrics, scored renders, contact sheets); :class:`gcdata.dataset.PairDataset` computes
     the same rule in float32 on its hot path."""
     a = np.asarray(rgba, np.float64)
-    bg = BACKGROUNDS[background] if isinstance(background, str) else background
-    bg = np.broadcast_to(np.asarray(bg, dtype=np.float64), (3,))
+    colour = BACKGROUNDS[background] if isinstance(background, str) else background
+    bg = np.broadcast_to(np.asarray(colour, dtype=np.float64), (3,))
     return a[..., :3] * a[..., 3:4] + bg * (1.0 - a[..., 3:4])
 
 

@@ -71,6 +71,7 @@ def output_lock(root: str | os.PathLike, command: str | None = None):
     ensure_dir(root)
     path = root / LOCK_FILE
     command = command or " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
+    fd: int | None  # None: the folder could not be locked (warned), and is written unlocked
     while True:
         try:
             fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)

@@ -52,7 +52,7 @@ def depth_normals(camera: Camera, depth: np.ndarray, mask: np.ndarray, max_jump:
     h, w = depth.shape
     pts = camera.unproject(camera.pixel_centers()[r0:r1, c0:c1], depth.astype(np.float64))  # (h,w,3) world
 
-    def diff(axis: int) -> np.ndarray:
+    def diff(axis: int) -> tuple[np.ndarray, np.ndarray]:
         fwd = np.zeros_like(pts)
         bwd = np.zeros_like(pts)
         okf = np.zeros((h, w), bool)
