@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -72,7 +73,7 @@ class Lighting:
                      key_exponent=KEY_EXPONENT, key_weight=KEY_WEIGHT, sky_bottom=SKY_BOTTOM,
                      map_size=list(SKY_MAP_SIZE), normalisation="max irradiance = pi * radiance * scale")
         if self.kind == "envmap":
-            p = Path(self.envmap)
+            p = Path(cast(str, self.envmap))  # an envmap lighting names its file
             r.update(file=str(p), sha256=hashlib.sha256(p.read_bytes()).hexdigest(), rotation_deg=self.rotation_deg)
         return r
 

@@ -100,7 +100,7 @@ def _probe(variant: str, env_extra: dict | None = None, timeout: float = 120.0) 
 
 def llvm_candidates() -> list[str]:
     """Installed libLLVM shared libraries, newest version first (LLVM 15 last: known to crash Dr.Jit 1.5)."""
-    paths = set()
+    paths: set[str] = set()
     for pattern in ("/usr/lib/x86_64-linux-gnu/libLLVM*.so*", "/usr/lib/aarch64-linux-gnu/libLLVM*.so*",
                     "/usr/lib/llvm-*/lib/libLLVM*.so*", "/lib/x86_64-linux-gnu/libLLVM*.so*", "/usr/lib/libLLVM*.so*",
                     "/opt/homebrew/opt/llvm/lib/libLLVM.dylib", "/usr/local/opt/llvm/lib/libLLVM.dylib"):
@@ -166,8 +166,9 @@ def _cache_key() -> dict:
     import drjit
     import mitsuba
 
-    return {"mitsuba": mitsuba.__version__, "drjit": drjit.__version__, "python": sys.executable,
-            "host": platform.node()}
+    return {"mitsuba": mitsuba.__version__,
+            "drjit": drjit.__version__,  # type: ignore[attr-defined]  # drjit's stubs omit __version__
+            "python": sys.executable, "host": platform.node()}
 
 
 def _read_cache() -> dict | None:
