@@ -10,6 +10,7 @@ the same bytes.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -26,6 +27,7 @@ def glb_bytes(parts: list[MeshPart]) -> bytes:
     for i, p in enumerate(parts):
         name = p.name if names.count(p.name) == 1 else f"{p.name}_{i:03d}"  # scene names must be unique
         m = p.material
+        visual: trimesh.visual.ColorVisuals | trimesh.visual.TextureVisuals
         factor = [255, 255, 255, 255] if np.allclose(m.base_color, 1.0) else [*np.clip(m.base_color, 0, 1), 1.0]
         if p.vertex_colors is not None:
             rgba = np.concatenate([np.clip(np.rint(p.vertex_colors * 255), 0, 255), np.full((len(p.vertices), 1), 255)], 1)
@@ -33,7 +35,7 @@ def glb_bytes(parts: list[MeshPart]) -> bytes:
         else:
             material = trimesh.visual.material.PBRMaterial(
                 name=m.name,
-                baseColorTexture=Image.fromarray(m.texture, mode="RGB") if p.textured else None,
+                baseColorTexture=Image.fromarray(cast(np.ndarray, m.texture), mode="RGB") if p.textured else None,
                 baseColorFactor=factor, metallicFactor=0.0, roughnessFactor=1.0, doubleSided=True)
             visual = trimesh.visual.TextureVisuals(uv=p.uv if p.textured else None, material=material)
         mesh = trimesh.Trimesh(vertices=p.vertices, faces=p.faces, visual=visual, process=False)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -101,4 +102,4 @@ def write_colored_mesh(path: str | Path, vertices: np.ndarray, faces: np.ndarray
     vc = None if colors is None else np.concatenate([to_uint8(colors), np.full((len(vertices), 1), 255, np.uint8)], 1)
     mesh = trimesh.Trimesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int64), vertex_colors=vc,
                            process=False)
-    write_bytes_atomic(path, mesh.export(file_type="ply", encoding="binary"))
+    write_bytes_atomic(path, cast(bytes, mesh.export(file_type="ply", encoding="binary")))  # binary PLY: bytes

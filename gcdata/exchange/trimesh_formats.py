@@ -13,6 +13,7 @@ import re
 import struct
 import warnings
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -113,18 +114,18 @@ def load_trimesh_format(path: Path, asset_id: str, policy: TexturePolicy) -> Gar
     import trimesh
 
     fmt = path.suffix.lower().lstrip(".")
-    resolver = _Resolver(path.parent, policy, path)
+    resolver: Any = _Resolver(path.parent, policy, path)  # duck-types trimesh's Resolver
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if fmt == "obj":
             text = decode_text(path.read_bytes())
             _check_obj_text(path, text)
-            scene = trimesh.load(io.BytesIO(text.encode("utf-8")), file_type="obj", resolver=resolver,
-                                 force="scene", process=False)
+            scene = cast("trimesh.Scene", trimesh.load(io.BytesIO(text.encode("utf-8")), file_type="obj",
+                                                       resolver=resolver, force="scene", process=False))
         else:
             if fmt in ("glb", "gltf"):
                 _check_gltf(path)
-            scene = trimesh.load(str(path), force="scene", process=False, resolver=resolver)
+            scene = cast("trimesh.Scene", trimesh.load(str(path), force="scene", process=False, resolver=resolver))
     parts: list[MeshPart] = []
     # parts in file order: trimesh lists a glTF's geometry nodes in reverse, but keeps its meshes in file order
     order = {name: i for i, name in enumerate(scene.geometry)}
