@@ -3,13 +3,20 @@
 A test checks it equals :class:`gceval.metrics.lpips.LPIPS` on a real image pair."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from . import require_torch
 
-torch = require_torch()
-nn = torch.nn
-F = torch.nn.functional
+if TYPE_CHECKING:
+    import torch
+    import torch.nn.functional as F
+    from torch import nn
+else:
+    torch = require_torch()
+    nn = torch.nn
+    F = torch.nn.functional
 
 
 class TorchLPIPS(nn.Module):

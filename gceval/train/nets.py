@@ -6,12 +6,19 @@ skip concatenation up. With widths (16, 32, 64, 128) a network has about 0.49 M 
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, cast
+
 from ..completers.learned import DEPTH_INPUTS, DEPTH_OUTPUTS, IMAGE_INPUTS, IMAGE_OUTPUTS
 from . import require_torch
 
-torch = require_torch()
-nn = torch.nn
-F = torch.nn.functional
+if TYPE_CHECKING:
+    import torch
+    import torch.nn.functional as F
+    from torch import nn
+else:
+    torch = require_torch()
+    nn = torch.nn
+    F = torch.nn.functional
 
 
 def _block(cin: int, cout: int) -> nn.Sequential:
@@ -37,7 +44,7 @@ class UNet(nn.Module):
             c = w
         self.head = nn.Conv2d(c, out_channels, 1)
         nn.init.zeros_(self.head.weight)  # the residual starts at zero: an untrained network is the classical base
-        nn.init.zeros_(self.head.bias)
+        nn.init.zeros_(cast(torch.Tensor, self.head.bias))  # a Conv2d made with its bias
 
     def forward(self, x):
         skips = []

@@ -30,7 +30,7 @@ import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -183,6 +183,7 @@ def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | N
     from gcdata.render.variant import setup_backend
 
     setup_backend()  # the classical bases are Mitsuba ray casts of the anchor's shape proxy
+    img_x: list[np.ndarray]
     img_x, pose, img_y, dep_x, dep_y, anc_x, anc_y, assets = [], [], [], [], [], [], [], []
     anchors: dict = {}
     for root in pairs:
@@ -237,7 +238,7 @@ def cached_samples(out: Path, pairs: list[Path], split: str, size: int, limit: i
                 if str(z["tag"]) == tag:
                     if not int(z["n_pairs"]):
                         return None
-                    return Samples(*(z[k] for k in ("img_x", "pose", "img_y", "dep_x", "dep_y")),
+                    return Samples(z["img_x"], z["pose"], z["img_y"], z["dep_x"], z["dep_y"],
                                    int(z["n_pairs"]), [str(a) for a in z["assets"]])
         except (OSError, ValueError, KeyError):
             pass  # a damaged cache is remade
@@ -296,7 +297,7 @@ class _Trainer:
 
             self.lpips = TorchLPIPS().to(self.dev)
         self.step = 0
-        self.history: dict[str, list] = {"train": [], "val": []}
+        self.history: dict[str, Any] = {"train": [], "val": []}
 
     # checkpoint ---------------------------------------------------------------------------------------------------
     def state(self, settings: dict) -> dict:
@@ -366,7 +367,7 @@ class _Trainer:
         return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * min(t, 1.0)))
 
     def train_step(self) -> dict:
-        rec = {"step": self.step + 1}
+        rec: dict[str, Any] = {"step": self.step + 1}
         for mi, m in enumerate(MODEL_NAMES):
             if m not in self.models:
                 continue
@@ -511,20 +512,20 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
     ``on_step(step)`` is called after every step (tests interrupt a run with it)."""
     from gcdata.layout import write_json
 
-    pairs = [Path(p) for p in pairs]
-    if not pairs:
+    dirs = [Path(p) for p in pairs]
+    if not dirs:
         raise TrainingError("give at least one PAIRS folder (a `gcdata simulate` output)")
-    _check_pairs(pairs)
+    _check_pairs(dirs)
     out = Path(cfg.out)
     t_load = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
-    data = cached_samples(out, pairs, "train", cfg.input_size)
+    data = cached_samples(out, dirs, "train", cfg.input_size)
     if data is None:
-        raise TrainingError(f"{', '.join(map(str, pairs))}: no reconstruction pairs in the train split")
-    val = cached_samples(out, pairs, "val", cfg.input_size, cfg.max_val_pairs)
+        raise TrainingError(f"{', '.join(map(str, dirs))}: no reconstruction pairs in the train split")
+    val = cached_samples(out, dirs, "val", cfg.input_size, cfg.max_val_pairs)
     log(f"data: {data.n_pairs} train pairs ({len(data.assets)} assets, {data.n_anchors} anchor views), "
         f"{val.n_pairs if val else 0} val pairs, at {cfg.input_size} px ({time.perf_counter() - t_load:.1f} s)")
-    settings = {**cfg.settings(), "data": _data_fingerprint(pairs)}
+    settings = {**cfg.settings(), "data": _data_fingerprint(dirs)}
     tr = _Trainer(cfg, data, val)
     ckpt = out / "checkpoint.pt"
     if ckpt.is_file() and not cfg.force:
@@ -567,7 +568,7 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
     write_json(out / "history.json", tr.history)
     loss_curve(tr.history, out / "loss_curve.png")
     final_val = tr.history["val"][-1] if tr.history["val"] else None
-    doc = {"config": to_dict(cfg), "pairs": [str(p) for p in pairs], "data_fingerprint": settings["data"],
+    doc = {"config": to_dict(cfg), "pairs": [str(p) for p in dirs], "data_fingerprint": settings["data"],
            "train_pairs": data.n_pairs, "train_assets": len(data.assets), "anchor_views": data.n_anchors,
            "val_pairs": val.n_pairs if val else 0, "steps": cfg.steps, "seed": cfg.seed,
            "train_s": round(tr.history.get("train_s", 0.0), 1), "machine": machine(),
