@@ -9,6 +9,7 @@ import json
 import math
 from functools import lru_cache
 from importlib import resources
+from typing import cast
 
 from .paper import PAPER_COLUMNS, PAPER_TABLES, citation_line, paper_cells
 from .tables import COLUMN_LABELS, TABLE_NOTE, arrow, caption, fmt, fmt_p, nonfinite_note, row_label
@@ -85,6 +86,7 @@ def html_page(board: dict, figures: dict, viewer: dict | None, assets: list[dict
         viewer_data = json.dumps(viewer["meshes"]).replace("<", "\\u003c")
     import markupsafe
 
+    shown = cast(dict, viewer)  # read below only where viewer_data is set, i.e. viewer is not None
     return _template().render(
         board=board, caption=caption(board), table_note=TABLE_NOTE,
         tables=[table_view(t) for t in board["tables"].values()],
@@ -92,7 +94,7 @@ def html_page(board: dict, figures: dict, viewer: dict | None, assets: list[dict
         paper=paper_view(board["paper"]), paper_source=board["paper"]["source"],
         citation=citation_line(board["paper"]), subset_note=subset_note, figures=figures,
         viewer=viewer, viewer_data=markupsafe.Markup(viewer_data) if viewer_data else None,
-        importmap=markupsafe.Markup(viewer["importmap"]) if viewer_data else None,
-        viewer_js=markupsafe.Markup(viewer["script"]) if viewer_data else None,
+        importmap=markupsafe.Markup(shown["importmap"]) if viewer_data else None,
+        viewer_js=markupsafe.Markup(shown["script"]) if viewer_data else None,
         assets=assets, conventions=(board["protocol"].get("metric_conventions") or {}),
         runs=board["runs"])
