@@ -25,7 +25,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, cast
 
 from ..config import Config, key
 from ..errors import GcdataError
@@ -183,9 +183,10 @@ def run_batch(jobs: list[Job], task: Task, options: EngineOptions, out_dir: Path
 
     def finish(job: Job, result: dict | None, failure: str | None, trace: str | None = None) -> None:
         if failure is None:
+            kept = cast(dict, result)  # a job without a failure has its result
             summary.done.append(job.key)
-            summary.results[job.key] = result
-            warns = list(result.get("warnings") or [])
+            summary.results[job.key] = kept
+            warns = list(kept.get("warnings") or [])
             if warns:
                 summary.warnings[job.key] = warns
                 for w in warns:

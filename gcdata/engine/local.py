@@ -14,7 +14,7 @@ import queue as queue_mod
 import sys
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -57,7 +57,8 @@ def _worker_main(task, threads: int, inbox, outbox, max_jobs: int, wid: int, par
             continue
         if job is None:
             return
-        result, failure, trace = run_job(task, job, lambda n=1: outbox.put(("progress", wid, n)))
+        report: Callable[..., None] = lambda n=1: outbox.put(("progress", wid, n))
+        result, failure, trace = run_job(task, job, report)
         outbox.put(("done", wid, result, None) if failure is None else ("failed", wid, failure, trace))
         done += 1
 
@@ -65,9 +66,9 @@ def _worker_main(task, threads: int, inbox, outbox, max_jobs: int, wid: int, par
 @dataclass
 class _Worker:
     wid: int
-    process: object
-    inbox: object
-    job: object = None
+    process: Any  # a multiprocessing Process of the spawn context
+    inbox: Any  # its multiprocessing Queue
+    job: Any = None
     jobs_taken: int = 0
     pending_msgs: list = field(default_factory=list)
     device: str | None = None  # the GPU it is pinned to (CUDA_VISIBLE_DEVICES), if any

@@ -44,7 +44,8 @@ def _run_one(task, job, threads: int):
     if not _setup_done:
         task.setup_worker(threads)
         _setup_done = True
-    result, failure, trace = run_job(task, job, lambda n=1: None)  # a failure is reported, not retried
+    report: Callable[..., None] = lambda n=1: None
+    result, failure, trace = run_job(task, job, report)  # a failure is reported, not retried
     return ("done", result, None) if failure is None else ("failed", failure, trace)
 
 
