@@ -30,6 +30,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -66,9 +67,9 @@ class PairDataset:
             lines = [l for l in lines if l["asset"] in keep]
         self.lines = lines
         self._bg = np.asarray(BACKGROUNDS[background], np.float32)
-        self._anchor_key = None
-        self._anchor = None
-        self._pool = None
+        self._anchor_key: tuple | None = None
+        self._anchor: Any = None  # {anchor_rgb, anchor_depth, anchor_mask} of _anchor_key, once read
+        self._pool: ThreadPoolExecutor | None = None
         self._pid = os.getpid()
 
     def __len__(self) -> int:

@@ -23,6 +23,7 @@ import os
 import random
 import tarfile
 from pathlib import Path
+from typing import IO, cast
 
 import numpy as np
 
@@ -36,7 +37,7 @@ from .layout.render import DEPTH_CHANNEL, NORMAL_CHANNEL
 try:  # a DataLoader treats only IterableDataset subclasses as streams
     from torch.utils.data import IterableDataset as _Base
 except ImportError:  # plain iteration still works
-    _Base = object
+    _Base = object  # type: ignore[misc,assignment]  # the fallback base class where torch is absent
 
 
 def _decode_array(name: str, ext: str, data: bytes, channel: str) -> np.ndarray:
@@ -97,7 +98,7 @@ class _PairDecoder(PairDataset):
         return item
 
 
-def _decode_render(dec: _PairDecoder, meta: dict, members: dict, label: str) -> dict:
+def _decode_render(dec: _PairDecoder, meta: dict, members: dict[str, tuple[str, bytes]], label: str) -> dict:
     ext, data = members["rgb"]
     rgb, alpha = dec._rgb(read_png(f"{label}:rgb", data))
     item = {"rgb": rgb, "alpha": dec._shape(alpha),
@@ -113,6 +114,9 @@ def _decode_render(dec: _PairDecoder, meta: dict, members: dict, label: str) -> 
 
 def _tar_samples(path: Path):
     """(key, {field: (ext, bytes)}, meta) per sample of a webdataset tar (members KEY.FIELD.EXT, grouped by key)."""
+    key: str | None
+    members: dict[str, tuple[str, bytes]]
+    meta: dict | None
     key, members, meta = None, {}, None
     try:
         with tarfile.open(path, "r|") as tf:
@@ -122,7 +126,7 @@ def _tar_samples(path: Path):
                 base, name = ti.name.rsplit("/", 1) if "/" in ti.name else ("", ti.name)
                 stem, _, rest = name.partition(".")
                 k = f"{base}/{stem}" if base else stem
-                data = tf.extractfile(ti).read()
+                data = cast(IO[bytes], tf.extractfile(ti)).read()  # a regular file member
                 if k != key:
                     if key is not None:
                         yield key, members, meta
@@ -248,7 +252,7 @@ class ShardStream(_Base):
 def _shuffled(items, size: int, rng: random.Random):
     """A shuffle buffer: hold ``size`` items, emit a random one as each new one arrives, then the rest in random
     order."""
-    buf = []
+    buf: list = []
     for x in items:
         if len(buf) < size:
             buf.append(x)
