@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from . import __version__
 from .imageio import write_text_atomic
@@ -108,7 +109,7 @@ def card_text(root: Path, kind: str, source: Path | None = None, manifest: dict 
     data_root = Path(source) if kind == "shards" and source is not None else Path(root)
     metas = _asset_metas(data_root)
     # pairs folders record the render's source and settings per asset (render_source, render_settings)
-    sources = {a: m.get("source") or m.get("render_source") or {} for a, m in metas.items()}
+    sources: dict[str, Any] = {a: m.get("source") or m.get("render_source") or {} for a, m in metas.items()}
     licences = sorted({s.get("license") for s in sources.values() if s.get("license")})
     licence = licences[0].lower() if len(licences) == 1 else "other"
     splits = None

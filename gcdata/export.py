@@ -38,6 +38,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -47,6 +48,9 @@ from .imageio import atomic_path, ensure_dir, read_exr_channel, read_png, sweep_
 from .layout import dumps, read_json, write_json
 from .layout.pairs import PairsDir
 from .layout.render import DEPTH_CHANNEL, NORMAL_CHANNEL, RenderDir
+
+if TYPE_CHECKING:
+    from .views import ViewFiles
 
 FORMATS = ("webdataset", "hf")
 DEPTH_FORMATS = ("exr", "npy")
@@ -198,7 +202,8 @@ def render_samples(root: Path) -> tuple[list[Sample], dict[str, str], list[str]]
             continue
         for v in a.views():
             rec = v.to_dict()
-            files = {"rgb": v.files.rgb, "mask": v.files.mask, "depth": v.files.depth, "normal": v.files.normal}
+            vf = cast("ViewFiles", v.files)  # a complete asset's views are rendered
+            files = {"rgb": vf.rgb, "mask": vf.mask, "depth": vf.depth, "normal": vf.normal}
             files = {k: f"{a.asset_id}/{p}" for k, p in files.items() if p}
             out.append(Sample(f"{a.asset_id}/{_key_part(v.name)}", split_of[a.asset_id],
                               {"asset": a.asset_id, "view": v.name, **rec}, files, a.asset_id))
@@ -240,6 +245,7 @@ class _Cache:
     """The encoded members of the files last read: a pair's anchor files are the same for every pair of an asset."""
 
     def __init__(self, root: Path, depth: str):
+        self.memo: dict[tuple[str, str], tuple[str, bytes]]
         self.root, self.depth, self.memo = root, depth, {}
 
     def get(self, rel: str, field_name: str) -> tuple[str, bytes]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -559,7 +560,7 @@ def write_obj(g: Garment, folder: str | Path) -> Path:
     folder = Path(folder)
     obj, mtl = obj_text(g)
     for p in g.parts:
-        write_png(folder / _texture_file(g.name, p.name), p.texture)
+        write_png(folder / _texture_file(g.name, p.name), cast(np.ndarray, p.texture))  # every sample part is textured
     write_text_atomic(folder / f"{g.name}.mtl", mtl)
     path = folder / f"{g.name}.obj"
     write_text_atomic(path, obj)

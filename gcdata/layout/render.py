@@ -37,7 +37,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Literal, get_args
+from typing import Callable, Iterable, Literal, cast, get_args
 
 import numpy as np
 
@@ -298,8 +298,9 @@ def nerfstudio_transforms(views: list[View]) -> dict:
     for v in views:
         if v.camera.intrinsics != k:
             raise ValueError("nerfstudio transforms.json needs the same intrinsics for every view")
-        depth = v.files.get("depth_ns") or v.files.get("depth")  # nerfstudio reads .npy (or 16-bit PNG), not EXR
-        frame = {"file_path": v.files.get("rgb"), "depth_file_path": depth, "mask_path": v.files.get("mask")}
+        vf = cast(ViewFiles, v.files)  # rendered views
+        depth = vf.get("depth_ns") or vf.get("depth")  # nerfstudio reads .npy (or 16-bit PNG), not EXR
+        frame = {"file_path": vf.get("rgb"), "depth_file_path": depth, "mask_path": vf.get("mask")}
         frames.append({**{k: p for k, p in frame.items() if p is not None},
                        "transform_matrix": opencv_to_opengl(v.camera.c2w).tolist(), "name": v.name})
     # nerfstudio takes depth_unit_scale_factor from its dataparser config (default 1e-3), not from this file: it is

@@ -4,6 +4,7 @@ model, and write per step the image pair ((I'_i, I_0, R_i, T_i) -> I_i) and the 
 from __future__ import annotations
 
 import time
+from typing import cast
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from ..layout.pairs import PairsDir
 from ..layout.render import AssetDir
 from ..progressive import CONSISTENCY_CONVENTION, Completion, ProgressiveEngine, StepInput, consistency
 from ..seeding import asset_rng
-from ..views import View
+from ..views import View, ViewFiles
 
 
 class GroundTruthCompletion:
@@ -28,7 +29,7 @@ class GroundTruthCompletion:
 
     def load(self, name: str) -> Completion:
         v = self.views[name]
-        files, cam = v.files, v.camera
+        files, cam = cast(ViewFiles, v.files), v.camera  # the render's views have their files
         rgba = self.asset.read_rgba(files)
         depth, mask = self.asset.read_depth(files), self.asset.read_mask(files)
         for rel, arr in ((files.rgb, rgba), (files.depth, depth), (files.mask, mask)):
@@ -93,7 +94,7 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
     engine = ProgressiveEngine(gt, cfg.progressive)
     out = pairs.asset(render.asset_id)
     sweep_temp_files(out.root)  # what a killed run of this asset left
-    anchor_paths = out.write_anchor(render, anchor.files)
+    anchor_paths = out.write_anchor(render, cast(ViewFiles, anchor.files))
     by_name = {v.name: v for v in views}
     lines, stats = [], []
 
@@ -104,7 +105,7 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
                    "target_c2w_opencv": rec.view.camera.c2w.tolist()}
         rel = out.write_step(rec.index, rec.view.name, w.rgb, w.depth, w.mask, {
             "R": rec.R.tolist(), "T": rec.T.tolist(), "convention": "x_target = R @ x_anchor + T (OpenCV camera axes)",
-            **cameras}, render, by_name[rec.view.name].files)
+            **cameras}, render, cast(ViewFiles, by_name[rec.view.name].files))
         known = int(w.mask.sum())
         score = consistency(rec.target.rgb, w.rgb, w.mask) if known else None
         d_ok = float(np.mean(np.abs(w.depth[w.mask] - rec.target.depth[w.mask]) < 1e-3)) if known else None
