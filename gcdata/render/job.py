@@ -11,6 +11,7 @@ import platform
 import shutil
 import time
 from dataclasses import dataclass
+from typing import Any, cast
 from pathlib import Path
 
 import numpy as np
@@ -135,7 +136,8 @@ def versions() -> dict:
     import mitsuba
     import trimesh
 
-    return {"gcdata": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
+    return {"gcdata": __version__, "mitsuba": mitsuba.__version__,
+            "drjit": drjit.__version__,  # type: ignore[attr-defined]  # drjit's stubs omit __version__
             "trimesh": trimesh.__version__, "numpy": np.__version__, "python": platform.python_version()}
 
 
@@ -169,7 +171,8 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
     renderer = SceneRenderer(normalised, RenderSettings(cfg.spp, cfg.sampler, cfg.integrator, cfg.max_depth,
                                                         cfg.env_radiance, light))
     planned = build_views(cfg.trajectories, cfg.rig(), asset_rng(cfg.seed, seed_key, "random-views"),
-                          cfg.zigzag_step_deg, cfg.random_views, tuple(cfg.random_elevation_deg), cfg.view_tables)
+                          cfg.zigzag_step_deg, cfg.random_views,
+                          cast("tuple[float, float]", tuple(cfg.random_elevation_deg)), cfg.view_tables)
     layers = cfg.render_layers()
     for name, layer in LAYERS.items():  # a layer an earlier render of this folder wrote and this one does not
         if name not in layers and (adir.root / layer.folder).is_dir():
@@ -238,7 +241,7 @@ def layer_records(layers: tuple[str, ...], asset) -> dict:
     of ``meta.json`` parts and of ``mesh.glb``, named by component and material); the albedo pass's rays."""
     from .scene import ALBEDO_LAYER_SAMPLES
 
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for name in layers:
         layer = LAYERS[name]
         out[name] = {"files": layer.path("VIEW"), "format": layer.stored}
@@ -303,9 +306,10 @@ class _Index:
 
     def update(self, aid: str, source: str, result: dict | None, failure: str | None, force: bool = False) -> None:
         if failure is None:
-            self.index["assets"][aid] = {"source": result["source"], "status": "complete", "views": result["views"],
-                                         "warnings": result["warnings"],
-                                         "settings_fingerprint": result["settings_fingerprint"]}
+            done = cast(dict, result)  # a job without a failure has its result
+            self.index["assets"][aid] = {"source": done["source"], "status": "complete", "views": done["views"],
+                                         "warnings": done["warnings"],
+                                         "settings_fingerprint": done["settings_fingerprint"]}
         elif not AssetDir(self.dir.root / aid).is_complete():
             self.index["assets"][aid] = {"source": source, "status": "failed", "reason": failure}
         self.flush(force)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -90,7 +91,7 @@ def effective_spp(sampler: str, spp: int) -> int:
 
     if sampler not in SAMPLERS:
         raise ValueError(f"unknown sampler {sampler!r}; use one of {', '.join(SAMPLERS)}")
-    logger = mi.logger()
+    logger = mi.logger()  # type: ignore[operator]  # Mitsuba's stubs type mi.logger as object
     old = logger.log_level()
     logger.set_log_level(mi.LogLevel.Error)  # the rounding warning: the caller records the count instead
     try:
@@ -135,7 +136,7 @@ class SceneRenderer:
         self.mi = mi
         self.settings = settings
         self.asset = asset
-        scene = {"type": "scene"}
+        scene: dict[str, Any] = {"type": "scene"}
         for i, part in enumerate(asset.parts):
             scene[f"part_{i:03d}"] = self._mesh(part, f"part_{i:03d}")
         light = settings.lighting or Lighting("uniform", settings.env_radiance)
@@ -190,7 +191,8 @@ class SceneRenderer:
         params["faces"] = mi.UInt32(part.faces.astype(np.uint32).ravel())
         if has_uv:
             # Mitsuba's bitmap lookup has v = 0 at the top row; our UVs are OBJ-style (v up).
-            uv = np.stack([part.uv[:, 0], 1.0 - part.uv[:, 1]], axis=1)
+            part_uv = cast(np.ndarray, part.uv)  # has_uv
+            uv = np.stack([part_uv[:, 0], 1.0 - part_uv[:, 1]], axis=1)
             params["vertex_texcoords"] = mi.Float(uv.astype(np.float32).ravel())
         if part.vertex_colors is not None:
             lin = srgb_to_linear(part.vertex_colors).astype(np.float32)
