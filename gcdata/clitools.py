@@ -39,7 +39,7 @@ class Command:
     help: str
     run: Callable  # run(args, cfg) -> int
     config: type | None = None
-    arguments: Callable[[argparse.ArgumentParser], None] | None = None
+    arguments: Callable[[argparse.ArgumentParser], object] | None = None
     progress: bool = False  # adds --quiet (no progress bars)
     epilog: Callable[[list[str]], str | None] | None = None  # more --help text, from the command line given
 
@@ -52,7 +52,7 @@ class CommandLine:
         self.configs: dict[str, type] = {}  # PROG config NAME: the config classes by name
 
     def command(self, name: str, help: str, config: type | None = None,
-                arguments: Callable[[argparse.ArgumentParser], None] | None = None, progress: bool = False,
+                arguments: Callable[[argparse.ArgumentParser], object] | None = None, progress: bool = False,
                 epilog: Callable[[list[str]], str | None] | None = None):
         """Decorator registering ``run(args, cfg)`` as ``PROG NAME``; ``epilog(argv)``: text --help adds after the
         flags (what depends on other flags given, such as the chosen method's own options)."""
