@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,9 @@ from gcdata.camera import Camera
 from gcdata.progressive import Completion, StepInput
 
 from ..registry import Registry
+
+if TYPE_CHECKING:
+    from ..methods import GroundTruth
 
 FAMILIES = ("classical", "oracle", "learned")
 IMAGE_COMPLETERS = Registry("image completer", "gceval.image_completers", {
@@ -56,7 +60,7 @@ class Anchor:
     seed: int
     depth: np.ndarray | None = None  # D_0, once estimated
     mask: np.ndarray | None = None  # the garment in I_0 (alpha > 0.5, and where D_0 is defined)
-    ground_truth: object | None = None  # gceval.methods.GroundTruth, only for a method with uses_ground_truth
+    ground_truth: GroundTruth | None = None  # only for a method with uses_ground_truth
     cache: dict = field(default_factory=dict)  # shared by the completers of one asset (e.g. a shape prior)
 
     @property
