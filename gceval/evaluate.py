@@ -24,6 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -146,7 +147,9 @@ def check_images(images, cameras) -> list[np.ndarray]:
         a = np.asarray(img)
         if a.ndim != 3 or a.shape[:2] != (cam.height, cam.width) or a.shape[2] not in (3, 4):
             raise MethodError(f"novel view {i} has shape {a.shape}, expected ({cam.height}, {cam.width}, 4)")
-        a = _check_array(a.reshape(-1, a.shape[2]), f"novel view {i}", (a.shape[2],), 0.0, 1.0).reshape(a.shape)
+        # cast: numpy's stubs give reshape(a.shape) a 0-d shape type
+        a = cast(np.ndarray, _check_array(a.reshape(-1, a.shape[2]), f"novel view {i}", (a.shape[2],), 0.0, 1.0)
+                 .reshape(a.shape))
         if a.shape[2] == 3:
             a = np.concatenate([a, np.ones(a.shape[:2] + (1,))], axis=-1)
         out.append(np.clip(a, 0.0, 1.0))
@@ -327,6 +330,7 @@ def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, 
 
     # the renders are scored as the 8-bit images written (PNG is lossless: the same values as reading them back);
     # a writer thread encodes the files beside the scoring
+    nvs_views: dict[str, Any]
     recon_views, nvs_views = {}, {}
     from gcdata.progressive.surfels import from_view
 
@@ -352,13 +356,13 @@ def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, 
                     nvs_views[v.name].update(cvcs=c["cvcs"], cvcs_known_pixels=c["known_pixels"])
     pts = load_point_cloud(out.points_path) if rec.points is not None else None
     if pts is not None:
-        pred = pts
+        pred_geometry: np.ndarray | tuple[np.ndarray, np.ndarray] = pts
     else:
         pv, pf, _ = mesh_asset.merged()
-        pred = (pv, pf)
+        pred_geometry = (pv, pf)
     geometry, detail = {}, {}
     if "chamfer" in chosen["reconstruction"] or "fscore" in chosen["reconstruction"]:
-        ch = chamfer(pred, (gv, gf), proto.chamfer_samples, asset_rng(cfg.seed, key, "chamfer"),
+        ch = chamfer(pred_geometry, (gv, gf), proto.chamfer_samples, asset_rng(cfg.seed, key, "chamfer"),
                      proto.fscore_threshold)
         ch["seed"] = cfg.seed
         geometry = {k: ch[k] for k in ("chamfer", "fscore") if k in chosen["reconstruction"]}

@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -167,13 +168,14 @@ class OutputFolder:
                             "mesh is then rendered)")
 
     def protocol_views(self, cameras) -> list[np.ndarray]:
-        return [read_output_image(self.file(f"nvs/{name}.png"), c.width, c.height)
+        # read where nvs_kind() is "protocol": every file is there
+        return [read_output_image(cast(Path, self.file(f"nvs/{name}.png")), c.width, c.height)
                 for name, c in zip(self.nvs_names, cameras)]
 
     def own_views(self) -> list[OwnView]:
         """The views of nvs/cameras.json: ``{"convention": "opencv"|"opengl", "views": [{"file": "v0.png",
         "c2w": 4x4, "intrinsics": {fx, fy, cx, cy, width, height}}, ...]}`` (c2w in the normalised world frame)."""
-        p = self.file(f"nvs/{NVS_CAMERAS}")
+        p = cast(Path, self.file(f"nvs/{NVS_CAMERAS}"))  # nvs_kind() "own": it is there
         try:
             doc = json.loads(p.read_text(encoding="utf-8"))
         except (ValueError, UnicodeDecodeError) as e:

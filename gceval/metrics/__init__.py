@@ -1,6 +1,8 @@
 """Image and geometry metrics. Every result dict carries the options and conventions it was computed with."""
 from __future__ import annotations
 
+from typing import Any
+
 from gcdata.imageio import BACKGROUNDS  # one background convention for training data and scoring
 
 from .chamfer import CHAMFER_CONVENTION, MeshDistance, chamfer, point_to_mesh_distance, sample_surface
@@ -34,7 +36,7 @@ def image_metrics(a, b, mask=None, background: str = "white", metrics=("psnr", "
     mask = read_mask(mask) if is_path(mask) else mask
     a, b = check_pair(a, b, names)
     m = None if mask is None else check_mask(mask, a.shape)
-    out = {}
+    out: dict[str, Any] = {}
     if "psnr" in metrics:
         out["psnr"] = psnr(a, b, m)
     if "ssim" in metrics:
