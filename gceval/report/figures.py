@@ -13,7 +13,9 @@ Images are the stored sRGB files composited over the protocol background, as the
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -77,7 +79,7 @@ class AssetViews:
             res.render_path(view)
         return self.rgba(p) if p.is_file() else None
 
-    def box(self, view: str, runs: list[Run] = ()) -> tuple[int, int, int, int]:
+    def box(self, view: str, runs: Sequence[Run] = ()) -> tuple[int, int, int, int]:
         """The crop of ``view``: around the ground truth's silhouette there and the runs' images of it."""
         alphas = [self.truth(view)[..., 3]]
         for r in runs:
@@ -133,6 +135,7 @@ def comparison_figure(runs: list[Run], gt_root: Path, asset: str, views: list[st
     cols = 2 + len(runs)
     fig, axes = plt.subplots(len(views), cols, figsize=(TILE_IN * cols + 0.6, (TILE_IN + 0.5) * len(views) + 0.6),
                              squeeze=False, layout="constrained")
+    tiles: list[tuple[str, np.ndarray | None, str | None]]  # (title, image, metric line)
     for i, view in enumerate(views):
         box = av.box(view, runs)
         angles = view_angles(runs[0], view)
@@ -253,7 +256,7 @@ def thumbnail(gt_root: Path, asset: str, size: int = 160, background: str = "whi
     av = AssetViews(gt_root, asset, background, protocol)
     img = av.input()
     cropped = crop(av.on_background(img), crop_box([img[..., 3]]))
-    im = Image.fromarray(np.clip(np.rint(cropped * 255), 0, 255).astype(np.uint8)).resize((size, size), Image.LANCZOS)
+    im = Image.fromarray(np.clip(np.rint(cropped * 255), 0, 255).astype(np.uint8)).resize((size, size), Image.Resampling.LANCZOS)
     return np.asarray(im)
 
 
@@ -262,7 +265,7 @@ def save(fig, stem: Path) -> dict:
     from gcdata.imageio import write_bytes_atomic
 
     plt = _plt()
-    out = {}
+    out: dict[str, Any] = {}
     for ext, kw in (("png", {"dpi": DPI, "metadata": {"Software": None}}),
                     ("pdf", {"metadata": {"CreationDate": None, "Producer": None, "Creator": None}})):
         buf = io.BytesIO()

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import cast
 
 import numpy as np
 
@@ -72,8 +73,8 @@ def comparability(summary: dict) -> tuple:
     """What makes two runs comparable beyond the protocol: the test-set manifest they were checked against
     (``benchmark.sha256``) and how their outputs were placed (``alignment.mode``: an aligned run is a protocol
     variant, "aligned to the ground truth")."""
-    bench = summary.get("benchmark") if isinstance(summary.get("benchmark"), dict) else {}
-    align = summary.get("alignment") if isinstance(summary.get("alignment"), dict) else {}
+    bench = cast(dict, summary.get("benchmark")) if isinstance(summary.get("benchmark"), dict) else {}
+    align = cast(dict, summary.get("alignment")) if isinstance(summary.get("alignment"), dict) else {}
     return (bench.get("sha256"), align.get("mode") or "none")
 
 
@@ -81,7 +82,7 @@ def apart_reasons(runs: list[Run]) -> dict[str, str]:
     """{run: why it is shown but not ranked} for the runs whose manifest or alignment differs from the one most
     runs share (ties: the first run's)."""
     keys = [comparability(r.summary) for r in runs]
-    ref = max(keys, key=lambda k: (keys.count(k), -keys.index(k))) if keys else None
+    ref = cast(tuple, max(keys, key=lambda k: (keys.count(k), -keys.index(k))) if keys else None)  # None: no runs
     out = {}
     for r, k in zip(runs, keys):
         why = []
@@ -140,7 +141,7 @@ def build_table(runs: list[Run], table: str, rng: np.random.Generator, n_boot: i
             ok = bool(on_common) and not bad
             ci = bootstrap_ci(on_common, rng, n_boot) if ok else None
             row["metrics"][key] = {"mean": float(np.mean(on_common)) if ok else None,
-                                   "ci95": list(ci) if ok else None, "n": len(on_common),
+                                   "ci95": list(cast(tuple, ci)) if ok else None, "n": len(on_common),
                                    "mean_own_assets": float(np.mean(own)) if own else None, "n_own": len(own),
                                    "nonfinite": dict(sorted(bad.items()))}
         rows.append(row)

@@ -3,6 +3,7 @@ names through :func:`.runs.safe_stem`, and every path is checked to lie inside t
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 from .metrics import TABLES
 from .figures import _protocol, azimuth_figure, comparison_figure, error_map_figure, save, thumbnail
@@ -63,23 +64,24 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
     common = board["common_assets"]
     gt = _gt_root(runs, gt_root)
     have_gt = gt is not None and gt.is_dir()
-    has_truth = lambda a: have_gt and child(gt, a) is not None and (gt / a / "meta.json").is_file()
+    truth = cast(Path, gt)  # read below only where have_gt
+    has_truth = lambda a: have_gt and child(truth, a) is not None and (truth / a / "meta.json").is_file()
     views = _check_views(runs, views) if have_gt else []  # (figures are drawn only from a ground truth)
     bg = (board["protocol"] or {}).get("background", "white")
     order = [row["run"] for row in board["tables"]["reconstruction"]["rows"]]
     by_name = {r.name: r for r in runs}
     main_runs = [by_name[n] for n in order if n in by_name]
-    figures = {"comparisons": [], "azimuth": []}
+    figures: dict[str, list] = {"comparisons": [], "azimuth": []}
     md_images = {}
     if have_gt and common and views:
         for asset in common[:figure_assets] if figure_assets else common:
             if not has_truth(asset):
                 continue
             stem = safe_stem(asset)
-            c = save(comparison_figure(main_runs, gt, asset, views, bg), inside(out, figs / f"compare_{stem}"))
-            e_fig = error_map_figure(main_runs, gt, asset, views, bg)
+            cmp = save(comparison_figure(main_runs, truth, asset, views, bg), inside(out, figs / f"compare_{stem}"))
+            e_fig = error_map_figure(main_runs, truth, asset, views, bg)
             e = save(e_fig, inside(out, figs / f"errors_{stem}")) if e_fig is not None else None
-            figures["comparisons"].append({"asset": asset, "png": data_uri(c["png_bytes"]),
+            figures["comparisons"].append({"asset": asset, "png": data_uri(cmp["png_bytes"]),
                                            "errors": data_uri(e["png_bytes"]) if e else None})
             md_images[f"{asset}: input, ground truth, each method"] = f"figures/compare_{stem}.png"
             if e:
@@ -90,8 +92,8 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
                                             "assets, 95% band)", "0 = the input view, ±180 = the back",
                              {r.name: f"{r.name} (upper bound)" for r in main_runs if r.upper_bound})
         if fig is not None:
-            a = save(fig, inside(out, figs / f"azimuth_{metric}"))
-            figures["azimuth"].append({"metric": metric, "png": data_uri(a["png_bytes"])})
+            az = save(fig, inside(out, figs / f"azimuth_{metric}"))
+            figures["azimuth"].append({"metric": metric, "png": data_uri(az["png_bytes"])})
             md_images[f"reconstruction {metric} against azimuth"] = f"figures/azimuth_{metric}.png"
     viewer = None
     v_asset = viewer_asset or (common[0] if common else None)
@@ -101,7 +103,7 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
                   "script": VIEWER_JS, "three": three_version()}
     assets = []
     for a in sorted(set().union(*(r.assets for r in runs))):
-        thumb = data_uri(_png(thumbnail(gt, a, background=bg, protocol=_protocol(runs)))) if has_truth(a) else None
+        thumb = data_uri(_png(thumbnail(truth, a, background=bg, protocol=_protocol(runs)))) if has_truth(a) else None
         cells = []
         for r in runs:
             p, c = r.values["reconstruction"]["psnr"].get(a), r.values["reconstruction"]["chamfer"].get(a)
