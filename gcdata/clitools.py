@@ -14,7 +14,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from .config import add_config_flags, config_yaml, load_config, overrides_from_args
 from .errors import ConfigError, GcdataError
@@ -39,7 +39,7 @@ class Command:
     help: str
     run: Callable  # run(args, cfg) -> int
     config: type | None = None
-    arguments: Callable[[argparse.ArgumentParser], None] | None = None
+    arguments: Callable[[argparse.ArgumentParser], object] | None = None
     progress: bool = False  # adds --quiet (no progress bars)
     epilog: Callable[[list[str]], str | None] | None = None  # more --help text, from the command line given
 
@@ -52,7 +52,7 @@ class CommandLine:
         self.configs: dict[str, type] = {}  # PROG config NAME: the config classes by name
 
     def command(self, name: str, help: str, config: type | None = None,
-                arguments: Callable[[argparse.ArgumentParser], None] | None = None, progress: bool = False,
+                arguments: Callable[[argparse.ArgumentParser], object] | None = None, progress: bool = False,
                 epilog: Callable[[list[str]], str | None] | None = None):
         """Decorator registering ``run(args, cfg)`` as ``PROG NAME``; ``epilog(argv)``: text --help adds after the
         flags (what depends on other flags given, such as the chosen method's own options)."""
@@ -101,7 +101,7 @@ class CommandLine:
         args = self.parser().parse_args(argv)
         c = self.commands[args.command]
         try:
-            cfg = None
+            cfg: Any = None
             if c.config is not None:
                 cfg = load_config(c.config, args.config, overrides_from_args(args, c.config))
             return int(c.run(args, cfg) or 0)
