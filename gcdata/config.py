@@ -44,7 +44,9 @@ def key(default: Any = dataclasses.MISSING, *, help: str, factory=None, flag: st
     (default ``--the-key``) or ``cli=False`` for a key that is set only in YAML, and its constraints, checked
     whenever a config is made (:class:`Config`): bounds ``gt`` (>), ``ge`` (>=), ``lt`` (<), ``le`` (<=) for a
     number, and ``choices`` for a string -- for a list or tuple key, of each entry; a None value (an optional key
-    left unset) is not checked."""
+    left unset) is not checked. A key with a fixed set of values is better annotated ``Literal[...]`` (or
+    ``list[Literal[...]]``) than given ``choices``: it is checked the same, its flag lists the values in ``--help``,
+    and the type checker sees them."""
     md = {"help": help, "flag": flag, "cli": cli, "choices": tuple(choices) if choices is not None else None,
           "bounds": {k: v for k, v in (("gt", gt), ("ge", ge), ("lt", lt), ("le", le)) if v is not None}}
     if factory is not None:
@@ -97,7 +99,7 @@ def _check_type(value: Any, tp: Any, where: str) -> Any:
         raise ConfigError(errors[0] if errors else f"{where}: bad value {_quote(value)}")
     if origin is typing.Literal:
         if value not in args:
-            raise ConfigError(f"{where}: must be one of {', '.join(map(repr, args))}, got {_quote(value)}")
+            raise ConfigError(f"{where}: must be one of {', '.join(map(str, args))}, got {_quote(value)}")
         return value
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
@@ -334,9 +336,9 @@ class _ChoiceList(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         out = [v for value in values for v in str(value).split(",") if v]
         bad = [v for v in out if v not in self.allowed]
-        if bad:
+        if bad:  # worded as argparse words a refused choice
             parser.error(f"argument {option_string}: invalid choice: {bad[0]!r} "
-                         f"(choose from {', '.join(self.allowed)})")
+                         f"(choose from {', '.join(map(repr, self.allowed))})")
         setattr(namespace, self.dest, out)
 
 
@@ -398,15 +400,16 @@ def add_config_flags(parser: argparse.ArgumentParser, cls) -> None:
         if tp is bool:
             kw["action"] = argparse.BooleanOptionalAction
             del kw["metavar"]
-        elif origin is typing.Literal:
+        elif origin is typing.Literal:  # --help shows the choices: --key {a,b}
             kw["choices"] = list(args)
+            del kw["metavar"]
         elif origin is list and args and typing.get_origin(args[0]) is typing.Literal:
-            # a list of choices: space- or comma-separated (--layers rgb,depth or --layers rgb depth), each checked
+            # a list of choices: space- or comma-separated (--layers rgb,depth or --layers rgb depth), each checked;
+            # --help shows them as argparse shows a choice flag's: --key {a,b} [{a,b} ...]
             choices = tuple(map(str, typing.get_args(args[0])))
             kw["nargs"] = "+"
             kw["action"] = type("ChoiceList", (_ChoiceList,), {"allowed": choices})
-            kw["metavar"] = "NAME"
-            kw["help"] = f"{md.get('help', '')}; choices: {', '.join(choices)} (key: {dotted})"
+            kw["metavar"] = "{" + ",".join(choices) + "}"
         elif origin is list:
             kw["nargs"] = "+"
             kw["type"] = args[0] if args and args[0] in (int, float, str) else str
