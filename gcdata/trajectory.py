@@ -8,11 +8,15 @@ that the protocol owns (:mod:`gceval.protocol`) and hands to the render (the ren
 """
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 
 from .views import Rig, View
 
 TRAJECTORIES = ("zigzag", "circular", "random")  # built in; any other name is a table of angles
+#: the trajectories a progressive loop follows (`gcdata simulate` and the `ours` method: key trajectory)
+LoopTrajectory = Literal["zigzag", "circular"]
 
 
 def _views(rig: Rig, trajectory: str, angles: list[tuple[float, float]]) -> list[View]:

@@ -12,7 +12,8 @@ from gcdata.config import Config, key, load_config, to_dict
 from gcdata.errors import ConfigError
 from gcdata.engine import EngineOptions
 from gcdata.progressive import ProgressiveConfig
-from gcdata.render.scene import SAMPLERS
+from gcdata.render.scene import SamplerName
+from gcdata.trajectory import LoopTrajectory
 
 
 
@@ -28,12 +29,11 @@ class ProtocolConfig(Config):
     spp: int = key(24, help="samples per pixel of the ground truth (multijitter at 24: two seeds agree to >= 43 dB "
                             "PSNR on the shared assets; independent at 64, the earlier choice, to >= 41.6 at 1.8x the "
                             "time)", ge=1)
-    sampler: str = key("multijitter", help="sample generator of the ground truth (gcdata render's --sampler)",
-                       choices=SAMPLERS)
+    sampler: SamplerName = key("multijitter", help="sample generator of the ground truth (gcdata render's --sampler)")
     fov_deg: float = key(40.0, help="horizontal field of view of every view, degrees", gt=0, lt=180)
     camera_distance: float = key(2.0, help="camera distance from the origin, normalised units", gt=0)
-    background: str = key("white", help="colour every image is composited over before the image metrics: white or "
-                                        "black", choices=("white", "black"))
+    background: Literal["white", "black"] = key("white", help="colour every image is composited over before the "
+                                                              "image metrics: white or black")
     albedo_samples: int = key(4, help="rays per pixel axis when rendering a reconstruction (unlit, box filter)", ge=1)
     chamfer_samples: int = key(100_000, help="surface samples of the Chamfer distance", ge=1)
     fscore_threshold: float = key(0.01, help="F-score distance threshold, normalised units", gt=0)
@@ -80,13 +80,13 @@ class OursOptions(Config):
                                                  "family's)")
     depth_completer: str | None = key(None, help="depth completer f_depth: a name or module:Class")
     depth_estimator: str | None = key(None, help="initial depth estimator I0 -> D0: a name or module:Class")
-    learned_silhouette: str = key("free", help="learned f_img: the view's garment is the network's silhouette (free) "
-                                  "or that silhouette inside the classical one (within_base: it may remove pixels, "
-                                  "not add them); free scored better on the validation garments",
-                                  choices=("free", "within_base"))
+    learned_silhouette: Literal["free", "within_base"] = key(
+        "free", help="learned f_img: the view's garment is the network's silhouette (free) or that silhouette inside "
+                     "the classical one (within_base: it may remove pixels, not add them); free scored better on the "
+                     "validation garments")
     learned_weights: str | None = key(None, help="learned completers: folder holding f_img.onnx and f_depth.onnx "
                                                  "(default: the weights shipped with gceval)")
-    trajectory: str = key("zigzag", help="`ours`: zigzag or circular", choices=("zigzag", "circular"))
+    trajectory: LoopTrajectory = key("zigzag", help="`ours`: zigzag or circular")
     step_deg: float = key(60.0, help="`ours`: trajectory step, degrees (30, 60, 90, 120)", gt=0, le=180)
     random_views: int = key(4, help="`ours`: random views completed after the trajectory", ge=0)
     random_elevation_deg: tuple[float, float] = key((-30.0, 60.0), help="`ours`: elevation range of random views",
@@ -181,9 +181,10 @@ class EvalConfig(EngineOptions):
     force: bool = key(False, help="re-evaluate assets whose results are complete")
     seed: int = key(0, help="seeds the methods' random choices and the metric samples")
     method_timeout_s: float = key(1800.0, help="a method call running longer fails its asset, seconds", gt=0)
-    align: str = key("none", help="none, or similarity: scale, rotation and offset of each output estimated against "
-                                  "the ground truth (a protocol variant: 'aligned to the ground truth', never ranked "
-                                  "beside unaligned runs)", choices=("none", "similarity"))
+    align: Literal["none", "similarity"] = key("none", help="none, or similarity: scale, rotation and offset of each "
+                                                            "output estimated against the ground truth (a protocol "
+                                                            "variant: 'aligned to the ground truth', never ranked "
+                                                            "beside unaligned runs)")
     frame: str | None = key(None, help="JSON file with a known 4x4 applied to the outputs: {\"matrix\": ...} for "
                                        "every asset and/or {\"assets\": {ASSET: ...}} (docs/baselines.md)")
     benchmark: str | None = key(None, help="a test-set manifest (`gceval benchmark create`, or `samples` for the "

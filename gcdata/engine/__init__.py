@@ -25,7 +25,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, cast
+from typing import Callable, Literal, cast, get_args
 
 from ..config import Config, key
 from ..errors import GcdataError
@@ -33,7 +33,8 @@ from .summary import BatchSummary
 
 __all__ = ["Job", "Task", "EngineOptions", "BatchSummary", "run_batch", "run_job", "describe_failure", "ENGINES",
            "RUNTIME_KEYS"]
-ENGINES = ("local", "ray")
+EngineName = Literal["local", "ray"]
+ENGINES: tuple[str, ...] = get_args(EngineName)
 #: engine keys that change where and how fast work runs, never its bytes (left out of output fingerprints)
 RUNTIME_KEYS = ("workers", "worker_max_jobs", "kernel_cache", "engine", "address", "retries", "devices")
 
@@ -57,8 +58,8 @@ class EngineOptions(Config):
     worker_max_jobs: int = key(20, help="jobs a worker process does before it is replaced (0: never)", ge=0)
     kernel_cache: str | None = key(None, help="folder whose .drjit holds Dr.Jit's compiled kernels, shared by the "
                                               "workers (default: $GCDATA_KERNEL_CACHE, else your home)")
-    engine: str = key("local", help="where the per-asset work runs: local (processes on this machine) or ray (a Ray "
-                                    "cluster: pip install 'garmentcrafter-toolkit[ray]')", choices=ENGINES)
+    engine: EngineName = key("local", help="where the per-asset work runs: local (processes on this machine) or ray "
+                                           "(a Ray cluster: pip install 'garmentcrafter-toolkit[ray]')")
     address: str | None = key(None, help="ray: the cluster to join (e.g. auto, or HEAD:6379); default: a Ray instance "
                                          "started on this machine for the run")
     retries: int = key(2, help="ray: times a task whose worker died (crash, out of memory) runs again elsewhere",

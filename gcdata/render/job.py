@@ -11,7 +11,7 @@ import platform
 import shutil
 import time
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any, Literal, cast
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +30,8 @@ from ..normalize import normalization_matrix, random_rotation
 from ..seeding import asset_rng, asset_seed
 from ..trajectory import TRAJECTORIES, build_views, check_trajectories, count_views
 from ..views import Rig
-from .lighting import LIGHTINGS, check_envmap, draw_lighting
-from .scene import SAMPLERS
+from .lighting import LightingName, check_envmap, draw_lighting
+from .scene import SAMPLERS, SamplerName
 
 
 @dataclass
@@ -42,9 +42,9 @@ class RenderConfig(EngineOptions):
     resolution: int = key(512, help="image width and height, pixels", ge=16, le=8192)
     spp: int = key(16, help="samples per pixel of the RGB pass (some samplers round it up; meta.json records the "
                             "count rendered)", ge=1)
-    sampler: str = key("multijitter", help=f"Mitsuba sample generator, one of {', '.join(SAMPLERS)} (multijitter at "
-                                           "16 spp is cleaner than independent at 32: benchmarks/render_speed.py)",
-                          choices=SAMPLERS)
+    sampler: SamplerName = key("multijitter", help=f"Mitsuba sample generator, one of {', '.join(SAMPLERS)} "
+                                                   "(multijitter at 16 spp is cleaner than independent at 32: "
+                                                   "benchmarks/render_speed.py)")
     seed: int = key(0, help="global seed: rotations, random views and render noise derive from it and each asset's "
                             "content")
     force: bool = key(False, help="re-render assets that are already complete")
@@ -62,13 +62,13 @@ class RenderConfig(EngineOptions):
                                                     ge=-90, le=90)
     max_rotation_deg: float = key(5.0, help="bound of the random object rotation on each axis, degrees", ge=0, le=45)
     target_extent: float = key(1.0, help="largest bounding-box extent after normalisation", gt=0)
-    front_axis: str = key("+z", help="the asset file's garment-front direction (turned to +Z): +z, -z, +x, -x",
-                          choices=("+z", "-z", "+x", "-x"))
-    integrator: str = key("direct", help="'direct' (one bounce, fast) or 'path'", choices=("direct", "path"))
+    front_axis: Literal["+z", "-z", "+x", "-x"] = key("+z", help="the asset file's garment-front direction (turned "
+                                                               "to +Z): +z, -z, +x, -x")
+    integrator: Literal["direct", "path"] = key("direct", help="'direct' (one bounce, fast) or 'path'")
     max_depth: int = key(3, help="path integrator only: longest path", ge=1)
-    lighting: str = key("sky", help="sky (brighter from above, broad key light: shows shape), uniform (flat white "
-                                    "environment) or envmap (the file of key envmap); fixed in the world frame",
-                          choices=LIGHTINGS)
+    lighting: LightingName = key("sky", help="sky (brighter from above, broad key light: shows shape), uniform "
+                                             "(flat white environment) or envmap (the file of key envmap); fixed in "
+                                             "the world frame")
     env_radiance: float = key(1.0, help="brightness: the uniform environment's radiance; the sky's brightest "
                                         "irradiance equals it; the envmap's scale", gt=0)
     envmap: str | None = key(None, help="lighting envmap: an HDR environment map (EXR/HDR, latitude-longitude, +Y up)")
@@ -82,8 +82,9 @@ class RenderConfig(EngineOptions):
     write_linear_exr: bool = key(False, help="also write linear RGBA EXR per view", flag="--linear-exr")
     variant: str = key("auto", help="Mitsuba variant; 'auto' probes cuda_ad_rgb > llvm_ad_rgb > scalar_rgb")
     samples: bool = key(False, help="first write the embedded sample garments into the (single) input folder")
-    texture_policy: str = key("lenient", help="a texture that cannot be used: 'lenient' (the material's colour, a "
-                                              "warning) or 'strict' (the asset fails)", choices=("lenient", "strict"))
+    texture_policy: Literal["lenient", "strict"] = key("lenient", help="a texture that cannot be used: 'lenient' "
+                                                                       "(the material's colour, a warning) or "
+                                                                       "'strict' (the asset fails)")
 
     def validate(self) -> None:
         super().validate()

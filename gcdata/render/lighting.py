@@ -26,13 +26,14 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import cast
+from typing import Literal, cast, get_args
 
 import numpy as np
 
 from ..errors import ConfigError
 
-LIGHTINGS = ("sky", "uniform", "envmap")
+LightingName = Literal["sky", "uniform", "envmap"]
+LIGHTINGS: tuple[str, ...] = get_args(LightingName)
 SKY_MAP_SIZE = (32, 64)  # (H, W) of the generated map: the sky is smooth; 5.6 deg pixels (a larger map: slower, same look)
 KEY_AZIMUTH_DEG, KEY_ELEVATION_DEG = 30.0, 50.0
 # Chosen by benchmarks/lighting_sweep.py (untextured shared outfits, 512 px): a cosine key lobe shows the shape about

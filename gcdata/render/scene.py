@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any, Literal, cast, get_args
 
 import numpy as np
 
@@ -82,7 +82,8 @@ class ViewRender:
 # Mitsuba's sample generators; all are deterministic given the seed. Some take only certain counts (stratified and
 # ldsampler: squares of powers of two, orthogonal: squares of primes, multijitter: a w x h grid) and round the rest up:
 # :func:`effective_spp` says what a count becomes, and that is what is rendered and recorded.
-SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
+SamplerName = Literal["independent", "stratified", "multijitter", "orthogonal", "ldsampler"]
+SAMPLERS: tuple[str, ...] = get_args(SamplerName)
 
 
 def effective_spp(sampler: str, spp: int) -> int:

@@ -29,13 +29,15 @@ from __future__ import annotations
 
 import shutil
 from dataclasses import dataclass, field, replace
+from typing import Literal, get_args
 
 import numpy as np
 
 from ..asset import GarmentAsset
 from ..errors import AssetError, LayoutError
 
-EDIT_KINDS = ("part", "local")
+EditKind = Literal["part", "local"]
+EDIT_KINDS: tuple[str, ...] = get_args(EditKind)
 
 
 @dataclass(frozen=True)

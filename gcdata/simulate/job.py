@@ -13,7 +13,8 @@ from ..layout.pairs import PairsDir
 from ..layout.render import AssetDir, RenderDir
 from ..progressive import ProgressiveConfig
 from ..splits import SPLITS_FILE, read_splits
-from .edit import EDIT_KINDS
+from ..trajectory import LoopTrajectory
+from .edit import EditKind
 from .recon import render_identity, simulate_asset
 
 TASKS = ("recon", "edit")
@@ -28,16 +29,14 @@ class SimulateConfig(EngineOptions):
                                   "(editing pairs); recon,edit makes the joint dataset")
     edits: int = key(2, help="edit: edits per asset (each a region removed; without edit_share, edit pairs make up "
                              "edits / (1 + edits) of a joint index)", ge=0)
-    edit_kinds: list[str] = key(help="edit: kinds drawn in turn, part (a whole component or material) and local (a "
-                                     "region cut through the cloth)", factory=lambda: ["part", "local"],
-                                 choices=EDIT_KINDS)
+    edit_kinds: list[EditKind] = key(help="edit: kinds drawn in turn, part (a whole component or material) and "
+                                          "local (a region cut through the cloth)", factory=lambda: ["part", "local"])
     edit_share: float | None = key(None, help="joint dataset: index.jsonl thins the more plentiful kind so that edit "
                                               "pairs are about this share (null: every pair; each asset's "
                                               "pairs.jsonl keeps all)", gt=0, lt=1)
     edit_thickness: float = key(0.02, help="edit: a local cut removes the surfaces this far behind the first one "
                                            "(normalised units)", ge=0)
-    trajectory: str = key("zigzag", help="which rendered trajectory the loop follows: zigzag or circular",
-                          choices=("zigzag", "circular"))
+    trajectory: LoopTrajectory = key("zigzag", help="which rendered trajectory the loop follows: zigzag or circular")
     random_views: int = key(4, help="rendered random views processed after the trajectory", ge=0)
     seed: int = key(0, help="seeds the surface samples of the final Chamfer / coverage report")
     force: bool = key(False, help="redo assets whose pairs are complete")
