@@ -191,3 +191,27 @@ def test_each_builtin_method_names_the_option_sections_it_reads(capsys):
         gceval_main(["run", "--method", "ours", "--help"])
     out = capsys.readouterr().out.split("method 'ours' reads these options of the run:")[1]
     assert "--step-deg" in out and "--outlier-k" in out and "--poisson-depth" in out and "--pred" not in out
+
+
+def test_choice_keys_are_literals_listed_in_help():
+    """A key with fixed values is a Literal (or a list of them): its flag shows the values in --help as argparse
+    shows choices, refuses another naming the flag, and the config's error names the key and the values."""
+    import argparse
+
+    from gcdata.config import add_config_flags, overrides_from_args
+    from gceval.config import LeaderboardConfig
+
+    p, q, r = argparse.ArgumentParser(), argparse.ArgumentParser(), argparse.ArgumentParser()
+    add_config_flags(p, RenderConfig)
+    add_config_flags(q, SimulateConfig)
+    add_config_flags(r, LeaderboardConfig)
+    assert "--sampler {independent,stratified,multijitter,orthogonal,ldsampler}" in p.format_help()
+    assert "--front-axis {+z,-z,+x,-x}" in p.format_help() and "--engine {local,ray}" in p.format_help()
+    assert "--edit-kinds {part,local} [{part,local} ...]" in q.format_help()
+    assert "--latex-ci {pm,brackets}" in r.format_help()
+    for argv in (["--edit-kinds", "local,part"], ["--edit-kinds", "local", "part"]):
+        assert overrides_from_args(q.parse_args(argv), SimulateConfig)["edit_kinds"] == ["local", "part"]
+    with pytest.raises(ConfigError, match=r"key 'trajectory': must be one of zigzag, circular, got 'spiral'"):
+        load_simulate_config(None, {"trajectory": "spiral"})
+    with pytest.raises(ConfigError, match=r"key 'edit_kinds'\[1\]: must be one of part, local, got 'cut'"):
+        SimulateConfig(edit_kinds=["part", "cut"])  # type: ignore[list-item]
