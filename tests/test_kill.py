@@ -132,12 +132,21 @@ def _start(cmd: list[str]) -> subprocess.Popen:
                             start_new_session=True)
 
 
+def _rewritten(folder: Path, since: float) -> bool:
+    """Whether a file under ``folder`` is newer than ``since``, or one vanished while it was looked at (the run is
+    replacing the folder: it has begun rewriting; a loaded machine makes that race likely)."""
+    try:
+        return folder.is_dir() and any(f.stat().st_mtime > since for f in folder.rglob("*") if f.is_file())
+    except FileNotFoundError:
+        return True
+
+
 def _kill_once_rewriting(p: subprocess.Popen, folder: Path, since: float, timeout: float = 120.0) -> None:
     """SIGKILL ``p`` (its process group) as soon as a file under ``folder`` is newer than ``since``: the run has
     begun rewriting that asset. Fails the test if it finished first."""
     deadline = time.time() + timeout
     while time.time() < deadline and p.poll() is None:
-        if folder.is_dir() and any(f.stat().st_mtime > since for f in folder.rglob("*") if f.is_file()):
+        if _rewritten(folder, since):
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
             return
