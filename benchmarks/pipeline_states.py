@@ -22,7 +22,11 @@ networks' inputs where the pipeline makes them and fine-tunes f_depth on them:
         [--steps 1500] [--resolution 192]
 
 Torch is needed for step 3 (the `train` extra). Each stage resumes: the run skips finished assets, the recorded
-states are files, the fine-tune keeps a checkpoint.
+states are files (one per garment and camera: a run with other ``--weights`` re-records them in place), the fine-tune
+keeps a checkpoint (in ``--out-name``: give a new one for other fine-tune settings).
+
+Measured on 2026-12-18 (README, under the learned completers): the fine-tuned f_depth lowers the held-out Chamfer
+below the classical completers' but costs 0.5-0.8 dB of reconstruction PSNR; its weights are not shipped.
 """
 from __future__ import annotations
 
