@@ -34,17 +34,15 @@ import argparse
 import hashlib
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from gceval.completers.learned import (LearnedDepthCompleter, LearnedDepthEstimator, _over_white, anchor_base,
-                                       classical_base, depth_network_input, predict_depth, reference_depth,
-                                       resize_masked)
+from gceval.completers.learned import LearnedDepthCompleter, LearnedDepthEstimator, reference_depth, resize_masked
 from gceval.completers.oracle import _truth
+from train_completers import run  # the recipe's stage runner (this folder is on the path, as a script or plug-in)
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -53,25 +51,37 @@ WEIGHTS = ROOT / "gceval" / "completers" / "weights"
 STATES_ENV = "GC_PIPELINE_STATES"
 
 
-# -- the recording plug-ins (run inside gceval's workers) -----------------------------------------------------------
-def _record(anchor, kind: str, camera, x: np.ndarray) -> None:
-    """Store f_depth's input x (8,S,S) and the target (2,S,S): the ground truth's depth offset from z_ref and the
-    loss mask (the ground truth's garment and the pipeline's silhouette, both at S)."""
-    out = Path(os.environ[STATES_ENV])
-    asset = Path(anchor.ground_truth.asset_dir.root).name
-    _, depth, mask = _truth(anchor).render(camera)
-    size = x.shape[-1]
-    d_s, m_s = resize_masked(depth, mask, size)
-    loss_mask = m_s & (x[3] > 0.5)
-    z = reference_depth(camera.c2w)
-    y = np.stack([np.where(loss_mask, d_s - z, 0.0), loss_mask]).astype(np.float32)
-    tag = hashlib.sha256(camera.c2w.tobytes()).hexdigest()[:10]
-    folder = out / asset
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / f".{kind}_{tag}.npz.tmp"
-    with open(tmp, "wb") as f:
-        np.savez(f, x=x.astype(np.float32), y=y)
-    os.replace(tmp, folder / f"{kind}_{tag}.npz")
+# -- the plug-ins (run inside gceval's workers) ---------------------------------------------------------------------
+# Each wraps the learned completers' ONNX model, so the completers themselves (gceval.completers.learned) build the
+# network's input and compose its output exactly as in every other run; the wrapper sees the input it is given.
+class _RecordingModel:
+    """The f_depth model; each call also stores its input x (8,S,S) and the target (2,S,S) at the camera set by
+    :meth:`at`: the ground truth's depth offset from z_ref there and the loss mask (the ground truth's garment and
+    the pipeline's silhouette, both at S)."""
+
+    def __init__(self, model):
+        self.model, self.size = model, model.size
+        self.anchor = self.camera = self.kind = None
+
+    def at(self, anchor, camera, kind: str) -> None:
+        self.anchor, self.camera, self.kind = anchor, camera, kind
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        out = Path(os.environ[STATES_ENV])
+        asset = Path(self.anchor.ground_truth.asset_dir.root).name
+        _, depth, mask = _truth(self.anchor).render(self.camera)
+        d_s, m_s = resize_masked(depth, mask, self.size)
+        loss_mask = m_s & (x[3] > 0.5)
+        z = reference_depth(self.camera.c2w)
+        y = np.stack([np.where(loss_mask, d_s - z, 0.0), loss_mask]).astype(np.float32)
+        tag = hashlib.sha256(self.camera.c2w.tobytes()).hexdigest()[:10]
+        folder = out / asset
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f".{self.kind}_{tag}.npz.tmp"
+        with open(tmp, "wb") as f:
+            np.savez(f, x=x.astype(np.float32), y=y)
+        os.replace(tmp, folder / f"{self.kind}_{tag}.npz")
+        return self.model(x)
 
 
 class RecordingDepthEstimator(LearnedDepthEstimator):
@@ -79,12 +89,13 @@ class RecordingDepthEstimator(LearnedDepthEstimator):
 
     uses_ground_truth = True
 
+    def __init__(self, options=None):
+        super().__init__(options)
+        self.model = _RecordingModel(self.model)
+
     def estimate(self, anchor):
-        mask = anchor.image[..., 3] > 0.5
-        base = anchor_base(anchor, self.options)
-        rgb = _over_white(anchor.image)
-        _record(anchor, "d0", anchor.camera, depth_network_input(self.model.size, anchor.camera, rgb, mask, base))
-        return predict_depth(self.model, anchor.camera, rgb, mask, base), mask
+        self.model.at(anchor, anchor.camera, "d0")
+        return super().estimate(anchor)
 
 
 class RecordingDepthCompleter(LearnedDepthCompleter):
@@ -92,61 +103,48 @@ class RecordingDepthCompleter(LearnedDepthCompleter):
 
     uses_ground_truth = True
 
+    def __init__(self, options=None):
+        super().__init__(options)
+        self.model = _RecordingModel(self.model)
+
     def complete_depth(self, step, rgb, mask):
-        _, _, base = classical_base(self.anchor, step, self.options)
-        cam = step.view.camera
-        _record(self.anchor, "step", cam, depth_network_input(self.model.size, cam, rgb, mask, base,
-                                                               step.warped.depth, step.warped.mask))
-        return predict_depth(self.model, cam, rgb, mask, base, step.warped.depth, step.warped.mask)
+        self.model.at(self.anchor, step.view.camera, "step")
+        return super().complete_depth(step, rgb, mask)
 
 
-def smoothed_depth(model, camera, rgb, mask, base_depth, known_depth=None, known=None, sigma: float = 1.5):
-    """:func:`predict_depth` with the network's residual smoothed at its size (a masked Gaussian of ``sigma`` px):
-    an experiment on whether the residual's pixel noise is what costs the colour metrics."""
-    from scipy.ndimage import gaussian_filter
+class _SmoothedModel:
+    """The f_depth model with its residual smoothed on the view's garment at the network's size (a masked Gaussian
+    of ``sigma`` px): an experiment on whether the residual's pixel noise is what costs the colour metrics."""
 
-    from gceval.completers.learned import compose_depth, depth_inputs, resize
+    def __init__(self, model, sigma: float = 1.5):
+        self.model, self.size, self.sigma = model, model.size, sigma
 
-    h, w = mask.shape
-    z_ref = reference_depth(camera.c2w)
-    known = np.zeros((h, w), bool) if known is None else np.asarray(known, bool)
-    known_depth = np.zeros((h, w), np.float32) if known_depth is None else np.asarray(known_depth, np.float32)
-    base_depth = np.asarray(base_depth, np.float32)
-    x = depth_network_input(model.size, camera, rgb, mask, base_depth, known_depth, known)
-    y = model(x)
-    m = x[3].astype(np.float32)
-    y0 = gaussian_filter(y[0] * m, sigma) / np.maximum(gaussian_filter(m, sigma), 1e-6)
-    y = resize(np.where(m > 0, y0, y[0]).astype(np.float32), h)[None]
-    full = depth_inputs(rgb, mask, known_depth, known, z_ref, base_depth, base_depth > 0)
-    depth = np.where(known, known_depth, compose_depth(full, y) + np.float32(z_ref))
-    return np.where(mask, depth, 0.0).astype(np.float32)
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        from scipy.ndimage import gaussian_filter
+
+        y = self.model(x)
+        m = (x[3] > 0.5).astype(np.float32)
+        smooth = gaussian_filter(y[0] * m, self.sigma) / np.maximum(gaussian_filter(m, self.sigma), 1e-6)
+        return np.where(m > 0, smooth, y[0])[None].astype(np.float32)
 
 
 class SmoothedLearnedDepthEstimator(LearnedDepthEstimator):
-    """The learned D_0 with its residual smoothed (:func:`smoothed_depth`)."""
+    """The learned D_0 with its residual smoothed (:class:`_SmoothedModel`)."""
 
-    def estimate(self, anchor):
-        mask = anchor.image[..., 3] > 0.5
-        return smoothed_depth(self.model, anchor.camera, _over_white(anchor.image), mask,
-                              anchor_base(anchor, self.options)), mask
+    def __init__(self, options=None):
+        super().__init__(options)
+        self.model = _SmoothedModel(self.model)
 
 
 class SmoothedLearnedDepthCompleter(LearnedDepthCompleter):
-    """The learned depth completer with its residual smoothed (:func:`smoothed_depth`)."""
+    """The learned depth completer with its residual smoothed (:class:`_SmoothedModel`)."""
 
-    def complete_depth(self, step, rgb, mask):
-        _, _, base = classical_base(self.anchor, step, self.options)
-        return smoothed_depth(self.model, step.view.camera, rgb, mask, base, step.warped.depth, step.warped.mask)
+    def __init__(self, options=None):
+        super().__init__(options)
+        self.model = _SmoothedModel(self.model)
 
 
 # -- the recipe -----------------------------------------------------------------------------------------------------
-def run(cmd: list, env: dict | None = None) -> float:
-    t = time.perf_counter()
-    print("$", " ".join(map(str, cmd)), flush=True)
-    subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT, env=env)
-    return time.perf_counter() - t
-
-
 def make_garments(work: Path, assets: Path, variants: int, seed: int) -> tuple[Path, Path]:
     """(work/garments: the sample garments and the variants; work/sources_split.json: a splits file whose ``test``
     split, the one `gceval run` scores, is the train sources of the shared assets)."""
@@ -165,7 +163,7 @@ def make_garments(work: Path, assets: Path, variants: int, seed: int) -> tuple[P
     samples = write_samples(garments / "samples", seed=seed, names=["tshirt", "trousers", "skirt"])
     if not (garments / "variants" / "variants.json").is_file():
         run([BIN / "gcdata", "variants", *sources, *samples, garments / "variants", "--count", variants,
-             "--seed", seed])
+             "--seed", seed], [])
     return garments, sources_split
 
 
@@ -382,7 +380,7 @@ def main() -> int:
                     "--depth-completer", "pipeline_states:RecordingDepthCompleter", *where, "--protocol", protocol,
                     "--poisson-depth", 5, "--color-subdivisions", 0,  # the mesh is not used: meshing is most of the time
                     "--resolution", a.resolution, "--spp", a.spp, "--out", work / "runs", "--name", name,
-                    "--seed", a.seed, "--quiet"], env)
+                    "--seed", a.seed, "--quiet"], [], env)
     loaded = load_states(states)
     print(f"recorded {sum(len(v[0]) for v in loaded.values())} states of {len(loaded)} garments "
           f"({rec / 60:.1f} min for the run)")

@@ -32,10 +32,11 @@ SPLIT = ROOT / "benchmarks" / "learned_split.json"
 WEIGHTS = ROOT / "gceval" / "completers" / "weights"
 
 
-def run(cmd: list, log: list) -> float:
+def run(cmd: list, log: list, env: dict | None = None) -> float:
+    """Run one stage (a toolkit command) from the checkout, echoed; its wall time appended to ``log``."""
     t = time.perf_counter()
     print("$", " ".join(map(str, cmd)), flush=True)
-    subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
+    subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT, env=env)
     dt = time.perf_counter() - t
     log.append({"command": " ".join(map(str, cmd)), "wall_s": round(dt, 1)})
     return dt

@@ -228,20 +228,6 @@ def anchor_base(anchor: Anchor, options=None) -> np.ndarray:
     return proxy_for(anchor, options).front_depth
 
 
-def depth_network_input(size: int, camera, rgb, mask, base_depth, known_depth=None, known=None) -> np.ndarray:
-    """f_depth's input (8, size, size) for a view at full resolution (what :func:`predict_depth` feeds the network,
-    and what a recorder of the pipeline's own states stores to train on)."""
-    h, w = mask.shape
-    known = np.zeros((h, w), bool) if known is None else np.asarray(known, bool)
-    known_depth = np.zeros((h, w), np.float32) if known_depth is None else np.asarray(known_depth, np.float32)
-    base_depth = np.asarray(base_depth, np.float32)
-    rgb_s = resize(np.where(mask[..., None], rgb, 1.0), size)
-    mask_s = resize(mask.astype(np.float32), size) >= 0.5
-    kd_s, known_s = resize_masked(known_depth, known, size)
-    bd_s, bv_s = resize_masked(base_depth, base_depth > 0, size)
-    return depth_inputs(rgb_s, mask_s, kd_s, known_s, reference_depth(camera.c2w), bd_s, bv_s)
-
-
 def predict_depth(model: OnnxModel, camera, rgb, mask, base_depth, known_depth=None, known=None) -> np.ndarray:
     """Full-resolution z-depth of a view from its colours and mask, the classical base depth (0 where it has none)
     and the known depth D' where there is one; D' kept there."""
@@ -252,21 +238,16 @@ def predict_depth(model: OnnxModel, camera, rgb, mask, base_depth, known_depth=N
     base_depth = np.asarray(base_depth, np.float32)
     base_valid = base_depth > 0
     s = model.size
-    y = model(depth_network_input(s, camera, rgb, mask, base_depth, known_depth, known))
+    rgb_s = resize(np.where(mask[..., None], rgb, 1.0), s)
+    mask_s = resize(mask.astype(np.float32), s) >= 0.5
+    kd_s, known_s = resize_masked(known_depth, known, s)
+    bd_s, bv_s = resize_masked(base_depth, base_valid, s)
+    y = model(depth_inputs(rgb_s, mask_s, kd_s, known_s, z_ref, bd_s, bv_s))
     y = resize(y[0], h)[None] if (h, w) != (s, s) else y
     full = depth_inputs(rgb, mask, known_depth, known, z_ref, base_depth, base_valid)
     depth = compose_depth(full, y) + np.float32(z_ref)
     depth = np.where(known, known_depth, depth)
     return np.where(mask, depth, 0.0).astype(np.float32)
-
-
-def image_network_input(size: int, warped_rgb, known, anchor_rgb, pose, base_rgb, base_mask) -> np.ndarray:
-    """f_img's input (23, size, size) for a view at full resolution (what :func:`predict_image` feeds the network,
-    and what a recorder of the pipeline's own states stores to train on)."""
-    warped_s, known_s = resize_masked_rgb(warped_rgb, known, size)
-    base_s = resize(np.where(base_mask[..., None], base_rgb, 1.0), size)
-    base_mask_s = resize(base_mask.astype(np.float32), size) >= 0.5
-    return image_inputs(warped_s, known_s, resize(anchor_rgb, size), pose, base_s, base_mask_s)
 
 
 def predict_image(model: OnnxModel, warped_rgb, known, anchor_rgb, pose, base_rgb, base_mask,
@@ -276,7 +257,10 @@ def predict_image(model: OnnxModel, warped_rgb, known, anchor_rgb, pose, base_rg
     network's silhouette inside the base's (it removes pixels, never adds them), ``free`` takes it as it is."""
     h = known.shape[0]
     s = model.size
-    y = model(image_network_input(s, warped_rgb, known, anchor_rgb, pose, base_rgb, base_mask))
+    warped_s, known_s = resize_masked_rgb(warped_rgb, known, s)
+    base_s = resize(np.where(base_mask[..., None], base_rgb, 1.0), s)
+    base_mask_s = resize(base_mask.astype(np.float32), s) >= 0.5
+    y = model(image_inputs(warped_s, known_s, resize(anchor_rgb, s), pose, base_s, base_mask_s))
     y = resize(y.transpose(1, 2, 0), h).transpose(2, 0, 1) if h != s else y
     rgb, logit = compose_image(image_inputs(warped_rgb, known, np.zeros_like(base_rgb), pose, base_rgb, base_mask), y)
     mask = logit > 0.0
