@@ -269,12 +269,14 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: dict | 
     if overrides:
         clean = {k: v for k, v in overrides.items() if v is not None}
         merged = dataclasses.asdict(cast(Any, cfg))
-        for k, v in clean.items():  # dotted keys ('progressive.outlier_removal') reach nested sections
-            head, _, rest = k.partition(".")
-            if rest and isinstance(merged.get(head), dict):
-                merged[head] = {**merged[head], rest: v}
-            else:
-                merged[k] = v
+        for k, v in clean.items():  # dotted keys ('options.progressive.outlier_removal') reach nested sections
+            section, parts = merged, k.split(".")
+            while len(parts) > 1 and isinstance(section.get(parts[0]), dict):
+                inner = dict(section[parts[0]])
+                section[parts[0]] = inner
+                section = inner
+                parts = parts[1:]
+            section[".".join(parts)] = v  # (a dotted rest is an unknown key there, named in the error)
         cfg = from_mapping(cls, merged, f"{source} + command-line flags")
     return cfg
 

@@ -65,6 +65,21 @@ def test_cli_flags_override_keys():
     assert s.progressive.outlier_removal is False and s.progressive.open_hole_detection is True
 
 
+def test_flags_of_a_section_two_levels_down_reach_it(capsys):
+    """`gceval run --free-space-samples 8` sets options.progressive.free_space_samples (a flag two sections down
+    once failed as an unknown key of `options`), and leaves its neighbours at their defaults."""
+    from gceval.cli import main as gceval_main
+    from gceval.config import EvalConfig, load_eval_config
+
+    c = load_eval_config(None, {"options.progressive.free_space_samples": 8, "options.step_deg": 90.0})
+    assert c.options.progressive.free_space_samples == 8 and c.options.step_deg == 90.0
+    assert c.options.progressive.outlier_removal is EvalConfig().options.progressive.outlier_removal
+    with pytest.raises(ConfigError, match=r"unknown key 'options.progressive.nope'"):
+        load_eval_config(None, {"options.progressive.nope": 1})
+    assert gceval_main(["run", "--method", "ours", "--free-space-samples", "0", "--assets", "/nonexistent"]) == 2
+    assert "key 'options.progressive.free_space_samples': must be >= 1, got 0" in capsys.readouterr().err
+
+
 def test_cli_reports_config_errors(tmp_path, capsys):
     from gcdata.cli import main
 
