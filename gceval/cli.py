@@ -206,7 +206,7 @@ def cmd_leaderboard(args, cfg: LeaderboardConfig) -> int:
     runs = find_runs(args.results)
     board = build_leaderboard(runs, cfg.seed, cfg.bootstrap)
     paths = write_reports(board, runs, cfg.out, cfg.ground_truth, views=cfg.views, ci=cfg.latex_ci,
-                          viewer_asset=cfg.viewer_asset)
+                          viewer_asset=cfg.viewer_asset, workers=cfg.workers, show_progress=True)
     rec = board["tables"]["reconstruction"]
     print(f"{len(runs)} runs, ranked on {len(board['common_assets'])} common assets"
           + ("" if board["protocols_agree"] else "; WARNING: the runs' protocols differ"))

@@ -130,6 +130,28 @@ def test_reports_are_written_and_self_contained(runs, report):
     assert (tmp_path / "rep" / "leaderboard.csv").read_text().count("\n") > 10
 
 
+def test_an_asset_whose_figures_fail_is_named_and_the_rest_of_the_report_is_written(runs, report, tmp_path, capsys):
+    """A damaged image of one run: its asset's figures are not drawn (one line names the file), the tables, page and
+    the other figures are written as before (the same bytes as the undamaged report's)."""
+    from gceval.cli import main
+
+    copy = tmp_path / "results"
+    shutil.copytree(runs, copy)
+    bad = sorted((copy / "mirror" / "tshirt").rglob("*.png"))
+    for f in bad:
+        f.write_bytes(b"not a png")
+    assert main(["leaderboard", str(copy), "--out", str(tmp_path / "rep")]) == 0
+    err = capsys.readouterr().err
+    assert "FAILED tshirt: " in err and "mirror/tshirt/" in err, err
+    figs = tmp_path / "rep" / "figures"
+    assert not (figs / "compare_tshirt.png").exists() and not (figs / "errors_tshirt.png").exists()
+    page = (tmp_path / "rep" / "leaderboard.html").read_text()
+    assert '<figure class="comparison">' not in page
+    good = report[0]
+    for name in ("leaderboard.csv", "leaderboard.tex", "figures/azimuth_psnr.png"):
+        assert (tmp_path / "rep" / name).read_bytes() == (good / name).read_bytes(), name
+
+
 def test_unknown_results_folder_is_one_clear_error(tmp_path, capsys):
     from gceval.cli import main
 

@@ -1,4 +1,5 @@
-"""The one engine for per-asset batch work: render, simulate and evaluate all run through :func:`run_batch`.
+"""The one engine for per-asset batch work: render, simulate, evaluate and the report's per-asset figures all run
+through :func:`run_batch`.
 
 A command turns its inputs into :class:`Job` s (one per asset) and gives them to :func:`run_batch` with a
 :class:`Task` that knows how to do one job and how to tell, from the on-disk layout's marker, that a job is already

@@ -34,8 +34,8 @@ class Progress:
                      file=self.stream, dynamic_ncols=True))
 
     def line(self) -> str:
-        return (f"assets {self.jobs}/{self.total_jobs}, units {self.units}/{self.total_units}, "
-                f"{time.monotonic() - self._t0:.0f} s")
+        units = f"units {self.units}/{self.total_units}, " if self.total_units else ""  # (a task without units)
+        return f"assets {self.jobs}/{self.total_jobs}, {units}{time.monotonic() - self._t0:.0f} s"
 
     def _advance(self, jobs: int, units: int) -> None:
         with self._lock:

@@ -27,6 +27,8 @@ from .runs import Run
 DPI = 120
 #: a tile's edge in the comparison figures, inches (at DPI: 168 px)
 TILE_IN = 1.4
+#: a tile's longest side before matplotlib places it, px: its size in the PNG (the PDF's, at 100 dpi, is smaller)
+TILE_PX = round(TILE_IN * DPI)
 COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
 
 
@@ -156,7 +158,7 @@ def comparison_figure(runs: list[Run], gt_root: Path, asset: str, views: list[st
                     ax.set_title(title, fontsize=9)
                 continue
             own = crop_box([img[..., 3]]) if j == 0 else box  # the input is another view: its own crop
-            ax.imshow(crop(av.on_background(img), own), interpolation="lanczos")
+            ax.imshow(tile_image(crop(av.on_background(img), own)), interpolation="lanczos")
             if title:
                 ax.set_title(title, fontsize=9)
             if scores:
@@ -165,6 +167,23 @@ def comparison_figure(runs: list[Run], gt_root: Path, asset: str, views: list[st
                 ax.set_ylabel(_label(view, angles), fontsize=8.5)
     fig.suptitle(f"{asset}: the input, the ground truth and each method (tiles cropped to the garment)", fontsize=10)
     return fig
+
+
+def tile_image(rgb: np.ndarray, px: int = TILE_PX, grow: bool = False) -> np.ndarray:
+    """A cropped tile (float RGB in [0, 1]) shrunk with Lanczos so that its longest side is ``px``, as uint8 RGB
+    (``grow``: a smaller one is enlarged to it too).
+
+    matplotlib resamples every image it draws at each save (PNG and PDF) with a kernel as wide as the shrink, which
+    was half of the report's figure time for 400 px crops; shrunk once here, its resampling is near the identity.
+    A tile already at most ``px`` is only quantised (as matplotlib would)."""
+    from PIL import Image
+
+    u8 = np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
+    h, w = u8.shape[:2]
+    if max(h, w) == px or (max(h, w) < px and not grow):
+        return u8
+    size = (max(1, round(w * px / max(h, w))), max(1, round(h * px / max(h, w))))
+    return np.asarray(Image.fromarray(u8).resize(size, Image.Resampling.LANCZOS))
 
 
 def error_maps(runs: list[Run], gt_root: Path, asset: str, views: list[str], background: str = "white") -> dict:
@@ -251,13 +270,9 @@ def azimuth_figure(series: dict, ylabel: str, title: str, note: str, labels: dic
 
 def thumbnail(gt_root: Path, asset: str, size: int = 160, background: str = "white", protocol=None) -> np.ndarray:
     """The asset's input view cropped to the garment, ``size`` px square, uint8 RGB."""
-    from PIL import Image
-
     av = AssetViews(gt_root, asset, background, protocol)
     img = av.input()
-    cropped = crop(av.on_background(img), crop_box([img[..., 3]]))
-    im = Image.fromarray(np.clip(np.rint(cropped * 255), 0, 255).astype(np.uint8)).resize((size, size), Image.Resampling.LANCZOS)
-    return np.asarray(im)
+    return tile_image(crop(av.on_background(img), crop_box([img[..., 3]])), size, grow=True)
 
 
 def save(fig, stem: Path) -> dict:

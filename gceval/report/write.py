@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import cast
 
+from gcdata.engine import Job, Task
+
 from .metrics import TABLES
 from .figures import _protocol, azimuth_figure, comparison_figure, error_map_figure, save, thumbnail
 from .page import data_uri, html_page
@@ -52,11 +54,13 @@ def _check_views(runs: list[Run], views) -> list[str]:
 
 def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: str | Path | None = None,
                   views=(), ci: str = "pm", viewer_asset: str | None = None,
-                  figure_assets: int | None = None) -> dict:
+                  figure_assets: int | None = None, workers: int = 1, show_progress: bool = False) -> dict:
     """leaderboard.{json,csv,md,tex,html} in ``out_dir`` and the figures (PNG and PDF) in ``out_dir/figures``;
     returns {kind: path}. ``views``: the comparison figures' views (none: :func:`default_views`); ``ci``: LaTeX CI style (pm or brackets);
     ``viewer_asset``: the asset of the 3D viewer (default the first common one); ``figure_assets``: at most this many
-    comparison figures (default: one per common asset)."""
+    comparison figures (default: one per common asset); ``workers``: processes drawing the per-asset figures
+    (:class:`AssetFigures` through the engine; 1: in this process, 0: one per core). An asset whose figures fail
+    is left out of the page and named on stderr; the rest of the report is written."""
     from gcdata.imageio import ensure_dir, write_text_atomic
 
     out = ensure_dir(out_dir)
@@ -74,18 +78,17 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
     figures: dict[str, list] = {"comparisons": [], "azimuth": []}
     md_images = {}
     if have_gt and common and views:
-        for asset in common[:figure_assets] if figure_assets else common:
-            if not has_truth(asset):
+        drawn = [a for a in (common[:figure_assets] if figure_assets else common) if has_truth(a)]
+        made = draw_asset_figures(AssetFigures(main_runs, truth, views, bg, out), drawn, workers, show_progress)
+        for asset in drawn:  # in the board's order, whichever worker finished first
+            if asset not in made:
                 continue
-            stem = safe_stem(asset)
-            cmp = save(comparison_figure(main_runs, truth, asset, views, bg), inside(out, figs / f"compare_{stem}"))
-            e_fig = error_map_figure(main_runs, truth, asset, views, bg)
-            e = save(e_fig, inside(out, figs / f"errors_{stem}")) if e_fig is not None else None
-            figures["comparisons"].append({"asset": asset, "png": data_uri(cmp["png_bytes"]),
-                                           "errors": data_uri(e["png_bytes"]) if e else None})
-            md_images[f"{asset}: input, ground truth, each method"] = f"figures/compare_{stem}.png"
-            if e:
-                md_images[f"{asset}: error maps"] = f"figures/errors_{stem}.png"
+            cmp_png, e_png = made[asset]["compare"], made[asset]["errors"]
+            figures["comparisons"].append({"asset": asset, "png": data_uri((out / cmp_png).read_bytes()),
+                                           "errors": data_uri((out / e_png).read_bytes()) if e_png else None})
+            md_images[f"{asset}: input, ground truth, each method"] = cmp_png
+            if e_png:
+                md_images[f"{asset}: error maps"] = e_png
     for metric, label in AZIMUTH_METRICS:
         series = azimuth_series(main_runs, "reconstruction", metric, common)
         fig = azimuth_figure(series, f"{label}, {_DIRECTION[metric]}", f"Reconstruction {label} against azimuth (mean over {len(common)} "
@@ -118,6 +121,39 @@ def write_reports(board: dict, runs: list[Run], out_dir: str | Path, gt_root: st
     write_text_atomic(paths["tex"], latex(board, ci))
     write_text_atomic(paths["html"], html_page(board, figures, viewer, assets))
     return paths
+
+
+class AssetFigures(Task):
+    """One asset's comparison figure and error maps (PNG and PDF under ``out/figures``), a job of the engine: the
+    figures of different assets share nothing, so the report draws them in worker processes (matplotlib and the LPIPS
+    maps are single-threaded Python and numpy). Its result names the PNGs, relative to ``out``."""
+
+    verb = "drawn"
+
+    def __init__(self, runs: list[Run], truth: Path, views: list[str], background: str, out: Path):
+        self.runs, self.truth, self.views, self.background, self.out = runs, truth, views, background, out
+
+    def run(self, job: Job, progress) -> dict:
+        asset, figs = job.key, self.out / "figures"
+        stem = safe_stem(asset)
+        save(comparison_figure(self.runs, self.truth, asset, self.views, self.background),
+             inside(self.out, figs / f"compare_{stem}"))
+        e_fig = error_map_figure(self.runs, self.truth, asset, self.views, self.background)
+        if e_fig is not None:
+            save(e_fig, inside(self.out, figs / f"errors_{stem}"))
+        return {"compare": f"figures/compare_{stem}.png",
+                "errors": f"figures/errors_{stem}.png" if e_fig is not None else None}
+
+
+def draw_asset_figures(task: AssetFigures, assets: list[str], workers: int, show_progress: bool) -> dict:
+    """{asset: AssetFigures' result} for the assets whose figures were drawn (the engine names each failure on stderr,
+    with or without progress)."""
+    from gcdata.engine import EngineOptions, run_batch
+
+    jobs = [Job(a, str(task.truth / a)) for a in assets]
+    summary = run_batch(jobs, task, EngineOptions(workers=workers, worker_max_jobs=0), task.out / "figures",
+                        show_progress=show_progress)
+    return summary.results
 
 
 def _png(image) -> bytes:
