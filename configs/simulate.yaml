@@ -39,5 +39,9 @@ progressive:                   # the progressive engine's measures
   free_space_margin: 0.02      # distance in front of the surface left unchecked
   free_space_reach: 0.6        # how far in front of the surface the ray is checked
   free_space_tolerance: 0.005  # a sample is seen empty this far in front of an observed depth
+  carve_new_points: false      # new points are not merged where an earlier view saw empty space (outside its silhouette, or in front of its depth by more than carve_tolerance); `gceval run` turns it on
+  carve_views: input           # the views whose empty space carves new points: the input view only, or every earlier step too
+  carve_tolerance: 0.01        # a new point is carved this far in front of a view's depth
+  carve_border_px: 2           # a carving view's silhouette grown, and its depth taken as the nearest within, this many pixels (rims and depth edges carve nothing)
   clip_far_depth: true         # at the steps below, merge only depth nearer than the origin
   clip_far_azimuths_deg: [120.0, -120.0] # azimuths (degrees) of the far-depth clipping

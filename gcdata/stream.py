@@ -119,7 +119,8 @@ def _tar_samples(path: Path):
     meta: dict | None
     key, members, meta = None, {}, None
     try:
-        with tarfile.open(path, "r|") as tf:
+        # a 1 MiB read buffer: with the default 10 KiB, reading the members was a tenth of a sample's time
+        with tarfile.open(path, "r|", bufsize=1 << 20) as tf:
             for ti in tf:
                 if not ti.isfile():
                     continue

@@ -91,7 +91,12 @@ class OursOptions(Config):
     random_views: int = key(4, help="`ours`: random views completed after the trajectory", ge=0)
     random_elevation_deg: tuple[float, float] = key((-30.0, 60.0), help="`ours`: elevation range of random views",
                                                     ge=-90, le=90)
-    progressive: ProgressiveConfig = key(help="`ours`: the progressive engine's measures", factory=ProgressiveConfig)
+    # carving on: a completer's guess that floats where the input view saw empty space (in front of the garment or
+    # outside its silhouette) is not merged. The classical and oracle completers never put points there (their
+    # results are unchanged); the simulator (gcdata simulate), which replays inference on the exact depth, keeps
+    # ProgressiveConfig's default (off), so datasets are unchanged.
+    progressive: ProgressiveConfig = key(help="`ours`: the progressive engine's measures",
+                                         factory=lambda: ProgressiveConfig(carve_new_points=True))
 
 
 @dataclass
@@ -285,3 +290,5 @@ class LeaderboardConfig(Config):
     latex_ci: Literal["pm", "brackets"] = key("pm", help="confidence intervals in leaderboard.tex: pm (± the larger "
                                                           "half-width) or brackets ([low, high])")
     viewer_asset: str | None = key(None, help="asset shown in the page's 3D viewer (default: the first common one)")
+    workers: int = key(0, help="processes drawing the per-asset figures (0: one per CPU core, at most one per asset; "
+                               "1: in this process); the figures' bytes do not depend on it", ge=0)

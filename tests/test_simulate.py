@@ -232,6 +232,45 @@ def test_outlier_removal_removes_floaters(one_asset):
     assert on < 0.5 * off and on < 0.01, (on, off)
 
 
+class NearerUnseen:
+    """A completion model whose unseen surface comes ``shift`` too near the camera (normalised units): a depth
+    completer whose guess floats in front of the garment, as the learned ones' ragged guesses do."""
+
+    def __init__(self, gt: GroundTruthCompletion, shift: float):
+        self.gt, self.shift = gt, shift
+
+    def complete(self, step):
+        c = self.gt.complete(step)
+        depth = np.where(c.mask & ~step.warped.mask, c.depth - self.shift, c.depth)
+        return Completion(c.rgb, depth.astype(np.float32), c.mask)
+
+
+def _carving(adir: AssetDir, shift: float, carve: bool) -> tuple[float, int, int]:
+    """(fraction of the final cloud farther than 0.02 from the garment's surface, pixels carved, pixels merged)."""
+    from gceval.metrics.chamfer import point_to_mesh_distance
+    cfg = load_simulate_config(None, {"random_views": 0, "progressive.carve_new_points": carve})
+    anchor, steps, views = loop_views(adir, cfg.trajectory, cfg.random_views)
+    gt = GroundTruthCompletion(adir, views)
+    g0 = gt.load(anchor.name)
+    engine = ProgressiveEngine(NearerUnseen(gt, shift), cfg.progressive)
+    recs = list(engine.run(anchor, g0.rgb, g0.depth, g0.mask, steps))
+    v, f, _ = adir.load_mesh().merged()
+    d = point_to_mesh_distance(engine.cloud.xyz.astype(np.float64), v, f)
+    return float(np.mean(d > 0.02)), sum(r.carved_px for r in recs), sum(int(r.merged_mask.sum()) for r in recs)
+
+
+def test_carving_drops_new_points_the_input_view_saw_as_empty(one_asset):
+    """Unseen surface guessed 0.1 too near: carving against the input view's silhouette and depth removes most of
+    the points it puts where that view saw nothing; on exact depth it carves (almost) nothing."""
+    far_on, carved_on, _ = _carving(one_asset, 0.1, True)
+    far_off, carved_off, _ = _carving(one_asset, 0.1, False)
+    print("far fraction with / without carving:", far_on, far_off, "carved px", carved_on)
+    assert carved_off == 0 and carved_on > 0
+    assert far_on < 0.7 * far_off, (far_on, far_off)
+    _, carved_exact, merged_exact = _carving(one_asset, 0.0, True)
+    assert carved_exact < 0.01 * merged_exact, (carved_exact, merged_exact)
+
+
 def test_open_hole_detection_on_a_synthetic_opening():
     """A far region enclosed by a nearer rim (the inside seen through a neck opening) is an open hole; a region
     level with its surroundings is not."""

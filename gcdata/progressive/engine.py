@@ -15,7 +15,7 @@ Per asset, along the trajectory pi_0 -> pi_1 ... pi_N (then any extra views):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Iterator, Protocol
+from typing import Callable, Iterator, Literal, Protocol
 
 import numpy as np
 from scipy import ndimage
@@ -23,7 +23,7 @@ from scipy import ndimage
 from ..camera import relative_pose
 from ..config import Config, key
 from ..views import View
-from .measures import fit_scale_shift, open_holes, unseen_occlusion
+from .measures import carving_view, fit_scale_shift, open_holes, seen_empty, unseen_occlusion
 from .splat import SplatResult, SplatSettings, splat
 from .surfels import PointCloud, depth_normals, from_view, statistical_outliers
 
@@ -55,6 +55,14 @@ class ProgressiveConfig(Config):
     free_space_reach: float = key(0.6, help="how far in front of the surface the ray is checked", gt=0)
     free_space_tolerance: float = key(0.005, help="a sample is seen empty this far in front of an observed depth",
                                       ge=0)
+    carve_new_points: bool = key(False, help="new points are not merged where an earlier view saw empty space "
+                                             "(outside its silhouette, or in front of its depth by more than "
+                                             "carve_tolerance); `gceval run` turns it on")
+    carve_views: Literal["input", "all"] = key("input", help="the views whose empty space carves new points: the "
+                                                             "input view only, or every earlier step too")
+    carve_tolerance: float = key(0.01, help="a new point is carved this far in front of a view's depth", ge=0)
+    carve_border_px: int = key(2, help="a carving view's silhouette grown, and its depth taken as the nearest within, "
+                                       "this many pixels (rims and depth edges carve nothing)", ge=0)
     clip_far_depth: bool = key(True, help="at the steps below, merge only depth nearer than the origin")
     clip_far_azimuths_deg: list[float] = key(help="azimuths (degrees) of the far-depth clipping",
                                              factory=lambda: [120.0, -120.0])
@@ -105,6 +113,7 @@ class StepRecord:
     open_hole_px: int = 0
     clipped_px: int = 0
     outliers_removed: int = 0
+    carved_px: int = 0
     points_after: int = 0
 
 
@@ -128,6 +137,7 @@ class ProgressiveEngine:
         self.anchor_rgb = rgb
         self.cloud = from_view(anchor.camera, rgb, depth, mask, 0, grazing_cos_min=self.config.grazing_cos_min)
         self.history = [(anchor.camera, depth, mask)]
+        self.carving: list = []  # the history's views as the new points' check uses them, each made once
 
     def step(self, index: int, view: View) -> StepRecord:
         cfg = self.config
@@ -165,6 +175,13 @@ class ProgressiveEngine:
             far = new & (depth > z_origin)
             rec.clipped_px = int(far.sum())
             new &= ~far
+        if cfg.carve_new_points and new.any():
+            pts, pix = view.camera.unproject_depth_map(depth, new)
+            wanted = len(self.history) if cfg.carve_views == "all" else 1
+            self.carving += [carving_view(*h, cfg.carve_border_px) for h in self.history[len(self.carving):wanted]]
+            carved = seen_empty(pts, self.carving[:wanted], cfg.carve_tolerance)
+            rec.carved_px = int(carved.sum())
+            new[pix[carved, 0], pix[carved, 1]] = False
         if new.any():
             normals = depth_normals(view.camera, depth, target.mask)
             added = from_view(view.camera, target.rgb, depth, new, index, normals, cfg.grazing_cos_min)

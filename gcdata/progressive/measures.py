@@ -36,23 +36,44 @@ def unseen_occlusion(camera: Camera, depth: np.ndarray, known: np.ndarray, histo
     t = np.linspace(0.0, 1.0, samples)
     zs = np.maximum(z[:, None] - reach, 1e-3) * (1 - t[None, :]) + (z[:, None] - margin) * t[None, :]  # (N,S)
     pts = camera.unproject(np.repeat(pix[:, None, :], samples, axis=1), zs).reshape(-1, 3)
-    free = np.zeros(len(pts), dtype=bool)
-    pending = np.arange(len(pts))
-    for cam, d, m in reversed(history):  # the latest views are the likeliest to clear a sample: test them first
-        if len(pending) == 0:
-            break
-        uv, zc = cam.project(pts[pending])
-        c = np.floor(uv[:, 0]).astype(np.int64)
-        r = np.floor(uv[:, 1]).astype(np.int64)
-        inside = (c >= 0) & (c < cam.width) & (r >= 0) & (r < cam.height) & (zc > 0)
-        ci, ri = np.clip(c, 0, cam.width - 1), np.clip(r, 0, cam.height - 1)
-        seen_empty = ~inside | ~m[ri, ci] | (zc < d[ri, ci] - tolerance)
-        free[pending[seen_empty]] = True
-        pending = pending[~seen_empty]
+    free = seen_empty(pts, history, tolerance)
     blocked = ~free.reshape(len(rows), samples).all(axis=1)
     out = np.zeros_like(known)
     out[rows[blocked], cols[blocked]] = True
     return out
+
+
+def seen_empty(points: np.ndarray, history: list[tuple[Camera, np.ndarray, np.ndarray]], tolerance: float) -> np.ndarray:
+    """For each world point (N,3): whether a view of ``history`` [(camera, depth, mask)] saw its place empty -- it
+    projects outside that view's frame or mask, or lies more than ``tolerance`` in front of the depth observed there
+    (normalised units). The free-space test of :func:`unseen_occlusion` and of the new points' check."""
+    free = np.zeros(len(points), dtype=bool)
+    pending = np.arange(len(points))
+    for cam, d, m in reversed(history):  # the latest views are the likeliest to clear a point: test them first
+        if len(pending) == 0:
+            break
+        uv, zc = cam.project(points[pending])
+        c = np.floor(uv[:, 0]).astype(np.int64)
+        r = np.floor(uv[:, 1]).astype(np.int64)
+        inside = (c >= 0) & (c < cam.width) & (r >= 0) & (r < cam.height) & (zc > 0)
+        ci, ri = np.clip(c, 0, cam.width - 1), np.clip(r, 0, cam.height - 1)
+        empty = ~inside | ~m[ri, ci] | (zc < d[ri, ci] - tolerance)
+        free[pending[empty]] = True
+        pending = pending[~empty]
+    return free
+
+
+def carving_view(camera: Camera, depth: np.ndarray, mask: np.ndarray, border_px: int) -> tuple[Camera, np.ndarray, np.ndarray]:
+    """A view as the new points' free-space check uses it: its mask grown by ``border_px`` and each pixel's depth
+    the nearest observed within ``border_px`` (0 where none), so that a true point at a silhouette rim or a depth
+    edge, which may project onto a pixel just outside the mask or onto the farther side of the edge, is not taken
+    for one in empty space."""
+    if border_px <= 0:
+        return camera, depth, mask
+    size = 2 * border_px + 1
+    near = ndimage.minimum_filter(np.where(mask, depth, np.inf), size=size, mode="constant", cval=np.inf)
+    grown = ndimage.binary_dilation(mask, iterations=border_px)
+    return camera, np.where(np.isfinite(near), near, 0.0), grown
 
 
 def open_holes(depth: np.ndarray, mask: np.ndarray, candidate: np.ndarray, epsilon: float, edge_threshold: float,

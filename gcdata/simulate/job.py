@@ -1,6 +1,7 @@
 """`gcdata simulate`: a rendered dataset -> training pairs, one engine job per rendered asset."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -66,7 +67,14 @@ class SimulateConfig(EngineOptions):
         d = to_dict(self)
         for k in (*RUNTIME_KEYS, "force", "edit_share"):
             d.pop(k)
+        if not self.progressive.carve_new_points:  # (keys added later, off: datasets made before keep their identity)
+            for k in CARVE_KEYS:
+                d["progressive"].pop(k)
         return d
+
+
+#: the new points' carving keys (:class:`gcdata.progressive.ProgressiveConfig`), left out of the identity while off
+CARVE_KEYS = tuple(f.name for f in dataclasses.fields(ProgressiveConfig) if f.name.startswith("carve_"))
 
 
 def load_simulate_config(path=None, overrides: dict | None = None) -> SimulateConfig:

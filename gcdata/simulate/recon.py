@@ -115,6 +115,7 @@ def simulate_asset(render: AssetDir, pairs: PairsDir, cfg) -> dict:
                       "depth_within_1e-3": d_ok, "known_on_background": on_bg, "merged_pixels": int(rec.merged_mask.sum()),
                       "depth_scale": rec.depth_scale, "depth_shift": rec.depth_shift, "open_hole_pixels": rec.open_hole_px,
                       "clipped_far_pixels": rec.clipped_px, "outliers_removed": rec.outliers_removed,
+                      **({"carved_pixels": rec.carved_px} if cfg.progressive.carve_new_points else {}),
                       "points_after": rec.points_after}
         line = {"asset": render.asset_id, "task": "recon", "step": rec.index, "view": rec.view.name,
                 **rel, **anchor_paths, "known_pixels": known, "anchor_view": anchor.name,

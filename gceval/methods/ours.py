@@ -97,7 +97,8 @@ class Ours(Method):
         steps = []
         for rec in engine.run(start, anchor.rgb, anchor.depth, mask, self._views(inp)):
             steps.append({"step": rec.index, "view": rec.view.name, "known_pixels": int(rec.warped.mask.sum()),
-                          "merged_pixels": int(rec.merged_mask.sum()), "points_after": rec.points_after})
+                          "merged_pixels": int(rec.merged_mask.sum()), "carved_pixels": rec.carved_px,
+                          "points_after": rec.points_after})
         t1 = time.perf_counter()
         cloud = engine.cloud
         if len(cloud) == 0:
