@@ -1,6 +1,6 @@
 """Where the time of one `gceval run` asset goes: seconds per phase and the share spent in each library.
 
-    python benchmarks/profile_eval.py [--asset PATH] [--methods mirror,oracle,ours] [--resolution 512]
+    python benchmarks/profile_eval.py [--asset PATH] [--methods mirror,oracle,ours] [--resolution 512] [--top N]
 
 The asset's protocol ground truth is rendered once (cached under benchmarks/results/profile_eval/), then each
 method's `evaluate_asset` (method + files + scoring, exactly what `gceval run` does per asset) runs under cProfile
@@ -95,6 +95,7 @@ def main() -> None:
     ap.add_argument("--asset", default=str(DEFAULT_ASSET))
     ap.add_argument("--methods", default="mirror,oracle,ours")
     ap.add_argument("--resolution", type=int, default=None, help="default: the protocol's")
+    ap.add_argument("--top", type=int, default=0, help="also print the N functions with the most own time")
     args = ap.parse_args()
     asset = Path(args.asset).resolve()
     if not asset.is_file():
@@ -147,6 +148,11 @@ def main() -> None:
         print("  main thread's own time by library:")
         for label, sec in libs.items():
             print(f"    {label:<38} {sec:8.2f} s  {100 * sec / own:5.1f}%")
+        if args.top:
+            print(f"  top {args.top} functions by own time (s, calls):")
+            rows = sorted(stats.stats.items(), key=lambda kv: -kv[1][2])[:args.top]  # type: ignore[attr-defined]
+            for (fn, line, fname), v in rows:
+                print(f"    {v[2]:7.2f} s {v[1]:7d}  {Path(fn).name}:{line} {fname}")
         report["methods"][name] = {"wall_s": wall, "phases_s": phases, "library_s": libs,
                                    "metrics_timings": metrics["timings"]}
     (HERE / "results").mkdir(exist_ok=True)
