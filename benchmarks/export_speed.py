@@ -7,7 +7,8 @@ Usage (torch, webdataset and pyarrow in the venv: pip install -e '.[stream]'):
     .venv/bin/python benchmarks/export_speed.py [--assets ../shared/assets/garments] [--n 4] [--resolution 512]
         [--rounds 2] [--batch 4]
 The first N outfits are rendered (zigzag + 4 random views, 4 spp: the render's cost is not compared), simulated
-(reconstruction pairs) and exported three ways (webdataset with EXR depth, with npy depth, Hugging Face Parquet).
+(reconstruction pairs) and exported four ways (webdataset with EXR depth, with npy depth, with npy depth and npy
+images (`--images npy`), Hugging Face Parquet).
 Writes benchmarks/results/export_speed.json.
 """
 from __future__ import annotations
@@ -84,7 +85,9 @@ def main() -> None:
     per = max(1, res["pairs"] // 8)
     exports = {"webdataset-npy": ExportConfig(format="webdataset", depth="npy", samples_per_shard=per),
                "webdataset-exr": ExportConfig(format="webdataset", depth="exr", samples_per_shard=per),
-               "hf-npy": ExportConfig(format="hf", depth="npy", samples_per_shard=per)}
+               "hf-npy": ExportConfig(format="hf", depth="npy", samples_per_shard=per),
+               # images as decoded arrays too: nothing to decode when read
+               "webdataset-raw": ExportConfig(format="webdataset", depth="npy", images="npy", samples_per_shard=per)}
     res["export"] = {}
     for name, cfg in exports.items():
         t0 = time.perf_counter()

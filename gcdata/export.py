@@ -13,7 +13,9 @@ streams (few large files instead of ~70 small ones per asset).
       README.md                        the dataset card (gcdata.card), Hugging Face YAML header
 
 One sample of a pairs dataset holds every file ``PairDataset`` reads for that pair: ``warped_rgb``, ``anchor_rgb``,
-``target_rgb``, ``anchor_mask``, ``target_mask`` (and ``edit_mask`` on edit pairs) as the stored PNG bytes;
+``target_rgb``, ``anchor_mask``, ``target_mask`` (and ``edit_mask`` on edit pairs) as the stored PNG bytes
+(``images: png``, the default) or, for webdataset, as the decoded 8-bit arrays in ``.npy`` (``images: npy``: no PNG
+decoding when read -- the reader's time is then mostly PairDataset's compositing -- at 2x the shard size);
 ``warped_depth``, ``anchor_depth``, ``target_depth`` as float32 ``.npy`` (``depth: npy``, the default: a
 DataLoader reads them 6x faster than it decodes EXR) or as the stored EXR bytes (``depth: exr``, ZIP-compressed,
 lossless: 5x smaller tar shards); ``json`` = the pair's
@@ -54,6 +56,7 @@ if TYPE_CHECKING:
 
 FORMATS = ("webdataset", "hf")
 DEPTH_FORMATS = ("exr", "npy")
+IMAGE_FORMATS = ("png", "npy")
 MANIFEST = "manifest.json"
 SCHEMA = "gcdata-shards/1"
 SHARD_SUFFIX = {"webdataset": ".tar", "hf": ".parquet"}
@@ -80,6 +83,8 @@ class ExportConfig:
                                            "split holds the rest")
     depth: str = key("npy", help="depth (and normal) encoding: npy (float32 arrays: 6x faster to read than EXR, 5x "
                                  "larger in a tar, small in zstd Parquet) or exr (the stored files' bytes, lossless)")
+    images: str = key("png", help="image and mask encoding: png (the stored files' bytes) or npy (webdataset only: "
+                                  "the decoded 8-bit arrays, read without decoding, 2x larger shards)")
     force: bool = key(False, help="write every shard again although the manifest records it")
 
     def __post_init__(self):
@@ -89,12 +94,19 @@ class ExportConfig:
             raise ConfigError(f"key 'format': must be one of {', '.join(FORMATS)}, got {self.format!r}")
         if self.depth not in DEPTH_FORMATS:
             raise ConfigError(f"key 'depth': must be one of {', '.join(DEPTH_FORMATS)}, got {self.depth!r}")
+        if self.images not in IMAGE_FORMATS:
+            raise ConfigError(f"key 'images': must be one of {', '.join(IMAGE_FORMATS)}, got {self.images!r}")
+        if self.images == "npy" and self.format != "webdataset":
+            raise ConfigError("key 'images': npy is for --format webdataset (Hugging Face Image features hold the "
+                              "PNG bytes)")
         if not (isinstance(self.samples_per_shard, int) and self.samples_per_shard >= 1):
             raise ConfigError(f"key 'samples_per_shard': must be an integer >= 1, got {self.samples_per_shard!r}")
 
     def output_settings(self) -> dict:
         d = to_dict(self)
         d.pop("force")
+        if self.images == "png":  # (a key added later, at its default: shards made before keep their identity)
+            d.pop("images")
         return d
 
 
@@ -219,7 +231,13 @@ def _meta_hashes(root: Path, assets: list[str]) -> dict[str, str]:
 
 
 # -- encoding one sample -------------------------------------------------------------------------------------------
-def _member_bytes(root: Path, rel: str, field_name: str, depth: str) -> tuple[str, bytes]:
+def _npy_bytes(arr: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, np.ascontiguousarray(arr), allow_pickle=False)
+    return buf.getvalue()
+
+
+def _member_bytes(root: Path, rel: str, field_name: str, depth: str, images: str = "png") -> tuple[str, bytes]:
     """(extension, bytes) of one member; every file is decoded once, so a damaged one is named here
     (ImageReadError) and never reaches a shard."""
     p = root / rel
@@ -230,30 +248,28 @@ def _member_bytes(root: Path, rel: str, field_name: str, depth: str) -> tuple[st
     except OSError as e:
         raise LayoutError(f"{p}: cannot read ({e.strerror or e})") from None
     if p.suffix == ".png":
-        read_png(p, data)
-        return "png", data
+        img = read_png(p, data)  # exactly the array PairDataset reads from the file
+        return ("png", data) if images == "png" else ("npy", _npy_bytes(img))
     channel = NORMAL_CHANNEL if field_name == "normal" else DEPTH_CHANNEL
     arr = read_exr_channel(p, channel, data)
     if depth == "exr":
         return "exr", data
-    buf = io.BytesIO()
-    np.save(buf, np.ascontiguousarray(arr, np.float32), allow_pickle=False)
-    return "npy", buf.getvalue()
+    return "npy", _npy_bytes(np.asarray(arr, np.float32))
 
 
 class _Cache:
     """The encoded members of the files last read: a pair's anchor files are the same for every pair of an asset."""
 
-    def __init__(self, root: Path, depth: str):
+    def __init__(self, root: Path, depth: str, images: str = "png"):
         self.memo: dict[tuple[str, str], tuple[str, bytes]]
-        self.root, self.depth, self.memo = root, depth, {}
+        self.root, self.depth, self.images, self.memo = root, depth, images, {}
 
     def get(self, rel: str, field_name: str) -> tuple[str, bytes]:
         k = (rel, field_name)
         if k not in self.memo:
             if len(self.memo) > 64:
                 self.memo.clear()
-            self.memo[k] = _member_bytes(self.root, rel, field_name, self.depth)
+            self.memo[k] = _member_bytes(self.root, rel, field_name, self.depth, self.images)
         return self.memo[k]
 
 
@@ -404,7 +420,7 @@ def export_dataset(dataset: str | Path, out: str | Path, cfg: ExportConfig, show
     summary = ExportSummary(out, kind, cfg.format, warnings=warnings,
                             samples={s: sum(len(x) for _, x in v) for s, v in plan.items()})
     records: dict[str, dict] = {}
-    cache = _Cache(root, cfg.depth)
+    cache = _Cache(root, cfg.depth, cfg.images)
     bar = tqdm(total=sum(len(v) for v in plan.values()), desc="shards", unit="shard", disable=not show_progress,
                file=sys.stderr, dynamic_ncols=True)
 

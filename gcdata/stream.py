@@ -23,7 +23,6 @@ import os
 import random
 import tarfile
 from pathlib import Path
-from typing import IO, cast
 
 import numpy as np
 
@@ -40,10 +39,20 @@ except ImportError:  # plain iteration still works
     _Base = object  # type: ignore[misc,assignment]  # the fallback base class where torch is absent
 
 
-def _decode_array(name: str, ext: str, data: bytes, channel: str) -> np.ndarray:
-    if ext == "npy":
+def _load_npy(name: str, data: bytes) -> np.ndarray:
+    try:
         return np.load(io.BytesIO(data), allow_pickle=False)
-    return read_exr_channel(name, channel, data)
+    except (ValueError, EOFError, OSError) as e:
+        raise LayoutError(f"{name}: not a readable .npy member ({e})") from None
+
+
+def _decode_array(name: str, ext: str, data: bytes, channel: str) -> np.ndarray:
+    return _load_npy(name, data) if ext == "npy" else read_exr_channel(name, channel, data)
+
+
+def _decode_image(name: str, ext: str, data: bytes) -> np.ndarray:
+    """An image member: PNG bytes, or (``gcdata export --images npy``) the decoded 8-bit array."""
+    return read_png(name, data) if ext == "png" else _load_npy(name, data)
 
 
 class _PairDecoder(PairDataset):
@@ -65,7 +74,9 @@ class _PairDecoder(PairDataset):
         rel = key_rel[1]  # (index key, path): PairDataset's reader signature; the bytes come from the shard
         ext, data = self._files[rel]
         name = f"{self._label}:{rel}"
-        return read_png(name, data) if ext == "png" else _decode_array(name, ext, data, DEPTH_CHANNEL)
+        if rel.endswith(".png"):  # the member's source file: an image (PNG or npy bytes) or a depth
+            return _decode_image(name, ext, data)
+        return _decode_array(name, ext, data, DEPTH_CHANNEL)
 
     def _pose(self, l: dict) -> dict:
         return l
@@ -99,10 +110,9 @@ class _PairDecoder(PairDataset):
 
 
 def _decode_render(dec: _PairDecoder, meta: dict, members: dict[str, tuple[str, bytes]], label: str) -> dict:
-    ext, data = members["rgb"]
-    rgb, alpha = dec._rgb(read_png(f"{label}:rgb", data))
+    rgb, alpha = dec._rgb(_decode_image(f"{label}:rgb", *members["rgb"]))
     item = {"rgb": rgb, "alpha": dec._shape(alpha),
-            "mask": dec._shape(read_png(f"{label}:mask", members["mask"][1]) > 127),
+            "mask": dec._shape(_decode_image(f"{label}:mask", *members["mask"]) > 127),
             "depth": dec._shape(_decode_array(f"{label}:depth", *members["depth"], DEPTH_CHANNEL))}
     if "normal" in members:
         n = _decode_array(f"{label}:normal", *members["normal"], NORMAL_CHANNEL)
@@ -119,15 +129,20 @@ def _tar_samples(path: Path):
     meta: dict | None
     key, members, meta = None, {}, None
     try:
-        # a 1 MiB read buffer: with the default 10 KiB, reading the members was a tenth of a sample's time
-        with tarfile.open(path, "r|", bufsize=1 << 20) as tf:
+        # a shard is a plain (seekable) tar: its headers are read as the members are reached, and each member's
+        # bytes in one read at its offset (the stream mode "r|" copied them through 10 KiB-1 MiB chunks: a quarter
+        # of a sample's time)
+        with open(path, "rb") as f, tarfile.open(fileobj=f, mode="r:") as tf:
             for ti in tf:
                 if not ti.isfile():
                     continue
                 base, name = ti.name.rsplit("/", 1) if "/" in ti.name else ("", ti.name)
                 stem, _, rest = name.partition(".")
                 k = f"{base}/{stem}" if base else stem
-                data = cast(IO[bytes], tf.extractfile(ti)).read()  # a regular file member
+                f.seek(ti.offset_data)
+                data = f.read(ti.size)
+                if len(data) != ti.size:
+                    raise EOFError(f"member {ti.name} cut short ({len(data)} of {ti.size} bytes)")
                 if k != key:
                     if key is not None:
                         yield key, members, meta

@@ -63,13 +63,14 @@ def _assert_same_items(ref: dict, got: list[dict]) -> None:
                 assert a == b and type(a) is type(b), (k, name, a, b)
 
 
-@pytest.mark.parametrize("fmt,depth,layout", [("webdataset", "npy", "HWC"), ("webdataset", "exr", "CHW"), ("hf", "npy", "CHW")])
-def test_streamed_items_equal_pair_dataset(data, tmp_path, fmt, depth, layout):
+@pytest.mark.parametrize("fmt,depth,layout,images", [("webdataset", "npy", "HWC", "png"), ("webdataset", "exr", "CHW", "png"),
+                                                     ("hf", "npy", "CHW", "png"), ("webdataset", "npy", "CHW", "npy")])
+def test_streamed_items_equal_pair_dataset(data, tmp_path, fmt, depth, layout, images):
     from gcdata.dataset import PairDataset
     from gcdata.stream import ShardStream
 
-    s = export_dataset(data / "pairs", tmp_path / "shards", ExportConfig(format=fmt, samples_per_shard=5, depth=depth),
-                       show_progress=False)
+    s = export_dataset(data / "pairs", tmp_path / "shards",
+                       ExportConfig(format=fmt, samples_per_shard=5, depth=depth, images=images), show_progress=False)
     assert s.ok, s.text()
     for split in ("train", "test"):
         ds = PairDataset(data / "pairs", split=split, layout=layout)
@@ -164,12 +165,19 @@ def test_dataloader_workers_read_each_pair_once(data, tmp_path):
     assert len(keys) == len(set(keys)) == s.samples["train"]
 
 
-def test_render_folder_export(data, tmp_path):
+@pytest.mark.parametrize("images", ["png", "npy"])
+def test_render_folder_export(data, tmp_path, images):
     from gcdata.layout.render import RenderDir
     from gcdata.stream import ShardStream
 
-    s = export_dataset(data / "render", tmp_path / "r", ExportConfig(samples_per_shard=4), show_progress=False)
+    s = export_dataset(data / "render", tmp_path / "r", ExportConfig(samples_per_shard=4, images=images),
+                       show_progress=False)
     assert s.ok and s.kind == "render"
+    if images == "npy":  # the same items as from PNG bytes
+        png = export_dataset(data / "render", tmp_path / "p", ExportConfig(samples_per_shard=4), show_progress=False)
+        assert png.ok
+        for x, y in zip(ShardStream(tmp_path / "r", shuffle_buffer=0), ShardStream(tmp_path / "p", shuffle_buffer=0)):
+            assert all(np.array_equal(x[k], y[k]) for k in ("rgb", "alpha", "mask", "depth", "normal"))
     items = list(ShardStream(tmp_path / "r", split="train", shuffle_buffer=0))
     a = RenderDir(data / "render").asset(items[0]["asset"])
     v = a.view(items[0]["view"])
@@ -195,6 +203,17 @@ def test_card_states_counts_splits_and_command(data, tmp_path):
         head = yaml.safe_load(card.split("---")[1])
         assert head["pretty_name"] and count in card and "## Render settings" in card and "Lighting: sky" in card
         assert "train 1, val 0, test 1" in card and str(data) not in card
+
+
+def test_image_encoding_is_checked_and_the_default_keeps_the_shard_identity():
+    from gcdata.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="key 'images': npy is for --format webdataset"):
+        ExportConfig(format="hf", images="npy")
+    with pytest.raises(ConfigError, match="key 'images': must be one of png, npy, got 'jpg'"):
+        ExportConfig(images="jpg")
+    assert "images" not in ExportConfig().output_settings()  # shards exported before the key: same identity
+    assert ExportConfig(images="npy").output_settings()["images"] == "npy"
 
 
 def _cli(*args) -> list[str]:
