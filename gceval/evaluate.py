@@ -271,9 +271,12 @@ def write_outputs(made: MethodOutputs, method: Method, method_name: str, cfg: Ev
 
 
 def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, cfg: EvalConfig, gt: AssetDir,
-                  out: ResultAssetDir, inp: MethodInput, inp_view, key: str, e12: list, e6: list) -> dict:
+                  out: ResultAssetDir, inp: MethodInput, inp_view, key: str, e12: list, e6: list,
+                  keep: dict | None = None) -> dict:
     """Phase 3: the outputs scored from their files -- placed in the ground truth's frame when the run aligns, the
-    mesh rendered unlit at every protocol view, image metrics per view, CVCS, Chamfer and F-score."""
+    mesh rendered unlit at every protocol view, image metrics per view, CVCS, Chamfer and F-score. ``keep``: a dict
+    that receives the scene of the mesh as scored (``renderer``) and its file (``mesh_file``), for the contact
+    sheet's shaded views (one Mitsuba scene per asset, not a second load of the same file)."""
     rec, synthesized, own_views = made.rec, made.synthesized, made.own_views
     mesh_file, meshed_by, nvs8 = written.mesh_file, written.meshed_by, written.nvs8
     proto = cfg.protocol
@@ -313,6 +316,8 @@ def score_outputs(made: MethodOutputs, written: WrittenOutputs, method: Method, 
     else:
         write_glb(mesh_asset.parts, out.glb_path)  # the same mesh as GLB, for viewers (the leaderboard page embeds it)
     renderer = SceneRenderer(mesh_asset)
+    if keep is not None:
+        keep.update(renderer=renderer, mesh_file=mesh_file)
     lpips = default_lpips()
     bg = proto.background
     protocol = proto.definition()
@@ -411,12 +416,13 @@ def _metrics_record(gt: AssetDir, ctx: AssetContext, scored: dict, fingerprints:
 
 
 def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfig, out: ResultAssetDir,
-                   settings_fingerprint: str, outputs_fingerprint: str | None = None) -> dict:
+                   settings_fingerprint: str, outputs_fingerprint: str | None = None, keep: dict | None = None) -> dict:
     """Run ``method`` on one protocol asset and score it; writes ``out`` (metrics.json last) and returns the metrics.
     The phases: :func:`run_method`, :func:`write_outputs`, :func:`score_outputs`; a method's own needs (the
     oracle's ground-truth renderer) stay in the method, which gets :class:`gceval.methods.GroundTruth` only.
     ``outputs_fingerprint``: what the method's outputs depend on (the settings less the metric set), recorded so
-    that a later run with other metrics can re-score them (:func:`rescore_asset`)."""
+    that a later run with other metrics can re-score them (:func:`rescore_asset`). ``keep``: see
+    :func:`score_outputs`."""
     t0 = time.perf_counter()
     out.workdir.mkdir(parents=True, exist_ok=True)
     sweep_temp_files(out.root)
@@ -424,7 +430,7 @@ def evaluate_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConf
     made = run_method(method, method_name, ctx.inp, cfg, gt, out, ctx.e6)
     t_s = time.perf_counter()
     written = write_outputs(made, method, method_name, cfg, gt, out, ctx.e6)
-    scored = score_outputs(made, written, method, cfg, gt, out, ctx.inp, ctx.inp_view, ctx.key, ctx.e12, ctx.e6)
+    scored = score_outputs(made, written, method, cfg, gt, out, ctx.inp, ctx.inp_view, ctx.key, ctx.e12, ctx.e6, keep)
     fingerprints = {"settings_fingerprint": settings_fingerprint,
                     **({"outputs_fingerprint": outputs_fingerprint} if outputs_fingerprint else {})}
     metrics = _metrics_record(gt, ctx, scored, fingerprints, {
@@ -459,7 +465,7 @@ def rescorable(out: ResultAssetDir, cfg: EvalConfig, method: Method, outputs_fin
 
 
 def rescore_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfig, out: ResultAssetDir,
-                  settings_fingerprint: str, outputs_fingerprint: str) -> dict:
+                  settings_fingerprint: str, outputs_fingerprint: str, keep: dict | None = None) -> dict:
     """Score a finished asset again from its saved outputs (points.ply, its mesh, nvs/) without running the method:
     what a re-run does when only the metric set changed (:func:`rescorable`). The scores are those a fresh
     evaluation gives (the scoring reads the same files); ``timings.method_s`` is the original run's, and
@@ -481,7 +487,7 @@ def rescore_asset(gt: AssetDir, method: Method, method_name: str, cfg: EvalConfi
         nvs8 = {v.name: read_png(out.nvs_path(v.name)) for v in ctx.e6}
     made = MethodOutputs(rec, synthesized, None, None, float(prev.get("timings", {}).get("method_s", 0.0)))
     written = WrittenOutputs(out.root / written_meta["mesh"], written_meta.get("meshed_by", "method"), nvs8)
-    scored = score_outputs(made, written, method, cfg, gt, out, ctx.inp, ctx.inp_view, ctx.key, ctx.e12, ctx.e6)
+    scored = score_outputs(made, written, method, cfg, gt, out, ctx.inp, ctx.inp_view, ctx.key, ctx.e12, ctx.e6, keep)
     metrics = _metrics_record(
         gt, ctx, scored, {"settings_fingerprint": settings_fingerprint, "outputs_fingerprint": outputs_fingerprint},
         {"method_s": made.method_s, "scoring_s": round(time.perf_counter() - t0, 3),

@@ -211,11 +211,13 @@ class EvalTask(Task):
         outputs_fp = self.fingerprint(gt, metrics=False)
         if not rescorable(out, self.cfg, self.method(), outputs_fp):
             return super().execute(job, progress)
+        keep: dict = {}
         try:
-            metrics = rescore_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt), outputs_fp)
+            metrics = rescore_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt), outputs_fp,
+                                    keep)
         except MethodError:  # the saved outputs cannot be read back as scored (a mesh outside the layout): run afresh
             return super().execute(job, progress)
-        self.sheet_block(job.key, metrics)
+        self.sheet_block(job.key, metrics, keep)
         return metrics
 
     def run(self, job: Job, progress) -> dict:
@@ -223,20 +225,23 @@ class EvalTask(Task):
 
         gt = AssetDir(self.gt_root / job.key)
         out = self.run_dir.asset(job.key)
+        keep: dict = {}
         metrics = evaluate_asset(gt, self.method(), self.name, self.cfg, out, self.fingerprint(gt),
-                                 self.fingerprint(gt, metrics=False))
-        self.sheet_block(job.key, metrics)
+                                 self.fingerprint(gt, metrics=False), keep)
+        self.sheet_block(job.key, metrics, keep)
         return metrics
 
-    def sheet_block(self, aid: str, metrics: dict) -> None:
+    def sheet_block(self, aid: str, metrics: dict, scored: dict | None = None) -> None:
         """This asset's block of the contact sheet, made here in the worker (the run's sheet stacks the blocks; one
-        the worker could not make is made there, and a failure is reported there)."""
+        the worker could not make is made there, and a failure is reported there). ``scored``: the scoring's
+        ``keep`` (:func:`gceval.evaluate.score_outputs`): its scene of the mesh draws the shaded views."""
         from .sheet import asset_block
 
         out = self.run_dir.asset(aid)
+        scene = (scored or {}).get("renderer") if (scored or {}).get("mesh_file") == out.mesh_path else None
         try:
             doc = build_summary(self.cfg, self.method(), self.gt_root, [aid], {aid: metrics}, {})
-            write_png(out.sheet_path, np.asarray(asset_block(doc, self.run_dir, self.gt_root, aid)))
+            write_png(out.sheet_path, np.asarray(asset_block(doc, self.run_dir, self.gt_root, aid, scene)))
         except Exception:  # a by-product after the asset's marker: never its failure (the driver makes and reports it)
             out.sheet_path.unlink(missing_ok=True)
 

@@ -24,12 +24,13 @@ HEAD_H = 36  # a column header: view name and angles
 CAPTION_H = 50  # under a method tile: its metrics, a line each
 
 
-def _geometry(mesh_path: Path, cameras: list) -> list[np.ndarray]:
-    """The mesh shaded by its normals (facing ratio) from each camera: float RGBA images (the mesh loaded once)."""
+def _geometry(mesh_path: Path, cameras: list, renderer=None) -> list[np.ndarray]:
+    """The mesh shaded by its normals (facing ratio) from each camera: float RGBA images (the mesh loaded once, or
+    ``renderer``: a :class:`~gcdata.render.scene.SceneRenderer` of that same file's mesh, the scoring's)."""
     from gcdata.exchange import load_asset
     from gcdata.render.scene import SceneRenderer
 
-    renderer = SceneRenderer(load_asset(mesh_path))
+    renderer = renderer or SceneRenderer(load_asset(mesh_path))
     out = []
     for camera in cameras:
         _, mask, normals, _ = renderer.render_geometry(camera)
@@ -83,8 +84,9 @@ def _section(title: str, views, truth: list, method: list, scores: list[str], bo
     return im
 
 
-def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Image:
-    """One asset's part of the sheet."""
+def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str, scene=None) -> Image.Image:
+    """One asset's part of the sheet. ``scene``: a renderer of the asset's mesh file already built (the scoring's),
+    else the file is loaded."""
     gt = AssetDir(Path(gt_root) / aid)
     res = run.asset(aid)
     from .protocol import protocol_of_summary
@@ -123,7 +125,7 @@ def asset_block(summary: dict, run: RunDir, gt_root: Path, aid: str) -> Image.Im
     cols = [("input", inp, inp_rgba)]
     if res.mesh_path.is_file():
         shown = e12[::max(1, len(e12) // 4)][:4]
-        cols += [(f"mesh at {v.name}", v, img) for v, img in zip(shown, _geometry(res.mesh_path, [v.camera for v in shown]))]
+        cols += [(f"mesh at {v.name}", v, img) for v, img in zip(shown, _geometry(res.mesh_path, [v.camera for v in shown], scene))]
     for j, (label, v, img) in enumerate(cols):
         x = LABEL_W + j * (TILE + GAP)
         text(d, (x + 2, 24), label, 12)
