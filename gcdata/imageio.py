@@ -305,7 +305,16 @@ def composite_over(rgba: np.ndarray, background: float | tuple | str = 1.0) -> n
     a = np.asarray(rgba, np.float64)
     colour = BACKGROUNDS[background] if isinstance(background, str) else background
     bg = np.broadcast_to(np.asarray(colour, dtype=np.float64), (3,))
-    return a[..., :3] * a[..., 3:4] + bg * (1.0 - a[..., 3:4])
+    # channel by channel on contiguous buffers: the same float64 operations in the same order as the broadcast
+    # expression (the same bits), ~3x faster than numpy's loops over a trailing axis of 3
+    alpha = np.ascontiguousarray(a[..., 3])
+    inv = 1.0 - alpha
+    out = np.empty(a.shape[:-1] + (3,), np.float64)
+    for c in range(3):
+        x = a[..., c] * alpha
+        x += bg[c] * inv
+        out[..., c] = x
+    return out
 
 
 def unit_float(a8: np.ndarray) -> np.ndarray:

@@ -60,6 +60,18 @@ def test_ssim_mask_is_mean_of_map_over_mask():
     assert abs(ssim(a, b, m) - smap[m].mean()) < 1e-9
 
 
+@pytest.mark.parametrize("background", ["white", "black", (0.25, 0.5, 0.75)])
+def test_compositing_is_the_over_rule_bit_for_bit(background):
+    """composite_over (channel by channel, for speed) gives the bits of the plain broadcast rule c*a + bg*(1-a)."""
+    from gcdata.imageio import BACKGROUNDS, composite_over
+
+    rgba = np.random.default_rng(3).integers(0, 256, (2, 37, 41, 4)).astype(np.float64) / 255.0
+    bg = np.asarray(BACKGROUNDS[background] if isinstance(background, str) else background, np.float64)
+    want = rgba[..., :3] * rgba[..., 3:4] + bg * (1.0 - rgba[..., 3:4])
+    got = composite_over(rgba, background)
+    assert got.dtype == np.float64 and got.shape == want.shape and np.array_equal(got, want)
+
+
 def test_bad_inputs_raise():
     a, b = _pair()
     with pytest.raises(ValueError, match="shape"):
