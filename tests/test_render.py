@@ -365,42 +365,6 @@ def test_albedo_rays_only_through_the_assets_box_give_the_same_image(tmp_path):
             assert box is None and not ref.any()
 
 
-def test_rgb_rays_only_through_the_box_give_the_same_image_in_expectation(tmp_path):
-    """With rays_in_box the RGB pass renders only the pixels of the garment's projected bounding box: the pixels
-    outside are exactly 0 (as a whole-frame render gives them: emitters are hidden), the coverage and colours inside
-    agree with the whole frame's to the noise (another draw of it, so not bit for bit), the same seed gives the same
-    bytes, and the key enters a render's settings only when on (renders made before keep their identity)."""
-    from gcdata.camera import Intrinsics, orbit_camera
-    from gcdata.exchange import load_asset
-    from gcdata.normalize import normalization_matrix
-    from gcdata.render import RenderConfig
-    from gcdata.render.scene import RenderSettings, SceneRenderer
-    from gcdata.render.variant import choose_variant
-    from gcdata.samples import write_samples
-
-    choose_variant()
-    write_samples(tmp_path, names=["tshirt"])
-    a = load_asset(tmp_path / "tshirt" / "tshirt.obj")
-    a = a.transformed(normalization_matrix(a)[0])
-    k = Intrinsics.from_fov(40, 96)
-    shifted = Intrinsics(k.fx, k.fy, 8.0, k.cy, k.width, k.height)
-    full, boxed = SceneRenderer(a, RenderSettings(spp=256)), SceneRenderer(a, RenderSettings(spp=256, rays_in_box=True))
-    for name, cam in {"framed": orbit_camera(k, 30.0, 10.0, 2.0),
-                      "cut by the edge": orbit_camera(shifted, 0.0, 0.0, 2.0)}.items():
-        x0, y0, x1, y1 = full.pixel_box(cam)
-        ref, got = full.render_rgba(cam, seed=5), boxed.render_rgba(cam, seed=5)
-        outside = np.ones(ref.shape[:2], bool)
-        outside[y0:y1, x0:x1] = False
-        assert not got[outside].any() and not ref[outside].any(), name
-        assert not np.array_equal(got, ref), name  # another draw of the noise
-        err = float(np.abs(got - ref).mean())
-        assert err < 0.01 and abs(float(got[..., 3].sum() - ref[..., 3].sum())) < 0.01 * ref[..., 3].sum(), (name, err)
-        assert np.array_equal(boxed.render_rgba(cam, seed=5), got), name
-        print(f"[rgb box] {name}: box {x1 - x0}x{y1 - y0} of 96x96, mean |difference| {err:.4f}")
-    assert "rays_in_box" not in RenderConfig().output_settings()
-    assert RenderConfig(rays_in_box=True).output_settings()["rays_in_box"] is True
-
-
 @pytest.mark.parametrize("cx,cy", [(8.0, 48.0), (48.0, 20.0), (70.0, 60.0)])
 def test_rgb_pass_follows_an_off_centre_principal_point(tmp_path, cx, cy):
     """The lit RGB pass (Mitsuba's sensor) and the geometry pass (the toolkit's own pixel-centre rays) see the garment

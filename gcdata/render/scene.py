@@ -109,7 +109,6 @@ class RenderSettings:
     max_depth: int = 3  # for 'path'
     env_radiance: float = 1.0   # used when no lighting is given: the uniform environment
     lighting: Lighting | None = None
-    rays_in_box: bool = False  # the RGB pass casts rays only through the pixels of :meth:`SceneRenderer.pixel_box`
 
 
 def settings_of_render(meta: dict, spp: int | None = None) -> RenderSettings:
@@ -122,8 +121,7 @@ def settings_of_render(meta: dict, spp: int | None = None) -> RenderSettings:
                           integrator=rec.get("integrator", RenderSettings.integrator),
                           max_depth=int(rec.get("max_depth", RenderSettings.max_depth)),
                           env_radiance=float(rec.get("env_radiance", RenderSettings.env_radiance)),
-                          lighting=Lighting.from_record(meta.get("lighting")),
-                          rays_in_box=bool(rec.get("rays_in_box", False)))
+                          lighting=Lighting.from_record(meta.get("lighting")))
 
 
 class SceneRenderer:
@@ -210,13 +208,9 @@ class SceneRenderer:
             self._spp_cache[spp] = effective_spp(self.settings.sampler, spp)
         return self._spp_cache[spp]
 
-    def sensor(self, camera: Camera, spp: int, box: tuple[int, int, int, int] | None = None):
-        """A Mitsuba perspective sensor of ``camera`` (box filter, no border samples); ``box`` (x0, y0, x1, y1): its
-        film renders only those pixels (Mitsuba's crop window of the same full frame)."""
+    def sensor(self, camera: Camera, spp: int):
         mi = self.mi
         spp = self.effective_spp(spp)
-        crop = {} if box is None else {"crop_offset_x": box[0], "crop_offset_y": box[1],
-                                       "crop_width": box[2] - box[0], "crop_height": box[3] - box[1]}
         to_world = mi.ScalarTransform4f(camera.c2w @ OPENCV_TO_MITSUBA)
         k = camera.intrinsics
         return mi.load_dict({
@@ -232,32 +226,17 @@ class SceneRenderer:
             "far_clip": 1e4,
             "to_world": to_world,
             "film": {"type": "hdrfilm", "width": k.width, "height": k.height, "pixel_format": "rgba",
-                     "rfilter": {"type": "box"}, "sample_border": False, **crop},
+                     "rfilter": {"type": "box"}, "sample_border": False},
             "sampler": {"type": self.settings.sampler, "sample_count": spp},
         })
 
     # -- passes --------------------------------------------------------------------------------------------------
     def render_rgba(self, camera: Camera, seed: int, spp: int | None = None) -> np.ndarray:
-        """Linear premultiplied RGBA (H,W,4) float32 with alpha = coverage.
-
-        With ``rays_in_box`` the rays are cast only through :meth:`pixel_box` (every integrator here hides the
-        emitters, so a ray that misses the garment gives exactly 0: the pixels outside are 0 either way). The image
-        is the same in expectation, but its noise is another draw: Mitsuba numbers the samples over the pixels
-        rendered, so the bytes differ from a whole-frame render of the same seed."""
+        """Linear premultiplied RGBA (H,W,4) float32 with alpha = coverage."""
         mi = self.mi
         spp = self.effective_spp(spp)
-        h, w = camera.height, camera.width
-        if not self.settings.rays_in_box:
-            img = mi.render(self.scene, sensor=self.sensor(camera, spp), spp=spp, seed=int(seed) & 0xFFFFFFFF)
-            return np.array(img, dtype=np.float32).reshape(h, w, 4)
-        out = np.zeros((h, w, 4), np.float32)
-        box = self.pixel_box(camera)
-        if box is None:
-            return out
-        x0, y0, x1, y1 = box
-        img = mi.render(self.scene, sensor=self.sensor(camera, spp, box), spp=spp, seed=int(seed) & 0xFFFFFFFF)
-        out[y0:y1, x0:x1] = np.array(img, dtype=np.float32).reshape(y1 - y0, x1 - x0, 4)
-        return out
+        img = mi.render(self.scene, sensor=self.sensor(camera, spp), spp=spp, seed=int(seed) & 0xFFFFFFFF)
+        return np.array(img, dtype=np.float32).reshape(camera.height, camera.width, 4)
 
     def _camera_space_directions(self, camera: Camera):
         """Unit camera-space directions through every pixel centre, as a Dr.Jit array (cached per intrinsics)."""
