@@ -11,7 +11,12 @@ Noise: each renderer against its *own* reference of the same views at ``--ref-sp
 bias): PSNR of the linear RGB over white, sRGB-encoded, in floats (no 8-bit rounding), over all the views. Time to
 reach 42, 48 and 52 dB is interpolated on each renderer's measured (PSNR, log time) curve.
 
+gcdata runs as rendered by default (rays through the whole frame, as Cycles casts them) and, as ``SAMPLER+box``,
+with ``rays_in_box`` (`gcdata render --rays-in-box`: rays only through the garment's projected bounding box; Cycles
+is given no such window).
+
     python benchmarks/render_speed.py [--asset PATH] [--views 3] [--spps 4,8,16,32,64] [--ref-spp 1024]
+        [--samplers multijitter,multijitter+box,independent]
 
 Prints both tables and writes benchmarks/results/render_speed.json.
 """
@@ -79,7 +84,9 @@ def run_ours(normalised, cams, sampler: str, spps: list[int], ref_spp: int, out:
     from gcdata.render.lighting import Lighting
     from gcdata.render.scene import RenderSettings, SceneRenderer
 
-    renderer = SceneRenderer(normalised, RenderSettings(spp=spps[0], sampler=sampler, lighting=Lighting("uniform")))
+    name, _, option = sampler.partition("+")  # "multijitter+box": that sampler with rays only through the box
+    renderer = SceneRenderer(normalised, RenderSettings(spp=spps[0], sampler=name, lighting=Lighting("uniform"),
+                                                        rays_in_box=option == "box"))
     refs = [srgb_over_white(renderer.render_rgba(cam, seed=10_000 + i, spp=ref_spp)) for i, (_, cam) in enumerate(cams)]
     renderer.render_view(cams[0][1], seed=0)  # kernels compiled (excluded, like Cycles' warm-up render)
     rows = []
@@ -189,7 +196,8 @@ def main() -> None:
     ap.add_argument("--views", type=int, default=3, help="the first N zigzag views")
     ap.add_argument("--spps", default="4,8,16,32,64")
     ap.add_argument("--ref-spp", type=int, default=1024)
-    ap.add_argument("--samplers", default="multijitter,independent", help="gcdata samplers; the first is compared")
+    ap.add_argument("--samplers", default="multijitter,multijitter+box,independent",
+                    help="gcdata samplers (SAMPLER+box: with rays_in_box); the first, and each +box one, compared")
     args = ap.parse_args()
     spps = [int(x) for x in args.spps.split(",")]
     from gcdata.camera import Intrinsics
@@ -238,18 +246,21 @@ def main() -> None:
             c = cycles["rows"][i]
             line += f"{c['view_s']:>12.3f} s {c['psnr_db']:>5.1f} dB{c['view_s'] / ours[main_sampler]['rows'][i]['view_s']:>7.2f}x"
         print(line)
-    equal_noise = {}
-    if cycles:
-        print(f"\nequal noise: seconds per view to reach a PSNR (gcdata {main_sampler}; goal >= 5x at each)")
+    equal_noise: dict = {}
+    compared = [main_sampler] + [s for s in ours if s.endswith("+box") and s != main_sampler]
+    for sampler in compared if cycles else []:
+        print(f"\nequal noise: seconds per view to reach a PSNR (gcdata {sampler}; goal >= 5x at each)")
         print(f"{'PSNR':>6}{'gcdata':>14}{'Cycles':>14}{'speed-up':>10}")
+        table = equal_noise.setdefault(sampler, {})
         for level in LEVELS_DB:
-            to, ko = time_to_reach(ours[main_sampler]["rows"], level)
+            to, ko = time_to_reach(ours[sampler]["rows"], level)
             tc, kc = time_to_reach(cycles["rows"], level)
             ratio = tc / to if to and tc else None
-            equal_noise[str(level)] = {"gcdata_s": to, "gcdata_how": ko, "cycles_s": tc, "cycles_how": kc,
-                                       "speedup": ratio}
+            table[str(level)] = {"gcdata_s": to, "gcdata_how": ko, "cycles_s": tc, "cycles_how": kc,
+                                 "speedup": ratio}
             fmt = lambda t, k: "not reached" if t is None else f"{'<=' if k == 'at most' else ''}{t:.3f} s"
             print(f"{level:>6.0f}{fmt(to, ko):>14}{fmt(tc, kc):>14}{(f'{ratio:.2f}x' if ratio else '-'):>10}")
+    if cycles:
         result["equal_noise"] = equal_noise
     out = HERE / "results"
     out.mkdir(exist_ok=True)

@@ -389,3 +389,41 @@ def test_rgb_pass_follows_an_off_centre_principal_point(tmp_path, cx, cy):
     assert mask.sum() > 200
     agree = float(((alpha > 0.5) == mask).mean())
     assert agree > 0.99, agree
+
+
+def test_rgb_rays_only_through_the_box_give_the_same_image_in_expectation(tmp_path):
+    """With rays_in_box the RGB pass renders only the pixels of the garment's projected bounding box: the pixels
+    outside are exactly 0 (as a whole-frame render gives them: emitters are hidden); inside, the image agrees with a
+    whole-frame render's to the noise, at the same noise level (both against a 1024-spp reference), though as another
+    draw; the same seed gives the same bytes; and the key enters a render's settings only when on."""
+    from gcdata.camera import Intrinsics, orbit_camera
+    from gcdata.exchange import load_asset
+    from gcdata.normalize import normalization_matrix
+    from gcdata.render import RenderConfig
+    from gcdata.render.scene import RenderSettings, SceneRenderer
+    from gcdata.render.variant import choose_variant
+    from gcdata.samples import write_samples
+
+    choose_variant()
+    write_samples(tmp_path, names=["tshirt"])
+    a = load_asset(tmp_path / "tshirt" / "tshirt.obj")
+    a = a.transformed(normalization_matrix(a)[0])
+    k = Intrinsics.from_fov(40, 96)
+    shifted = Intrinsics(k.fx, k.fy, 8.0, k.cy, k.width, k.height)
+    full, boxed = SceneRenderer(a, RenderSettings(spp=16)), SceneRenderer(a, RenderSettings(spp=16, rays_in_box=True))
+    for name, cam in {"framed": orbit_camera(k, 30.0, 10.0, 2.0),
+                      "cut by the edge": orbit_camera(shifted, 0.0, 0.0, 2.0)}.items():
+        x0, y0, x1, y1 = full.pixel_box(cam)
+        ref, got = full.render_rgba(cam, seed=5), boxed.render_rgba(cam, seed=5)
+        outside = np.ones(ref.shape[:2], bool)
+        outside[y0:y1, x0:x1] = False
+        assert not got[outside].any() and not ref[outside].any(), name
+        assert not np.array_equal(got, ref), name  # another draw of the noise
+        truth = full.render_rgba(cam, seed=99, spp=1024)
+        e_full, e_box = float(np.abs(ref - truth).mean()), float(np.abs(got - truth).mean())
+        assert e_box < 1.3 * e_full and abs(float(got[..., 3].sum() - truth[..., 3].sum())) < 0.01 * truth[..., 3].sum(), \
+            (name, e_full, e_box)
+        assert np.array_equal(boxed.render_rgba(cam, seed=5), got), name
+        print(f"[rgb box] {name}: box {x1 - x0}x{y1 - y0} of 96x96, mean |error| whole frame {e_full:.5f}, box {e_box:.5f}")
+    assert "rays_in_box" not in RenderConfig().output_settings()
+    assert RenderConfig(rays_in_box=True).output_settings()["rays_in_box"] is True

@@ -65,6 +65,10 @@ class RenderConfig(EngineOptions):
     front_axis: Literal["+z", "-z", "+x", "-x"] = key("+z", help="the asset file's garment-front direction (turned "
                                                                "to +Z): +z, -z, +x, -x")
     integrator: Literal["direct", "path"] = key("direct", help="'direct' (one bounce, fast) or 'path'")
+    rays_in_box: bool = key(False, help="the RGB pass casts rays only through the pixels of the garment's projected "
+                                        "bounding box (the others are background, 0 either way): faster; the same "
+                                        "image in expectation and noise level, but another draw of the noise, so "
+                                        "off by default (renders made before keep their bytes)")
     max_depth: int = key(3, help="path integrator only: longest path", ge=1)
     lighting: LightingName = key("sky", help="sky (brighter from above, broad key light: shows shape), uniform "
                                              "(flat white environment) or envmap (the file of key envmap); fixed in "
@@ -118,6 +122,8 @@ class RenderConfig(EngineOptions):
         # default set is left out, so renders made before layers could be chosen keep their settings and bytes
         if not self.view_tables:  # likewise: renders made before view tables keep their settings
             d.pop("view_tables")
+        if not self.rays_in_box:  # and renders made before the key
+            d.pop("rays_in_box")
         if set(self.layers) == set(DEFAULT_LAYERS):
             d.pop("layers")
         else:
@@ -170,7 +176,7 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
     light = draw_lighting(cfg.lighting, cfg.env_radiance, cfg.envmap, cfg.envmap_rotation_deg,
                           asset_rng(cfg.seed, seed_key, "lighting") if cfg.random_lighting else None)
     renderer = SceneRenderer(normalised, RenderSettings(cfg.spp, cfg.sampler, cfg.integrator, cfg.max_depth,
-                                                        cfg.env_radiance, light))
+                                                        cfg.env_radiance, light, cfg.rays_in_box))
     planned = build_views(cfg.trajectories, cfg.rig(), asset_rng(cfg.seed, seed_key, "random-views"),
                           cfg.zigzag_step_deg, cfg.random_views,
                           cast("tuple[float, float]", tuple(cfg.random_elevation_deg)), cfg.view_tables)

@@ -109,6 +109,7 @@ class RenderSettings:
     max_depth: int = 3  # for 'path'
     env_radiance: float = 1.0   # used when no lighting is given: the uniform environment
     lighting: Lighting | None = None
+    rays_in_box: bool = False  # the RGB pass casts rays only through :meth:`SceneRenderer.pixel_box`'s pixels
 
 
 def settings_of_render(meta: dict, spp: int | None = None) -> RenderSettings:
@@ -121,7 +122,8 @@ def settings_of_render(meta: dict, spp: int | None = None) -> RenderSettings:
                           integrator=rec.get("integrator", RenderSettings.integrator),
                           max_depth=int(rec.get("max_depth", RenderSettings.max_depth)),
                           env_radiance=float(rec.get("env_radiance", RenderSettings.env_radiance)),
-                          lighting=Lighting.from_record(meta.get("lighting")))
+                          lighting=Lighting.from_record(meta.get("lighting")),
+                          rays_in_box=bool(rec.get("rays_in_box", False)))
 
 
 class SceneRenderer:
@@ -232,11 +234,60 @@ class SceneRenderer:
 
     # -- passes --------------------------------------------------------------------------------------------------
     def render_rgba(self, camera: Camera, seed: int, spp: int | None = None) -> np.ndarray:
-        """Linear premultiplied RGBA (H,W,4) float32 with alpha = coverage."""
+        """Linear premultiplied RGBA (H,W,4) float32 with alpha = coverage (``rays_in_box``: see
+        :meth:`_render_rgba_in_box`)."""
         mi = self.mi
         spp = self.effective_spp(spp)
+        if self.settings.rays_in_box:
+            return self._render_rgba_in_box(camera, int(seed) & 0xFFFFFFFF, spp)
         img = mi.render(self.scene, sensor=self.sensor(camera, spp), spp=spp, seed=int(seed) & 0xFFFFFFFF)
         return np.array(img, dtype=np.float32).reshape(camera.height, camera.width, 4)
+
+    def _render_rgba_in_box(self, camera: Camera, seed: int, spp: int) -> np.ndarray:
+        """The RGB pass with rays only through the pixels of :meth:`pixel_box` (every integrator here hides the
+        emitters, so a ray that misses the garment gives exactly 0: the pixels outside are 0 either way).
+
+        Written by hand rather than through ``mi.render`` with a cropped film because Mitsuba bakes a film's crop
+        window into the traced kernel: every new box compiled a kernel (~0.25 s). Here the box and the camera are
+        opaque values (one kernel for every view, as :meth:`render_albedo`), the samples laid out as ``mi.render``
+        lays them (pixel-major, ``spp`` per pixel in one wavefront, the sampler told so), each pixel the mean of its
+        samples (a box filter, no border samples). The same image in expectation and the same noise level, but
+        another draw of the noise than a whole-frame render of the same seed."""
+        mi = self.mi
+        import drjit as dr
+
+        h, w = camera.height, camera.width
+        out = np.zeros((h, w, 4), np.float32)
+        box = self.pixel_box(camera)
+        if box is None:
+            return out
+        x0, y0, x1, y1 = box
+        bw, bh = x1 - x0, y1 - y0
+        n = bw * bh * spp
+        if getattr(self, "_box_sampler_spp", None) != spp:
+            self._box_sampler = mi.load_dict({"type": self.settings.sampler, "sample_count": spp})
+            self._box_sampler_spp = spp
+        sampler = self._box_sampler.clone()
+        sampler.set_samples_per_wavefront(spp)
+        sampler.seed(dr.opaque(mi.UInt32, seed), n)
+        pix = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, spp)
+        bw_, x0_, y0_ = (dr.opaque(mi.UInt32, v) for v in (bw, x0, y0))
+        col, row = mi.Float(x0_ + pix % bw_), mi.Float(y0_ + pix // bw_)
+        jitter = sampler.next_2d()  # the first dimension, as mi.render draws the film position
+        k = camera.intrinsics
+        r = camera.c2w[:3, :3]
+        rot = mi.Matrix3f(*[dr.opaque(mi.Float, float(r[i, j])) for i in range(3) for j in range(3)])
+        o = mi.Point3f(*[dr.opaque(mi.Float, float(x)) for x in camera.center])
+        cx, cy = dr.opaque(mi.Float, k.cx), dr.opaque(mi.Float, k.cy)
+        fx, fy = dr.opaque(mi.Float, k.fx), dr.opaque(mi.Float, k.fy)
+        d = mi.Vector3f((col + jitter.x - cx) / fx, (row + jitter.y - cy) / fy, 1.0)
+        ray = mi.RayDifferential3f(mi.Ray3f(o, rot @ dr.normalize(d)))
+        spec, valid, _ = self.scene.integrator().sample(self.scene, sampler, ray)
+        rgb, alpha = mi.Color3f(spec), dr.select(valid, 1.0, 0.0)
+        dr.eval(rgb, alpha)
+        samples = np.stack([np.array(rgb.x), np.array(rgb.y), np.array(rgb.z), np.array(alpha)], -1)
+        out[y0:y1, x0:x1] = samples.reshape(bh * bw, spp, 4).mean(axis=1, dtype=np.float32).reshape(bh, bw, 4)
+        return out
 
     def _camera_space_directions(self, camera: Camera):
         """Unit camera-space directions through every pixel centre, as a Dr.Jit array (cached per intrinsics)."""
