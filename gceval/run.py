@@ -238,7 +238,8 @@ class EvalTask(Task):
         from .sheet import asset_block
 
         out = self.run_dir.asset(aid)
-        scene = (scored or {}).get("renderer") if (scored or {}).get("mesh_file") == out.mesh_path else None
+        scored = scored or {}
+        scene = scored.get("renderer") if scored.get("mesh_file") == out.mesh_path else None
         try:
             doc = build_summary(self.cfg, self.method(), self.gt_root, [aid], {aid: metrics}, {})
             write_png(out.sheet_path, np.asarray(asset_block(doc, self.run_dir, self.gt_root, aid, scene)))

@@ -270,18 +270,9 @@ class SceneRenderer:
         sampler = self._box_sampler.clone()
         sampler.set_samples_per_wavefront(spp)
         sampler.seed(dr.opaque(mi.UInt32, seed), n)
-        pix = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, spp)
-        bw_, x0_, y0_ = (dr.opaque(mi.UInt32, v) for v in (bw, x0, y0))
-        col, row = mi.Float(x0_ + pix % bw_), mi.Float(y0_ + pix // bw_)
+        ray_at = self._box_rays(camera, box, dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, spp))
         jitter = sampler.next_2d()  # the first dimension, as mi.render draws the film position
-        k = camera.intrinsics
-        r = camera.c2w[:3, :3]
-        rot = mi.Matrix3f(*[dr.opaque(mi.Float, float(r[i, j])) for i in range(3) for j in range(3)])
-        o = mi.Point3f(*[dr.opaque(mi.Float, float(x)) for x in camera.center])
-        cx, cy = dr.opaque(mi.Float, k.cx), dr.opaque(mi.Float, k.cy)
-        fx, fy = dr.opaque(mi.Float, k.fx), dr.opaque(mi.Float, k.fy)
-        d = mi.Vector3f((col + jitter.x - cx) / fx, (row + jitter.y - cy) / fy, 1.0)
-        ray = mi.RayDifferential3f(mi.Ray3f(o, rot @ dr.normalize(d)))
+        ray = mi.RayDifferential3f(ray_at(jitter.x, jitter.y))
         spec, valid, _ = self.scene.integrator().sample(self.scene, sampler, ray)
         rgb, alpha = mi.Color3f(spec), dr.select(valid, 1.0, 0.0)
         dr.eval(rgb, alpha)
@@ -387,6 +378,25 @@ class SceneRenderer:
         y0, y1 = max(0, int(np.floor(v.min())) - margin), min(h, int(np.ceil(v.max())) + margin)
         return (x0, y0, x1, y1) if x0 < x1 and y0 < y1 else None
 
+    def _box_rays(self, camera: Camera, box: tuple[int, int, int, int], pixel):
+        """For the Dr.Jit pixel indices ``pixel`` (row-major within ``box``): a function (dx, dy) -> the world rays
+        through each pixel's corner + (dx, dy) pixels. The box and the camera are opaque values, not literals, so one
+        compiled kernel serves every box and every view."""
+        mi = self.mi
+        import drjit as dr
+
+        x0, y0, x1, _ = box
+        bw_, x0_, y0_ = (dr.opaque(mi.UInt32, v) for v in (x1 - x0, x0, y0))
+        col, row = mi.Float(x0_ + pixel % bw_), mi.Float(y0_ + pixel // bw_)
+        k = camera.intrinsics
+        r = camera.c2w[:3, :3]
+        rot = mi.Matrix3f(*[dr.opaque(mi.Float, float(r[i, j])) for i in range(3) for j in range(3)])
+        o = mi.Point3f(*[dr.opaque(mi.Float, float(x)) for x in camera.center])
+        cx, cy = dr.opaque(mi.Float, k.cx), dr.opaque(mi.Float, k.cy)
+        fx, fy = dr.opaque(mi.Float, k.fx), dr.opaque(mi.Float, k.fy)
+        return lambda dx, dy: mi.Ray3f(o, rot @ dr.normalize(mi.Vector3f((col + dx - cx) / fx, (row + dy - cy) / fy,
+                                                                         1.0)))
+
     def render_albedo(self, camera: Camera, samples_per_axis: int = 4) -> np.ndarray:
         """Linear premultiplied RGBA (H,W,4) float32 of the unlit surface colour (the diffuse reflectance at the hit:
         texture, vertex colour or material colour), ``samples_per_axis``^2 rays per pixel on a regular sub-pixel grid,
@@ -405,25 +415,12 @@ class SceneRenderer:
         x0, y0, x1, y1 = box
         bw, bh = x1 - x0, y1 - y0
         n = int(samples_per_axis)
-        k = camera.intrinsics
-        idx = dr.arange(mi.UInt32, bh * bw)
-        # the box as opaque values: one compiled kernel for every box
-        bw_, x0_, y0_ = (dr.opaque(mi.UInt32, v) for v in (bw, x0, y0))
-        col = mi.Float(x0_ + idx % bw_)
-        row = mi.Float(y0_ + idx // bw_)
-        # camera values as opaque variables, not literals: one compiled kernel serves every view
-        r = camera.c2w[:3, :3]
-        rot = mi.Matrix3f(*[dr.opaque(mi.Float, float(r[i, j])) for i in range(3) for j in range(3)])
-        o = mi.Point3f(*[dr.opaque(mi.Float, float(x)) for x in camera.center])
-        cx, cy = dr.opaque(mi.Float, k.cx), dr.opaque(mi.Float, k.cy)
-        fx, fy = dr.opaque(mi.Float, k.fx), dr.opaque(mi.Float, k.fy)
+        ray_at = self._box_rays(camera, box, dr.arange(mi.UInt32, bh * bw))
         colour = mi.Color3f(0.0)
         hits = mi.Float(0.0)
         for sy in range(n):
             for sx in range(n):
-                x = (col + (sx + 0.5) / n - cx) / fx
-                y = (row + (sy + 0.5) / n - cy) / fy
-                ray = mi.Ray3f(o, rot @ dr.normalize(mi.Vector3f(x, y, 1.0)))
+                ray = ray_at((sx + 0.5) / n, (sy + 0.5) / n)
                 si = self.scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)
                 valid = si.is_valid()
                 c = si.bsdf(ray).eval_diffuse_reflectance(si, valid)
