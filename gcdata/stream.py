@@ -32,6 +32,7 @@ from .export import MANIFEST
 from .imageio import BACKGROUNDS, read_exr_channel, read_png
 from .layout import read_json
 from .layout.render import DEPTH_CHANNEL, NORMAL_CHANNEL
+from .paths import confine
 
 try:  # a DataLoader treats only IterableDataset subclasses as streams
     from torch.utils.data import IterableDataset as _Base
@@ -218,6 +219,8 @@ class ShardStream(_Base):
         self.kind, self.format = doc["kind"], doc["format"]
         rec = doc["splits"][split]
         self.shards = sorted(r["file"] for r in rec["shards"])
+        for f in self.shards:  # a manifest names its shards inside its folder, never elsewhere
+            confine(self.root, f, f"{self.root / MANIFEST}: shard")
         self.samples = int(rec["samples"])
         missing = [f for f in self.shards if not (self.root / f).is_file()]
         if missing:

@@ -205,6 +205,22 @@ def test_card_states_counts_splits_and_command(data, tmp_path):
         assert "train 1, val 0, test 1" in card and str(data) not in card
 
 
+def test_a_manifest_naming_a_shard_outside_its_folder_is_refused(data, tmp_path):
+    import json
+
+    from gcdata.errors import OutsideRootError
+    from gcdata.stream import ShardStream
+
+    s = export_dataset(data / "pairs", tmp_path / "s", ExportConfig(samples_per_shard=4), show_progress=False)
+    assert s.ok, s.text()
+    (tmp_path / "elsewhere.tar").write_bytes((tmp_path / "s" / s.written[0]).read_bytes())
+    doc = json.loads((tmp_path / "s" / "manifest.json").read_text())
+    doc["splits"]["train"]["shards"][0]["file"] = "../elsewhere.tar"
+    (tmp_path / "s" / "manifest.json").write_text(json.dumps(doc))
+    with pytest.raises(OutsideRootError, match=r"manifest.json: shard: '\.\./elsewhere.tar' leaves"):
+        ShardStream(tmp_path / "s", split="train")
+
+
 def test_image_encoding_is_checked_and_the_default_keeps_the_shard_identity():
     from gcdata.errors import ConfigError
 
