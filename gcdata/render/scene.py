@@ -275,9 +275,12 @@ class SceneRenderer:
         ray = mi.RayDifferential3f(ray_at(jitter.x, jitter.y))
         spec, valid, _ = self.scene.integrator().sample(self.scene, sampler, ray)
         rgb, alpha = mi.Color3f(spec), dr.select(valid, 1.0, 0.0)
-        dr.eval(rgb, alpha)
-        samples = np.stack([np.array(rgb.x), np.array(rgb.y), np.array(rgb.z), np.array(alpha)], -1)
-        out[y0:y1, x0:x1] = samples.reshape(bh * bw, spp, 4).mean(axis=1, dtype=np.float32).reshape(bh, bw, 4)
+        dr.eval(rgb, alpha)  # the samples in one kernel; then each pixel's summed on the Dr.Jit side, in order
+        # ("evaluated": one sequential sum per pixel, so the same bytes every run) and divided by their count
+        sums = [dr.block_sum(c, spp, mode="evaluated") for c in (rgb.x, rgb.y, rgb.z, alpha)]
+        dr.eval(*sums)
+        pixels = np.stack([np.array(c, dtype=np.float32) for c in sums], -1) / np.float32(spp)
+        out[y0:y1, x0:x1] = pixels.reshape(bh, bw, 4)
         return out
 
     def _camera_space_directions(self, camera: Camera):
