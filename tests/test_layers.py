@@ -173,3 +173,26 @@ def test_layers_key_and_flag():
     with pytest.raises(SystemExit):
         main(["render", "a", "b", "--layers", "rgb,segmentation"])
     assert set(LAYERS) == set(LAYER_NAMES) | {"rgb_linear"}
+
+
+def test_encode_rgba_is_the_plain_rule_on_every_pixel():
+    """The stored 8-bit RGBA (worked out on the covered pixels only, found once by index) equals the plain rule on
+    every pixel: sRGB of the un-premultiplied colour where alpha > 0, colour 0 elsewhere, alpha rounded; a NaN alpha
+    anywhere is refused."""
+    from gcdata.imageio import linear_to_srgb, to_uint8
+    from gcdata.layout.render import encode_rgba
+
+    rng = np.random.default_rng(3)
+    x = (rng.random((61, 47, 4)) * 1.2 - 0.1).astype(np.float32)
+    x[rng.random((61, 47)) < 0.6] = 0.0
+    alpha = np.clip(x[..., 3], 0.0, 1.0)
+    x[..., :3] *= alpha[..., None]
+    fg = alpha > 0
+    safe = np.where(fg, alpha, 1.0)[..., None]
+    want = np.zeros((61, 47, 4), np.uint8)
+    want[..., :3] = np.where(fg[..., None], to_uint8(linear_to_srgb(x[..., :3] / safe)), 0)
+    want[..., 3] = to_uint8(alpha)
+    assert 0.2 < fg.mean() < 0.6 and np.array_equal(encode_rgba(x), want)
+    x[5, 7, 3] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        encode_rgba(x)

@@ -62,10 +62,17 @@ CAMERAS_CONVENTION = ("OpenCV camera axes (x right, y down, z forward); c2w maps
 def encode_rgba(rgba_linear_premult: np.ndarray) -> np.ndarray:
     """Linear premultiplied RGBA float -> the stored 8-bit sRGB with straight alpha (colour 0 where alpha is 0)."""
     alpha = np.clip(rgba_linear_premult[..., 3], 0.0, 1.0)
+    if not np.isfinite(alpha).all():
+        to_uint8(alpha)  # raises, naming the count
     out = np.zeros(alpha.shape + (4,), np.uint8)
-    fg = alpha > 0  # the sRGB curve only where there is something: the garment covers a small part of the frame
-    out[fg, :3] = to_uint8(linear_to_srgb(rgba_linear_premult[fg, :3] / alpha[fg, None]))
-    out[..., 3] = to_uint8(alpha)
+    # the sRGB curve and the rounding only where there is something (elsewhere both give 0): the garment covers a
+    # small part of the frame; its pixels found once, by index
+    fg = np.flatnonzero(alpha > 0)
+    a = alpha.reshape(-1)[fg]
+    rgb = np.asarray(rgba_linear_premult).reshape(-1, rgba_linear_premult.shape[-1])[fg, :3]
+    flat = out.reshape(-1, 4)
+    flat[fg, :3] = to_uint8(linear_to_srgb(rgb / a[:, None]))
+    flat[fg, 3] = to_uint8(a)
     return out
 
 
@@ -117,7 +124,7 @@ LAYERS: dict[str, Layer] = {layer.name: layer for layer in (
           lambda p: np.load(p).astype(np.float32) * np.float32(NERFSTUDIO_DEPTH_SCALE),
           "float32 .npy: z-depth x 1000, 0 on background (nerfstudio's depth_file_path; its default "
           "depth_unit_scale_factor 1e-3 gives normalised units)"),
-    Layer("mask", "mask", "mask", ".png", lambda p, a: write_png(p, np.where(a, 255, 0).astype(np.uint8)),
+    Layer("mask", "mask", "mask", ".png", lambda p, a: write_png(p, np.asarray(a, bool) * np.uint8(255)),
           lambda p: read_png(p) > 127, "8-bit PNG, 255 where the pixel-centre ray hits the garment"),
     Layer("normals", "normal", "normal", ".exr",
           lambda p, a: write_exr(p, {NORMAL_CHANNEL: np.asarray(a, dtype=np.float32)}),
