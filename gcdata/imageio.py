@@ -112,31 +112,44 @@ def sweep_temp_files(folder: str | os.PathLike, recursive: bool = True) -> int:
 
 
 class WriteBehind:
-    """Runs file writes on one background thread while the caller goes on (the next view renders while this one is
-    encoded and written: PNG and EXR encoding release the GIL). At most one write is in flight: :meth:`submit` waits
-    for the previous one first, so memory stays bounded; an error of a write is raised by the next :meth:`submit` or
-    by :meth:`close`, so nothing fails silently. Use as a context manager; leaving it waits for the last write.
+    """Runs file writes on background threads while the caller goes on (the next view renders while this one is
+    encoded and written: PNG and EXR encoding release the GIL). At most ``in_flight`` writes run at once, each on its
+    own thread: :meth:`submit` first waits for the oldest when that many are in flight, so memory stays bounded; an
+    error of a write is raised by a later :meth:`submit` or by :meth:`close`, so nothing fails silently. Use as a
+    context manager; leaving it waits for the last write.
 
-    Threads, not processes: the arrays are handed over without copying, and 2 cores gain 1.2x (one worker, 6 views
-    of 512 px at 16 spp: 103 -> 86 ms per view, ``benchmarks/render_speed.py``)."""
+    Threads, not processes: the arrays are handed over without copying. One write in flight gains 1.2x on 2 cores
+    (6 views of 512 px at 16 spp: 103 -> 86 ms per view); ``gcdata render`` keeps two, because with rays through the
+    box at a few samples a view's files (~35 ms of encoding) took longer than its render (``benchmarks/render_speed.py``).
+    What each write puts in its files does not depend on the order the threads run in."""
 
-    def __init__(self):
+    def __init__(self, in_flight: int = 1):
+        from collections import deque
         from concurrent.futures import ThreadPoolExecutor
 
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="gcdata-write")
-        self._pending = None
+        self._in_flight = max(1, int(in_flight))
+        self._pool = ThreadPoolExecutor(self._in_flight, thread_name_prefix="gcdata-write")
+        self._pending: deque = deque()
 
     def submit(self, fn, *args, **kwargs):
-        """Run ``fn(*args, **kwargs)`` behind the caller, once the write in flight is done; returns its Future."""
-        self.wait()
-        self._pending = self._pool.submit(fn, *args, **kwargs)
-        return self._pending
+        """Run ``fn(*args, **kwargs)`` behind the caller, once fewer than ``in_flight`` writes are running; returns
+        its Future."""
+        while len(self._pending) >= self._in_flight:
+            self._pending.popleft().result()
+        future = self._pool.submit(fn, *args, **kwargs)
+        self._pending.append(future)
+        return future
 
     def wait(self) -> None:
-        """Block until the write in flight is done; re-raise its error."""
-        pending, self._pending = self._pending, None
-        if pending is not None:
-            pending.result()
+        """Block until every write in flight is done; re-raise the first error (the others are still waited for)."""
+        first = None
+        while self._pending:
+            try:
+                self._pending.popleft().result()
+            except BaseException as e:  # noqa: BLE001 -- re-raised below, once the rest are done
+                first = first or e
+        if first is not None:
+            raise first
 
     def close(self) -> None:
         try:

@@ -93,6 +93,36 @@ def test_write_behind_raises_a_failed_write():
     assert done == [1]
 
 
+def test_write_behind_with_two_in_flight_runs_them_at_once_and_raises_each_error():
+    """Two writes in flight run on two threads at once (the second starts while the first is still running); a third
+    waits for the oldest; a failed write is raised by a later submit or by close, after the rest are done."""
+    import threading
+
+    from gcdata.imageio import WriteBehind
+
+    first_running, release, done = threading.Event(), threading.Event(), []
+
+    def slow():
+        first_running.set()
+        assert release.wait(10)
+        done.append("slow")
+
+    def fail():
+        raise OutputError("y.exr: cannot write (No space left on device)")
+
+    w = WriteBehind(2)
+    w.submit(slow)
+    assert first_running.wait(10)
+    w.submit(done.append, "fast").result(timeout=10)  # ran while the first was still running
+    assert done == ["fast"]
+    release.set()
+    w.submit(fail)
+    w.submit(done.append, "after")  # waited for the oldest in flight, whatever became of the failed one
+    with pytest.raises(OutputError, match="No space"):
+        w.close()
+    assert done == ["fast", "slow", "after"]
+
+
 def test_kernel_cache_folder_is_used_and_cannot_move_after_import(tshirt, tmp_path):
     cache = tmp_path / "kernels"
     r = subprocess.run([sys.executable, "-m", "gcdata.cli", "render", str(tshirt), str(tmp_path / "o"), "--quiet",

@@ -33,6 +33,10 @@ from ..views import Rig
 from .lighting import LightingName, check_envmap, draw_lighting
 from .scene import SAMPLERS, SamplerName
 
+#: views whose files are written at once, behind the render of the next (:class:`gcdata.imageio.WriteBehind`): with rays
+#: through the box at a few samples per pixel one view's files took longer to encode than its render
+VIEW_WRITES_IN_FLIGHT = 2
+
 
 @dataclass
 class RenderConfig(EngineOptions):
@@ -185,7 +189,7 @@ def render_asset(path: Path, out_dir: Path, cfg: RenderConfig, asset_id: str | N
         if name not in layers and (adir.root / layer.folder).is_dir():
             shutil.rmtree(adir.root / layer.folder)
     views, timings, warnings = [], [], list(asset.warnings)
-    with WriteBehind() as writer:  # view i's files are written while view i+1 renders
+    with WriteBehind(VIEW_WRITES_IN_FLIGHT) as writer:  # views i-1 and i are written while view i+1 renders
         for view in planned:
             seed = asset_seed(cfg.seed, seed_key, f"view-noise:{view.name}")
             r = renderer.render_view(view.camera, seed, layers=layers)
