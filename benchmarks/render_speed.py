@@ -11,12 +11,12 @@ Noise: each renderer against its *own* reference of the same views at ``--ref-sp
 bias): PSNR of the linear RGB over white, sRGB-encoded, in floats (no 8-bit rounding), over all the views. Time to
 reach 42, 48 and 52 dB is interpolated on each renderer's measured (PSNR, log time) curve.
 
-gcdata runs as rendered by default (rays through the whole frame, as Cycles casts them) and, as ``SAMPLER+box``,
-with ``rays_in_box`` (`gcdata render --rays-in-box`: rays only through the garment's projected bounding box; Cycles
-is given no such window).
+gcdata runs as ``gcdata render`` renders by default, ``SAMPLER+box`` (``rays_in_box``: rays only through the
+garment's projected bounding box; Cycles is given no such window), and with rays through the whole frame, as Cycles
+casts them (``gcdata render --no-rays-in-box``, the protocol's ground truth).
 
     python benchmarks/render_speed.py [--asset PATH] [--views 3] [--spps 4,8,16,32,64] [--ref-spp 1024]
-        [--samplers multijitter,multijitter+box,independent]
+        [--samplers multijitter+box,multijitter,independent]
 
 Prints both tables and writes benchmarks/results/render_speed.json.
 """
@@ -81,6 +81,7 @@ def run_ours(normalised, cams, sampler: str, spps: list[int], ref_spp: int, out:
     ``gcdata render`` does), the RGB pass alone, and the PSNR against a ``ref_spp`` render of the same sampler."""
     from gcdata.imageio import WriteBehind
     from gcdata.layout.render import AssetDir, view_files
+    from gcdata.render.job import VIEW_WRITES_IN_FLIGHT
     from gcdata.render.lighting import Lighting
     from gcdata.render.scene import RenderSettings, SceneRenderer
 
@@ -95,7 +96,7 @@ def run_ours(normalised, cams, sampler: str, spps: list[int], ref_spp: int, out:
         renderer.render_view(cams[0][1], seed=1, spp=spp)  # this count's kernel compiled outside the timing
         images, rgb_s = [], []
         t = time.perf_counter()
-        with WriteBehind() as writer:
+        with WriteBehind(VIEW_WRITES_IN_FLIGHT) as writer:
             for i, (name, cam) in enumerate(cams):
                 v = renderer.render_view(cam, seed=100 + i, spp=spp)
                 writer.submit(adir.write_layers, view_files(name), v.layers)
@@ -107,17 +108,18 @@ def run_ours(normalised, cams, sampler: str, spps: list[int], ref_spp: int, out:
     return {"sampler": sampler, "ref_spp": renderer.effective_spp(ref_spp), "rows": rows}
 
 
-def sequential_write_ratio(normalised, cams, spp: int, out: Path) -> dict:
-    """The same loop with the files written in line (the old way), against written behind: seconds per view."""
+def sequential_write_ratio(normalised, cams, spp: int, out: Path, rays_in_box: bool = False) -> dict:
+    """The same loop with the files written in line (the old way), against written behind the next render, one view
+    or (``gcdata render``'s way) two in flight: seconds per view."""
     from gcdata.imageio import WriteBehind
     from gcdata.layout.render import AssetDir, view_files
     from gcdata.render.lighting import Lighting
     from gcdata.render.scene import RenderSettings, SceneRenderer
 
-    renderer = SceneRenderer(normalised, RenderSettings(spp=spp, lighting=Lighting("uniform")))
+    renderer = SceneRenderer(normalised, RenderSettings(spp=spp, lighting=Lighting("uniform"), rays_in_box=rays_in_box))
     renderer.render_view(cams[0][1], seed=0)
     adir = AssetDir(out / "writes")
-    res = {"inline": [], "behind": [], "rgb": []}
+    res: dict[str, list[float]] = {"inline": [], "behind": [], "behind2": [], "rgb": []}
     for _ in range(3):  # alternating rounds
         t = time.perf_counter()
         for name, cam in cams:
@@ -125,14 +127,14 @@ def sequential_write_ratio(normalised, cams, spp: int, out: Path) -> dict:
             adir.write_layers(view_files(name), v.layers)
             res["rgb"].append(v.seconds["rgb"])
         res["inline"].append((time.perf_counter() - t) / len(cams))
-        t = time.perf_counter()
-        with WriteBehind() as w:
-            for name, cam in cams:
-                v = renderer.render_view(cam, seed=1)
-                w.submit(adir.write_layers, view_files(name), v.layers)
-        res["behind"].append((time.perf_counter() - t) / len(cams))
-    return {"spp": spp, "inline_s": float(np.median(res["inline"])), "behind_s": float(np.median(res["behind"])),
-            "rgb_s": float(np.median(res["rgb"]))}
+        for key, in_flight in (("behind", 1), ("behind2", 2)):
+            t = time.perf_counter()
+            with WriteBehind(in_flight) as w:
+                for name, cam in cams:
+                    v = renderer.render_view(cam, seed=1)
+                    w.submit(adir.write_layers, view_files(name), v.layers)
+            res[key].append((time.perf_counter() - t) / len(cams))
+    return {"spp": spp, "rays_in_box": rays_in_box, **{f"{k}_s": float(np.median(v)) for k, v in res.items()}}
 
 
 # -- Cycles ----------------------------------------------------------------------------------------------------------
@@ -196,8 +198,8 @@ def main() -> None:
     ap.add_argument("--views", type=int, default=3, help="the first N zigzag views")
     ap.add_argument("--spps", default="4,8,16,32,64")
     ap.add_argument("--ref-spp", type=int, default=1024)
-    ap.add_argument("--samplers", default="multijitter,multijitter+box,independent",
-                    help="gcdata samplers (SAMPLER+box: with rays_in_box); the first, and each +box one, compared")
+    ap.add_argument("--samplers", default="multijitter+box,multijitter,independent",
+                    help="gcdata samplers (SAMPLER+box: with rays_in_box); the first, with or without +box, compared")
     args = ap.parse_args()
     spps = [int(x) for x in args.spps.split(",")]
     from gcdata.camera import Intrinsics
@@ -221,7 +223,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         ours = {s: run_ours(normalised, cams, s, spps, args.ref_spp, work / "ours") for s in args.samplers.split(",")}
-        writes = sequential_write_ratio(normalised, cams, 16, work / "ours")
+        writes = [sequential_write_ratio(normalised, cams, spp, work / "ours", box) for spp, box in ((16, False), (4, True))]
         cycles = run_cycles(normalised, cams, spps, args.ref_spp, work)
     main_sampler = args.samplers.split(",")[0]
     result = {"asset": str(asset_path), "resolution": args.resolution, "views": [n for n, _ in cams],
@@ -231,9 +233,11 @@ def main() -> None:
 
     print(f"asset {asset_path.name}  {args.resolution}^2  views {', '.join(n for n, _ in cams)}  "
           f"({os.cpu_count()} cores, load {load[0]:.2f}; Mitsuba {variant})")
-    print(f"\nwrites: {writes['inline_s']:.3f} s/view written in line, {writes['behind_s']:.3f} written behind the next "
-          f"render ({writes['inline_s'] / writes['behind_s']:.2f}x); RGB pass alone {writes['rgb_s']:.3f} s "
-          f"({writes['spp']} spp)")
+    for w in writes:
+        print(f"\nwrites ({w['spp']} spp{', rays in the box' if w['rays_in_box'] else ''}): {w['inline_s']:.3f} s/view "
+              f"written in line, {w['behind_s']:.3f} one view written behind the next render "
+              f"({w['inline_s'] / w['behind_s']:.2f}x), {w['behind2_s']:.3f} two ({w['inline_s'] / w['behind2_s']:.2f}x); "
+              f"RGB pass alone {w['rgb_s']:.3f} s")
     print("\nequal spp: seconds per view (RGB + geometry + files) and PSNR against each renderer's own reference")
     head = f"{'spp':>5}" + "".join(f"{'gcdata ' + s:>28}" for s in ours) + (f"{'Cycles':>22}{'ratio':>8}" if cycles else "")
     print(head)
@@ -247,7 +251,8 @@ def main() -> None:
             line += f"{c['view_s']:>12.3f} s {c['psnr_db']:>5.1f} dB{c['view_s'] / ours[main_sampler]['rows'][i]['view_s']:>7.2f}x"
         print(line)
     equal_noise: dict = {}
-    compared = [main_sampler] + [s for s in ours if s.endswith("+box") and s != main_sampler]
+    family = main_sampler.partition("+")[0]
+    compared = [main_sampler] + [s for s in ours if s.partition("+")[0] == family and s != main_sampler]
     for sampler in compared if cycles else []:
         print(f"\nequal noise: seconds per view to reach a PSNR (gcdata {sampler}; goal >= 5x at each)")
         print(f"{'PSNR':>6}{'gcdata':>14}{'Cycles':>14}{'speed-up':>10}")

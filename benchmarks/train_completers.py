@@ -71,9 +71,11 @@ def main() -> int:
     samples = write_samples(work / "samples", seed=a.seed, names=["tshirt", "trousers", "skirt"])
     inputs = sources + samples
     run([BIN / "gcdata", "variants", *inputs, work / "variants", "--count", a.variants, "--seed", a.seed], log)
+    # --no-rays-in-box: whole-frame rays, as when the shipped weights were made (rays through the box, the render
+    # default since, draw other noise: the same recipe would give other bytes of data and of weights)
     run([BIN / "gcdata", "render", *inputs, work / "variants", work / "render", "--resolution", a.resolution,
-         "--spp", a.spp, "--lighting", "uniform", "--random-lighting", "--workers", a.workers, "--seed", a.seed,
-         "--quiet"], log)
+         "--spp", a.spp, "--lighting", "uniform", "--random-lighting", "--no-rays-in-box", "--workers", a.workers,
+         "--seed", a.seed, "--quiet"], log)
     # --force: the split is drawn again (seeded: the same assets give the same split) when --variants grows
     run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", a.seed, "--force"], log)
     run([BIN / "gcdata", "simulate", work / "render", work / "pairs", "--report-samples", 0, "--workers", a.workers,

@@ -23,7 +23,7 @@ max_rotation_deg: 5.0          # bound of the random object rotation on each axi
 target_extent: 1.0             # largest bounding-box extent after normalisation
 front_axis: +z                 # the asset file's garment-front direction (turned to +Z): +z, -z, +x, -x
 integrator: direct             # 'direct' (one bounce, fast) or 'path'
-rays_in_box: false             # the RGB pass casts rays only through the pixels of the garment's projected bounding box (the others are background, 0 either way): faster; the same image in expectation and noise level, but another draw of the noise, so off by default (renders made before keep their bytes)
+rays_in_box: true              # the RGB pass casts rays only through the pixels of the garment's projected bounding box (the others are background, 0 either way): faster; the same image in expectation and noise level as whole-frame rays, another draw of the noise (--no-rays-in-box: whole-frame rays, the bytes of renders made before the key, and the protocol's ground truth)
 max_depth: 3                   # path integrator only: longest path
 lighting: sky                  # sky (brighter from above, broad key light: shows shape), uniform (flat white environment) or envmap (the file of key envmap); fixed in the world frame
 env_radiance: 1.0              # brightness: the uniform environment's radiance; the sky's brightest irradiance equals it; the envmap's scale

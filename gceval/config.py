@@ -50,11 +50,14 @@ class ProtocolConfig(Config):
     def render_settings(self) -> dict:
         """The `gcdata render` keys of the protocol's ground truth (everything else at the render defaults). Its
         lighting is the uniform white environment, whatever the training renders use: the protocol's figures were
-        measured under it, and it does not favour a method that bakes one lighting into its colours."""
+        measured under it, and it does not favour a method that bakes one lighting into its colours. Its RGB rays
+        cover the whole frame (``rays_in_box`` off, unlike the render default): the same image in expectation as
+        rays through the box, but the noise draw its figures were measured with."""
         tables = self.definition().view_tables()
         return {"resolution": self.resolution, "spp": self.spp, "sampler": self.sampler, "fov_deg": self.fov_deg,
                 "camera_distance": self.camera_distance, "trajectories": list(tables), "view_tables": tables,
-                "random_views": 0, "max_rotation_deg": 0.0, "lighting": "uniform", "random_lighting": False}
+                "random_views": 0, "max_rotation_deg": 0.0, "lighting": "uniform", "random_lighting": False,
+                "rays_in_box": False}
 
     def settings(self) -> dict:
         """What scores depend on (the resume fingerprint, the summary): the keys, with the protocol's views in place

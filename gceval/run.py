@@ -48,8 +48,10 @@ def protocol_mismatches(meta: dict, cfg: EvalConfig) -> list[str]:
     have = meta.get("settings", {})
     out = []
     for k, want in cfg.protocol.render_settings().items():
-        # renders made before lighting and sampler were settings: uniform environment, independent samples
-        got = have.get(k, {"lighting": "uniform", "random_lighting": False, "sampler": "independent"}.get(k))
+        # renders made before lighting and sampler were settings: uniform environment, independent samples; a render
+        # without the rays_in_box key cast whole-frame rays
+        got = have.get(k, {"lighting": "uniform", "random_lighting": False, "sampler": "independent",
+                           "rays_in_box": False}.get(k))
         if k == "trajectories":
             if not set(want) <= set(got or []):
                 out.append(f"trajectories: rendered {got}, protocol needs {' and '.join(want)}")

@@ -246,10 +246,11 @@ def test_test_split_is_the_default_asset_set(results, tmp_path, capsys):
     assert rc == 1 and "not_rendered" in text and "in the test split" in text, text
 
 
-def test_protocol_ground_truth_lighting_is_pinned():
-    """The protocol's ground truth is lit by the uniform environment, whatever the training renders' default: a
-    render lit by the sky (or at random) is named as a mismatch; one from before lighting was recorded counts as
-    uniform."""
+def test_protocol_ground_truth_lighting_and_rays_are_pinned():
+    """The protocol's ground truth is lit by the uniform environment and cast with whole-frame RGB rays, whatever the
+    training renders' defaults (the sky, rays through the box): a render lit by the sky (or at random) or cast
+    through the box is named as a mismatch; one from before lighting or the box was recorded counts as uniform and
+    whole-frame."""
     from gceval.config import EvalConfig
     from gceval.run import protocol_mismatches
 
@@ -264,7 +265,10 @@ def test_protocol_ground_truth_lighting_is_pinned():
     assert sky == ["lighting: rendered 'sky', protocol 'uniform'"], sky
     assert protocol_mismatches({"settings": {**base, "random_lighting": True}}, cfg) == \
         ["random_lighting: rendered True, protocol False"]
-    old = {k: v for k, v in base.items() if k not in ("lighting", "random_lighting")}
+    assert RenderConfig().rays_in_box and want["rays_in_box"] is False
+    assert protocol_mismatches({"settings": {**base, "rays_in_box": True}}, cfg) == \
+        ["rays_in_box: rendered True, protocol False"]
+    old = {k: v for k, v in base.items() if k not in ("lighting", "random_lighting", "rays_in_box")}
     assert protocol_mismatches({"settings": old}, cfg) == []
 
 

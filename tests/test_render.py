@@ -425,5 +425,5 @@ def test_rgb_rays_only_through_the_box_give_the_same_image_in_expectation(tmp_pa
             (name, e_full, e_box)
         assert np.array_equal(boxed.render_rgba(cam, seed=5), got), name
         print(f"[rgb box] {name}: box {x1 - x0}x{y1 - y0} of 96x96, mean |error| whole frame {e_full:.5f}, box {e_box:.5f}")
-    assert "rays_in_box" not in RenderConfig().output_settings()
-    assert RenderConfig(rays_in_box=True).output_settings()["rays_in_box"] is True
+    assert RenderConfig().output_settings()["rays_in_box"] is True  # the default
+    assert "rays_in_box" not in RenderConfig(rays_in_box=False).output_settings()  # as renders made before the key

@@ -69,10 +69,11 @@ class RenderConfig(EngineOptions):
     front_axis: Literal["+z", "-z", "+x", "-x"] = key("+z", help="the asset file's garment-front direction (turned "
                                                                "to +Z): +z, -z, +x, -x")
     integrator: Literal["direct", "path"] = key("direct", help="'direct' (one bounce, fast) or 'path'")
-    rays_in_box: bool = key(False, help="the RGB pass casts rays only through the pixels of the garment's projected "
-                                        "bounding box (the others are background, 0 either way): faster; the same "
-                                        "image in expectation and noise level, but another draw of the noise, so "
-                                        "off by default (renders made before keep their bytes)")
+    rays_in_box: bool = key(True, help="the RGB pass casts rays only through the pixels of the garment's projected "
+                                       "bounding box (the others are background, 0 either way): faster; the same "
+                                       "image in expectation and noise level as whole-frame rays, another draw of "
+                                       "the noise (--no-rays-in-box: whole-frame rays, the bytes of renders made "
+                                       "before the key, and the protocol's ground truth)")
     max_depth: int = key(3, help="path integrator only: longest path", ge=1)
     lighting: LightingName = key("sky", help="sky (brighter from above, broad key light: shows shape), uniform "
                                              "(flat white environment) or envmap (the file of key envmap); fixed in "
@@ -126,7 +127,7 @@ class RenderConfig(EngineOptions):
         # default set is left out, so renders made before layers could be chosen keep their settings and bytes
         if not self.view_tables:  # likewise: renders made before view tables keep their settings
             d.pop("view_tables")
-        if not self.rays_in_box:  # and renders made before the key
+        if not self.rays_in_box:  # whole-frame rays: as renders made before the key, which keep their settings
             d.pop("rays_in_box")
         if set(self.layers) == set(DEFAULT_LAYERS):
             d.pop("layers")
