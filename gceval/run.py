@@ -133,9 +133,11 @@ def prepare_ground_truth(cfg: EvalConfig, show_progress: bool) -> tuple[Path, li
         for a in complete:
             bad = protocol_mismatches(a.meta(), cfg)
             if bad:
+                # gcdata render casts the RGB rays through the garment's box by default; the protocol does not
+                box = ", and `gcdata render --no-rays-in-box`" if any(b.startswith("rays_in_box:") for b in bad) else ""
                 raise ConfigError(f"{a.meta_path}: rendered under other conditions than the protocol: "
                                   f"{'; '.join(bad)} (render it with `gceval run --assets`, or set --resolution, "
-                                  f"--spp ... to match)")
+                                  f"--spp ... to match{box})")
             ids.append(a.asset_id)
         if not ids:
             first = next(iter(failed.values()), None)

@@ -165,6 +165,16 @@ def test_unknown_method_and_mismatched_data_are_refused(results, tmp_path, capsy
     assert main(["methods"]) == 0
     listed = capsys.readouterr().out
     assert all(n in listed for n in ("ours", "oracle", "mirror", "precomputed", "classical"))
+    # a render cast through the box (gcdata render's default) at the protocol's other settings: named, with the flag
+    box = tmp_path / "box"
+    shutil.copytree(results / "ground_truth", box)
+    meta_path = box / "skirt" / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    meta["settings"]["rays_in_box"] = True
+    meta_path.write_text(json.dumps(meta))
+    assert main(["run", "--method", "mirror", "--data", str(box), "--out", str(tmp_path / "o"), *SMALL]) == 2
+    err = capsys.readouterr().err
+    assert "skirt" in err and "rays_in_box: rendered True, protocol False" in err and "--no-rays-in-box" in err, err
 
 
 def test_protocol_ground_truth_is_clean_enough():
