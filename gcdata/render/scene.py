@@ -253,14 +253,13 @@ class SceneRenderer:
         lays them (pixel-major, ``spp`` per pixel in one wavefront, the sampler told so), each pixel the mean of its
         samples (a box filter, no border samples). The same image in expectation and the same noise level, but
         another draw of the noise than a whole-frame render of the same seed."""
+        return self._frame_from_box(camera, lambda box: self._box_rgba(camera, box, seed, spp))
+
+    def _box_rgba(self, camera: Camera, box: tuple[int, int, int, int], seed: int, spp: int) -> np.ndarray:
+        """The (bh,bw,4) pixels of ``box`` for :meth:`_render_rgba_in_box`."""
         mi = self.mi
         import drjit as dr
 
-        h, w = camera.height, camera.width
-        out = np.zeros((h, w, 4), np.float32)
-        box = self.pixel_box(camera)
-        if box is None:
-            return out
         x0, y0, x1, y1 = box
         bw, bh = x1 - x0, y1 - y0
         n = bw * bh * spp
@@ -280,7 +279,16 @@ class SceneRenderer:
         sums = [dr.block_sum(c, spp, mode="evaluated") for c in (rgb.x, rgb.y, rgb.z, alpha)]
         dr.eval(*sums)
         pixels = np.stack([np.array(c, dtype=np.float32) for c in sums], -1) / np.float32(spp)
-        out[y0:y1, x0:x1] = pixels.reshape(bh, bw, 4)
+        return pixels.reshape(bh, bw, 4)
+
+    def _frame_from_box(self, camera: Camera, pixels) -> np.ndarray:
+        """The (H,W,4) float32 frame: zeros, with ``pixels(box)`` -- the (bh,bw,4) values of :meth:`pixel_box`'s box --
+        placed in it; all zeros when no ray can hit the asset. The passes that cast rays only through the box."""
+        out = np.zeros((camera.height, camera.width, 4), np.float32)
+        box = self.pixel_box(camera)
+        if box is not None:
+            x0, y0, x1, y1 = box
+            out[y0:y1, x0:x1] = pixels(box)
         return out
 
     def _camera_space_directions(self, camera: Camera):
@@ -407,14 +415,13 @@ class SceneRenderer:
 
         The rays are built and summed on the Dr.Jit side, one fused kernel for all sub-pixel positions, and cast only
         through the pixels of :meth:`pixel_box` (the others miss: the same image, a fraction of the rays)."""
+        return self._frame_from_box(camera, lambda box: self._box_albedo(camera, box, samples_per_axis))
+
+    def _box_albedo(self, camera: Camera, box: tuple[int, int, int, int], samples_per_axis: int) -> np.ndarray:
+        """The (bh,bw,4) pixels of ``box`` for :meth:`render_albedo`."""
         mi = self.mi
         import drjit as dr
 
-        h, w = camera.height, camera.width
-        out = np.zeros((h, w, 4), np.float32)
-        box = self.pixel_box(camera)
-        if box is None:
-            return out
         x0, y0, x1, y1 = box
         bw, bh = x1 - x0, y1 - y0
         n = int(samples_per_axis)
@@ -434,8 +441,7 @@ class SceneRenderer:
         dr.eval(colour, hits)
         rgb = np.array(dr.ravel(colour), dtype=np.float32).reshape(bh, bw, 3)
         alpha = np.array(hits, dtype=np.float32).reshape(bh, bw, 1)
-        out[y0:y1, x0:x1] = np.concatenate([rgb, alpha], axis=-1) / float(n * n)
-        return out
+        return np.concatenate([rgb, alpha], axis=-1) / float(n * n)
 
     def render_view(self, camera: Camera, seed: int, spp: int | None = None,
                     layers: tuple[str, ...] = DEFAULT_LAYERS) -> ViewRender:
