@@ -513,7 +513,7 @@ def score_own_views(gt: AssetDir, views, placed, cfg: EvalConfig, key: str, out:
     from .methods.precomputed import read_output_image
 
     bg = cfg.protocol.background
-    truth = SceneRenderer(gt.load_mesh(), settings_of_render(gt.meta(), cfg.protocol.spp))
+    truth = SceneRenderer(gt.load_mesh(), settings_of_render(gt.meta(), cfg.protocol.spp, str(gt.meta_path)))
     seed = asset_seed(cfg.seed, key, "own-views")
     per_view, cameras = {}, {}
     for v in views:

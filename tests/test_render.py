@@ -427,3 +427,16 @@ def test_rgb_rays_only_through_the_box_give_the_same_image_in_expectation(tmp_pa
         print(f"[rgb box] {name}: box {x1 - x0}x{y1 - y0} of 96x96, mean |error| whole frame {e_full:.5f}, box {e_box:.5f}")
     assert RenderConfig().output_settings()["rays_in_box"] is True  # the default
     assert "rays_in_box" not in RenderConfig(rays_in_box=False).output_settings()  # as renders made before the key
+
+
+def test_settings_of_render_refuses_a_rays_in_box_that_is_not_a_bool():
+    """A hand-edited meta.json whose rays_in_box is a string ("false" would read as on) is refused, naming the file;
+    true, false and absent (renders made before the key: whole-frame) are read as they are."""
+    from gcdata.errors import LayoutError
+    from gcdata.render.scene import settings_of_render
+
+    assert settings_of_render({"settings": {"rays_in_box": True}}).rays_in_box is True
+    assert settings_of_render({"settings": {"rays_in_box": False}}).rays_in_box is False
+    assert settings_of_render({"settings": {}}).rays_in_box is False
+    with pytest.raises(LayoutError, match=r"x/meta\.json: settings\.rays_in_box must be true or false, got 'false'"):
+        settings_of_render({"settings": {"rays_in_box": "false"}}, where="x/meta.json")

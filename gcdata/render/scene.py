@@ -112,11 +112,15 @@ class RenderSettings:
     rays_in_box: bool = False  # the RGB pass casts rays only through :meth:`SceneRenderer.pixel_box`'s pixels
 
 
-def settings_of_render(meta: dict, spp: int | None = None) -> RenderSettings:
-    """The :class:`RenderSettings` a render folder's ``meta.json`` records, so another scene (the oracle's, an
-    edit's G') renders as the ground truth did; ``spp`` overrides its count. Renders from before the sampler and the
-    lighting were recorded used independent samples and the uniform environment."""
+def settings_of_render(meta: dict, spp: int | None = None, where: str = "meta.json") -> RenderSettings:
+    """The :class:`RenderSettings` a render folder's ``meta.json`` (named ``where`` in errors) records, so another
+    scene (the oracle's, an edit's G') renders as the ground truth did; ``spp`` overrides its count. Renders from
+    before the sampler and the lighting were recorded used independent samples and the uniform environment."""
     rec = meta.get("settings", {})
+    if not isinstance(rec.get("rays_in_box", False), bool):  # bool("false") would read as on
+        from ..errors import LayoutError
+
+        raise LayoutError(f"{where}: settings.rays_in_box must be true or false, got {rec['rays_in_box']!r}")
     return RenderSettings(spp=int(spp or rec.get("spp", RenderSettings.spp)),
                           sampler=rec.get("sampler", "independent"),
                           integrator=rec.get("integrator", RenderSettings.integrator),

@@ -272,7 +272,7 @@ def simulate_edits(render, out, cfg, anchor, steps, gt, anchor_paths: dict, meta
 
     choose_variant()  # the edit's scenes render with Mitsuba (probed once per process)
     full = render.load_mesh()
-    settings = settings_of_render(meta)
+    settings = settings_of_render(meta, where=str(render.meta_path))
     key = meta["seeding"]["asset_key"]
     # what an edit's bytes depend on (not which other tasks the run makes)
     ident = fingerprint({"settings": {k: v for k, v in cfg.output_settings().items() if k != "task"},

@@ -19,7 +19,8 @@ class GroundTruthRenderer:
 
         self.asset_dir = asset_dir
         # the lighting and sampler the ground truth was made with, at the protocol's count
-        self.renderer = SceneRenderer(asset_dir.load_mesh(), settings_of_render(asset_dir.meta(), spp))
+        self.renderer = SceneRenderer(asset_dir.load_mesh(), settings_of_render(asset_dir.meta(), spp,
+                                                                                   str(asset_dir.meta_path)))
         self.seed = int(seed)
         self._cache: dict[bytes, tuple] = {}
 
