@@ -8,7 +8,8 @@ Usage (torch, webdataset and pyarrow in the venv: pip install -e '.[stream]'):
         [--rounds 2] [--batch 4]
 The first N outfits are rendered (zigzag + 4 random views, 4 spp: the render's cost is not compared), simulated
 (reconstruction pairs) and exported four ways (webdataset with EXR depth, with npy depth, with npy depth and npy
-images (`--images npy`), Hugging Face Parquet).
+images (`--images npy`), Hugging Face Parquet); each is read with the DataLoader batching the stream's items and with the
+stream making the batches (`ShardStream(batch_size=...)`, the DataLoader's `batch_size=None`).
 Writes benchmarks/results/export_speed.json.
 """
 from __future__ import annotations
@@ -26,9 +27,10 @@ HERE = Path(__file__).resolve().parent
 PAPER_GARMENTS = 4300
 
 
-def rate(ds, workers: int, batch: int, shuffle: bool = False, epochs: int = 2) -> float:
+def rate(ds, workers: int, batch: int | None, shuffle: bool = False, epochs: int = 2) -> float:
     """Pairs per second in steady state: worker processes kept across epochs (persistent_workers) and the first
-    epoch, which starts them, not timed -- with a few dozen pairs their start-up would otherwise be most of it."""
+    epoch, which starts them, not timed -- with a few dozen pairs their start-up would otherwise be most of it.
+    ``batch=None``: the dataset makes the batches itself (``ShardStream(batch_size=...)``)."""
     import torch
     from torch.utils.data import DataLoader
 
@@ -43,6 +45,39 @@ def rate(ds, workers: int, batch: int, shuffle: bool = False, epochs: int = 2) -
         for b in loader:
             n += len(b["step"])
     return n / (time.perf_counter() - t0)
+
+
+class _FilledBatches:
+    """An IterableDataset of fresh batches with a stream's fields, each filled once and nothing read: what making a
+    batch and handing it to the main process costs (in a worker: one shared-memory segment, as ShardStream's)."""
+
+    def __init__(self, spec: dict, batches: int, batch: int):
+        self.spec, self.batches, self.batch = spec, batches, batch
+
+    def __iter__(self):
+        from torch.utils.data import get_worker_info
+
+        from gcdata.stream import _new_batch
+
+        info = get_worker_info()
+        share = range(self.batches) if info is None else range(info.id, self.batches, info.num_workers)
+        for _ in share:
+            bufs, arrays = _new_batch(self.spec, self.batch, info is not None)
+            for a in arrays.values():
+                a.fill(1)
+            bufs["step"] = np.zeros(self.batch, np.int64)
+            yield bufs
+
+
+def hand_over_rate(shards: Path, workers: int, batch: int) -> float:
+    from torch.utils.data import IterableDataset
+
+    from gcdata.stream import ShardStream
+
+    item = next(iter(ShardStream(shards, "train", shuffle_buffer=0)))
+    spec = {k: (v.shape, v.dtype) for k, v in item.items() if isinstance(v, np.ndarray)}
+    ds = type("FilledBatches", (_FilledBatches, IterableDataset), {})(spec, 24, batch)
+    return rate(ds, workers, None)
 
 
 def tree_size(root: Path, pattern: str = "*") -> tuple[int, int]:
@@ -101,22 +136,33 @@ def main() -> None:
               f"({simulate_s:.1f} s); {files} shards, {size / 2**20:.1f} MiB ({size / res['pairs'] / 2**10:.0f} KiB "
               f"per pair; the folder: {res['folder']['bytes'] / res['pairs'] / 2**10:.0f} KiB per pair in "
               f"{res['folder']['files'] / n_assets:.0f} files per asset)")
+    # the same items, batched by the DataLoader (its collation) or by the stream (ShardStream(batch_size=...): each
+    # item written straight into its slot of the batch, in shared memory when in a worker)
+    readers = [(k, False) for k in exports] + [(k, True) for k in exports]
+    name = {r: f"{r[0]}{' batched' if r[1] else ''}" for r in readers}
     res["read"] = {}
     for workers in (0, 2):
         for shuffle in (False, True):
-            rounds: dict[str, list[float]] = {"folder": [], **{k: [] for k in exports}}
+            rounds: dict[str, list[float]] = {"folder": [], **{name[r]: [] for r in readers}}
             for _ in range(args.rounds):
                 rounds["folder"].append(rate(PairDataset(tmp / "pairs"), workers, args.batch, shuffle))
-                for k in exports:
-                    rounds[k].append(rate(ShardStream(tmp / k, "train", shuffle_buffer=64 if shuffle else 0,
-                                                      shuffle_shards=shuffle), workers, args.batch))
+                for r in readers:
+                    stream = ShardStream(tmp / r[0], "train", shuffle_buffer=64 if shuffle else 0,
+                                         shuffle_shards=shuffle, batch_size=args.batch if r[1] else None)
+                    rounds[name[r]].append(rate(stream, workers, None if r[1] else args.batch))
             med = {k: float(np.median(v)) for k, v in rounds.items()}
             key = f"workers{workers}{'-shuffled' if shuffle else ''}"
             res["read"][key] = {"rounds": rounds, "median": med,
-                                "ratio": {k: med[k] / med["folder"] for k in exports}}
+                                "ratio": {k: med[k] / med["folder"] for k in rounds if k != "folder"}}
             print(f"DataLoader workers={workers} batch={args.batch} {'shuffled' if shuffle else 'in order'}: "
                   f"PairDataset over the folder {med['folder']:.1f} pairs/s; " +
-                  "; ".join(f"{k} {med[k]:.1f} ({med[k] / med['folder']:.2f}x)" for k in exports))
+                  "; ".join(f"{k} {med[k]:.1f} ({med[k] / med['folder']:.2f}x)" for k in rounds if k != "folder"))
+    # the ceiling the DataLoader itself sets: batches of the same fields made and filled with no reading at all
+    res["handover"] = {}
+    for workers in (0, 2):
+        res["handover"][f"workers{workers}"] = hand_over_rate(tmp / "webdataset-npy", workers, args.batch)
+        print(f"DataLoader workers={workers}: batches of the same fields, filled, no reading: "
+              f"{res['handover'][f'workers{workers}']:.0f} pairs/s")
     # the paper's scale, from the measured per-asset figures (pairs per asset as here)
     per_asset = {k: v["per_asset_s"] for k, v in res["export"].items()}
     bytes_asset = {k: v["bytes"] / n_assets for k, v in res["export"].items()}

@@ -145,7 +145,7 @@ def card_text(root: Path, kind: str, source: Path | None = None, manifest: dict 
         body += ["", f"This folder holds it as {'webdataset tar' if fmt == 'webdataset' else 'Hugging Face Parquet'} "
                      f"shards (`gcdata export`); `manifest.json` lists every shard with its samples and sha256. "
                      f"Read them with `gcdata.stream.ShardStream(FOLDER, split=...)` (items equal "
-                     f"`gcdata.dataset.PairDataset`'s)" +
+                     f"`gcdata.dataset.PairDataset`'s; `batch_size=B` for batches made by the stream)" +
                  (", or `datasets.load_dataset(\"parquet\", data_files=...)`." if fmt == "hf" else ".")]
     body += ["", "## Counts", "", "| what | count |", "| --- | --- |", f"| garments (assets) | {len(metas)} |"]
     if n_views is not None:

@@ -41,6 +41,15 @@ from .layout.pairs import PairsDir
 from .layout.render import DEPTH_CHANNEL
 
 LAYOUTS = ("HWC", "CHW")
+_INV_255_SQ = np.float32(1.0 / (255.0 * 255.0))
+
+
+def _alpha_box(alpha8: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows and columns of an (H,W) uint8 alpha (often a strided view of RGBA) that hold a nonzero pixel: on one
+    contiguous copy, rows tested 8 bytes at a time, columns by an OR down the rows (2.5x faster than any())."""
+    al = np.ascontiguousarray(alpha8)
+    rows = al.view(np.uint64).any(1) if al.shape[1] % 8 == 0 else al.any(1)
+    return np.flatnonzero(rows), np.flatnonzero(np.bitwise_or.reduce(al, axis=0))
 
 
 class PairDataset:
@@ -98,39 +107,50 @@ class PairDataset:
             self._pool = ThreadPoolExecutor(max_workers=self.threads)
         return list(self._pool.map(self._read, rels))
 
-    def _rgb(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Stored 8-bit image -> (float RGB over the background, in this dataset's layout; float alpha (H,W)).
+    def _rgb(self, a: np.ndarray, out: np.ndarray | None = None,
+             alpha_out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Stored 8-bit image -> (float RGB over the background, in this dataset's layout; float alpha (H,W)), written
+        into ``out`` / ``alpha_out`` when given (a batch's slots: :mod:`gcdata.stream`), else into new arrays.
 
         Exactly ``c * a + bg * (1 - a)`` per pixel, computed channel by channel on contiguous float32 buffers and only
         inside the box where alpha > 0 (the rest is the background): numpy's loops over a trailing axis of 3 made
         this arithmetic, not the decoding, most of a pair's time."""
         h, w = a.shape[:2]
         chw = self.layout == "CHW"
-        out = np.empty((3, h, w) if chw else (h, w, 3), np.float32)
+        if out is None:
+            out = np.empty((3, h, w) if chw else (h, w, 3), np.float32)
+        alpha = np.empty((h, w), np.float32) if alpha_out is None else alpha_out
         if a.ndim == 2:
             a = a[..., None]
         if a.shape[2] < 4:  # no alpha: the stored colours
             for c in range(3):
                 (out[c] if chw else out[..., c])[...] = a[..., min(c, a.shape[2] - 1)] * np.float32(1.0 / 255.0)
-            return out, np.ones((h, w), np.float32)
+            alpha[...] = 1.0
+            return out, alpha
         alpha8 = a[..., 3]
-        for c in range(3):
-            (out[c] if chw else out[..., c])[...] = self._bg[c]
-        rows, cols = np.flatnonzero(alpha8.any(1)), np.flatnonzero(alpha8.any(0))
-        alpha = np.zeros((h, w), np.float32)
+        if self._bg[0] == self._bg[1] == self._bg[2]:
+            out.fill(self._bg[0])  # one contiguous pass, not three strided ones
+        else:
+            for c in range(3):
+                (out[c] if chw else out[..., c])[...] = self._bg[c]
+        rows, cols = _alpha_box(alpha8)
+        alpha[...] = 0.0
         if len(rows):
             box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
-            al = alpha8[box].astype(np.float32)
-            bg_term = (np.float32(255.0) - al) * np.float32(255.0)
+            al = alpha8[box].astype(np.uint16)
+            bg_term = None
             for c in range(3):
-                x = a[box + (c,)].astype(np.float32)
-                x *= al                                  # c * a, in 255^2 units
-                if self._bg[c]:
-                    x += bg_term * self._bg[c]           # + bg * (1 - a)
-                x *= np.float32(1.0 / (255.0 * 255.0))
-                (out[(c,) + box] if chw else out[box + (c,)])[...] = x
-            al *= np.float32(1.0 / 255.0)
-            alpha[box] = al
+                x = a[box + (c,)].astype(np.uint16)
+                x *= al                                  # c * a, in 255^2 units: at most 65025, exact in uint16
+                if self._bg[c] == 1.0:
+                    if bg_term is None:
+                        bg_term = (np.uint16(255) - al) * np.uint16(255)
+                    x += bg_term                         # + bg * (1 - a), exact while bg is 0 or 1
+                elif self._bg[c]:                        # another grey: in float32, as the rule reads
+                    x = x.astype(np.float32) + (np.float32(255.0) - al) * np.float32(255.0) * self._bg[c]
+                # one rounding, into the output: float32(integer) * float32(1/255^2), as the float path gave
+                np.multiply(x, _INV_255_SQ, out=out[(c,) + box] if chw else out[box + (c,)])
+            np.multiply(al, np.float32(1.0 / 255.0), out=alpha[box])
         return out, alpha
 
     def _shape(self, x: np.ndarray) -> np.ndarray:
@@ -142,10 +162,8 @@ class PairDataset:
             return l
         return read_json(self._path(l["pose"], "pose"))  # pairs written before the index carried the cameras
 
-    def __getitem__(self, i: int) -> dict:
-        if not (-len(self) <= i < len(self)):
-            raise IndexError(f"pair {i} out of range ({len(self)} pairs)")
-        l = self.lines[i]
+    def _decoded(self, l: dict) -> dict:
+        """The decoded files of one pair (the anchor's kept in ``self._anchor``, read once per asset)."""
         names = ["warped_rgb", "warped_depth", "target_rgb", "target_depth", "target_mask"]
         if l.get("edit_mask"):
             names.append("edit_mask")
@@ -156,34 +174,78 @@ class PairDataset:
         if anchor_key != self._anchor_key:
             self._anchor = {n: raw.pop(n) for n in ("anchor_rgb", "anchor_depth", "anchor_mask")}
             self._anchor_key = anchor_key
+        return raw
+
+    def __getitem__(self, i: int) -> dict:
+        if not (-len(self) <= i < len(self)):
+            raise IndexError(f"pair {i} out of range ({len(self)} pairs)")
+        l = self.lines[i]
+        return self._assemble(l, self._decoded(l))
+
+    def _assemble(self, l: dict, raw: dict, out: dict | None = None) -> dict:
+        """One pair's item from its decoded files (and ``self._anchor``). ``out``: arrays of the item's shapes to
+        write each array field into (one slot of a batch, :class:`gcdata.stream.ShardStream`); the item's arrays are
+        then those, with the same values as without."""
         warped = raw["warped_rgb"]
         if warped.ndim != 3 or warped.shape[2] != 4:
             from .errors import ImageReadError
 
             raise ImageReadError(f"{self.root / l['warped_rgb']}: expected RGBA (alpha = known mask), got shape "
                                  f"{warped.shape}")
-        warped_rgb, _ = self._rgb(warped)
-        anchor_rgb, anchor_alpha = self._rgb(self._anchor["anchor_rgb"])
-        target_rgb, target_alpha = self._rgb(raw["target_rgb"])
-        pose = self._pose(l)
+
+        def plane(name: str):  # the (H,W) destination of a single-channel field ((H,W) or (1,H,W)), or None
+            if out is None:
+                return None
+            return out[name][0] if out[name].ndim == 3 else out[name]
+
+        def mask(name: str, x: np.ndarray) -> np.ndarray:
+            return x > 127 if out is None else np.greater(x, 127, out=plane(name))
+
+        def copy(name: str, x: np.ndarray, fresh: bool) -> np.ndarray:
+            if out is None:  # a decoded file is the item's own; a kept anchor, or a view of a shard's bytes, is not
+                return x if fresh and x.flags.writeable else x.copy()
+            np.copyto(plane(name), x)
+            return out[name]
+
+        def rgb(name: str, a: np.ndarray, alpha_name: str | None):
+            return self._rgb(a, None if out is None else out[name], None if alpha_name is None else plane(alpha_name))
+
+        warped_rgb, _ = rgb("warped_rgb", warped, None)
+        anchor_rgb, anchor_alpha = rgb("anchor_rgb", self._anchor["anchor_rgb"], "anchor_alpha")
+        target_rgb, target_alpha = rgb("target_rgb", raw["target_rgb"], "target_alpha")
+        # every item has the same keys (a DataLoader batch may mix tasks): no edit region on a recon pair
+        if "edit_mask" in raw:
+            edit_mask = mask("edit_mask", raw["edit_mask"])
+        elif out is None:
+            edit_mask = np.zeros(raw["target_mask"].shape, bool)
+        else:
+            out["edit_mask"][...] = False
+            edit_mask = out["edit_mask"]
         item = {
-            "warped_rgb": warped_rgb, "warped_depth": raw["warped_depth"], "known_mask": warped[..., 3] > 127,
-            "anchor_rgb": anchor_rgb, "anchor_alpha": anchor_alpha, "anchor_depth": self._anchor["anchor_depth"].copy(),
-            "anchor_mask": self._anchor["anchor_mask"] > 127,
-            "target_rgb": target_rgb, "target_alpha": target_alpha, "target_depth": raw["target_depth"],
-            "target_mask": raw["target_mask"] > 127,
-            # every item has the same keys (a DataLoader batch may mix tasks): no edit region on a recon pair
-            "edit_mask": raw["edit_mask"] > 127 if "edit_mask" in raw else np.zeros(raw["target_mask"].shape, bool),
+            "warped_rgb": warped_rgb, "warped_depth": copy("warped_depth", raw["warped_depth"], True),
+            "known_mask": mask("known_mask", warped[..., 3]),
+            "anchor_rgb": anchor_rgb, "anchor_alpha": anchor_alpha,
+            "anchor_depth": copy("anchor_depth", self._anchor["anchor_depth"], False),
+            "anchor_mask": mask("anchor_mask", self._anchor["anchor_mask"]),
+            "target_rgb": target_rgb, "target_alpha": target_alpha,
+            "target_depth": copy("target_depth", raw["target_depth"], True),
+            "target_mask": mask("target_mask", raw["target_mask"]), "edit_mask": edit_mask,
         }
-        item = {k: self._shape(v) for k, v in item.items()}
-        item.update({
-            "R": np.asarray(pose["R"], dtype=np.float32), "T": np.asarray(pose["T"], dtype=np.float32),
-            "K": np.asarray(pose["K"], dtype=np.float32),
-            "anchor_c2w": np.asarray(pose["anchor_c2w_opencv"], dtype=np.float32),
-            "target_c2w": np.asarray(pose["target_c2w_opencv"], dtype=np.float32),
-            "asset": l["asset"], "view": l["view"], "step": int(l["step"]), "task": l["task"],
-            "edit": l.get("edit", ""),
-        })
+        if out is None:
+            item = {k: self._shape(v) for k, v in item.items()}
+        else:  # the slots themselves (a plane() write went into a (1,H,W) slot's view)
+            item = {k: out[k] for k in item}
+        pose = self._pose(l)
+        for k, src in (("R", "R"), ("T", "T"), ("K", "K"), ("anchor_c2w", "anchor_c2w_opencv"),
+                       ("target_c2w", "target_c2w_opencv")):
+            v = np.asarray(pose[src], dtype=np.float32)
+            if out is None:
+                item[k] = v
+            else:
+                out[k][...] = v
+                item[k] = out[k]
+        item.update({"asset": l["asset"], "view": l["view"], "step": int(l["step"]), "task": l["task"],
+                     "edit": l.get("edit", "")})
         return item
 
     def __iter__(self):

@@ -165,6 +165,86 @@ def test_dataloader_workers_read_each_pair_once(data, tmp_path):
     assert len(keys) == len(set(keys)) == s.samples["train"]
 
 
+def _unbatch(batch: dict) -> list[dict]:
+    """A batch (numpy, or torch tensors from a DataLoader) as the items it holds."""
+    n = len(batch["asset"])
+    items = []
+    for j in range(n):
+        it = {}
+        for k, v in batch.items():
+            if isinstance(v, list):
+                it[k] = v[j]
+            else:
+                x = v[j].numpy() if hasattr(v, "numpy") else v[j]
+                it[k] = int(x) if k == "step" else np.asarray(x)
+        items.append(it)
+    return items
+
+
+@pytest.mark.parametrize("layout,images,workers", [("HWC", "png", 0), ("CHW", "npy", 0), ("HWC", "png", 2)])
+def test_batched_stream_holds_pair_dataset_items(data, tmp_path, layout, images, workers):
+    """ShardStream(batch_size=B) makes the batches itself, each sample written into its slot: batch for batch the
+    fields, dtypes and values torch's collation of PairDataset items gives (in a DataLoader with batch_size=None,
+    in the main process and in two workers, whose batches come in shared memory), the last one short."""
+    torch = pytest.importorskip("torch")
+    from torch.utils.data import DataLoader, default_collate
+
+    from gcdata.dataset import PairDataset
+    from gcdata.stream import ShardStream
+
+    s = export_dataset(data / "pairs", tmp_path / "s", ExportConfig(samples_per_shard=3, images=images),
+                       show_progress=False)
+    assert s.ok, s.text()
+    ds = PairDataset(data / "pairs", split="train", layout=layout)
+    ref = _by_pair(ds[i] for i in range(len(ds)))
+    stream = ShardStream(tmp_path / "s", split="train", layout=layout, shuffle_buffer=4, seed=1, batch_size=4)
+    if workers == 0:  # plain iteration: numpy batches
+        batches = list(stream)
+        assert all(isinstance(b["target_rgb"], np.ndarray) and b["step"].dtype == np.int64 for b in batches)
+    else:
+        batches = list(DataLoader(stream, batch_size=None, num_workers=workers))
+        assert all(isinstance(b["target_rgb"], torch.Tensor) for b in batches)
+    sizes = [len(b["step"]) for b in batches]
+    assert max(sizes) == 4 and sum(sizes) == len(ds) and (workers or sizes[:-1] == [4] * (len(sizes) - 1))
+    _assert_same_items(ref, [it for b in batches for it in _unbatch(b)])
+    # the fields and types of torch's collation of the same items
+    first = batches[0]
+    collated = default_collate([ref[(a, t, e, int(st))] for a, t, e, st in
+                                zip(first["asset"], first["task"], first["edit"], first["step"])])
+    assert list(first) == list(collated)
+    for k, v in collated.items():
+        got = torch.as_tensor(first[k]) if isinstance(v, torch.Tensor) else first[k]
+        assert type(got) is type(v), k
+        if isinstance(v, torch.Tensor):
+            assert got.dtype == v.dtype and torch.equal(got, v), k
+        else:
+            assert got == v, k
+
+
+def test_a_batch_of_two_resolutions_names_the_sample(data, tmp_path):
+    from gcdata.errors import ConfigError, LayoutError
+    from gcdata.render import load_render_config, render_dataset
+    from gcdata.samples import write_samples
+    from gcdata.simulate import load_simulate_config, simulate_dataset
+    from gcdata.stream import ShardStream, _tar_samples
+
+    write_samples(tmp_path / "assets", names=["skirt"])
+    assert render_dataset([tmp_path / "assets"], tmp_path / "render",
+                          load_render_config(None, {"resolution": 32, "spp": 1, "random_views": 0}), False).ok
+    assert simulate_dataset(tmp_path / "render", tmp_path / "pairs",
+                            load_simulate_config(None, {"report_samples": 0, "random_views": 0}), False).ok
+    for name, root in (("a", data / "pairs"), ("b", tmp_path / "pairs")):
+        assert export_dataset(root, tmp_path / name, ExportConfig(samples_per_shard=50), show_progress=False).ok
+    stream = ShardStream(tmp_path / "a", split="train", batch_size=2)
+    small = next(_tar_samples(tmp_path / "b" / ShardStream(tmp_path / "b", split="train").shards[0]))
+    big = next(_tar_samples(tmp_path / "a" / stream.shards[0]))
+    with pytest.raises(LayoutError, match=rf"{small[0]}: a 32x32 sample in a batch of 48x48 ones"):
+        list(stream._batches(iter([big, small]), threads=1, shared=False))
+    for bad in (0, 2.5, True):
+        with pytest.raises(ConfigError, match="batch_size must be a whole number"):
+            ShardStream(tmp_path / "a", split="train", batch_size=bad)
+
+
 @pytest.mark.parametrize("images", ["png", "npy"])
 def test_render_folder_export(data, tmp_path, images):
     from gcdata.layout.render import RenderDir
@@ -179,6 +259,12 @@ def test_render_folder_export(data, tmp_path, images):
         for x, y in zip(ShardStream(tmp_path / "r", shuffle_buffer=0), ShardStream(tmp_path / "p", shuffle_buffer=0)):
             assert all(np.array_equal(x[k], y[k]) for k in ("rgb", "alpha", "mask", "depth", "normal"))
     items = list(ShardStream(tmp_path / "r", split="train", shuffle_buffer=0))
+    batched = [it for b in ShardStream(tmp_path / "r", split="train", shuffle_buffer=0, batch_size=3)
+               for it in _unbatch(b)]
+    assert len(batched) == len(items)
+    for x, y in zip(items, batched):  # the same views, batched by the stream
+        assert sorted(x) == sorted(y) and all(np.array_equal(x[k], y[k]) if isinstance(x[k], np.ndarray)
+                                              else x[k] == y[k] for k in x)
     a = RenderDir(data / "render").asset(items[0]["asset"])
     v = a.view(items[0]["view"])
     assert np.array_equal(items[0]["depth"], a.read_depth(v.files))
@@ -374,3 +460,52 @@ def test_source_record_is_relative_with_licence_and_provenance():
     assert rec == {"path": "female_casualsuit01.obj"}
     assert portable_command(["/usr/bin/gcdata", "export", "/home/me/pairs", "--out", "s h"]) == \
         "gcdata export pairs --out 's h'"
+
+
+def test_a_damaged_shard_is_named_by_the_stream(data, tmp_path):
+    """A shard damaged after export: a PNG member's data zeroed names the shard, the sample and the member; a shard
+    cut short names the shard -- item by item and batched alike."""
+    from gcdata.errors import ImageReadError, LayoutError
+    from gcdata.stream import ShardStream
+
+    s = export_dataset(data / "pairs", tmp_path / "s", ExportConfig(samples_per_shard=50), show_progress=False)
+    assert s.ok, s.text()
+    shard = tmp_path / "s" / ShardStream(tmp_path / "s", split="train").shards[0]
+    good = shard.read_bytes()
+    bad = bytearray(good)
+    at = bad.find(b"IDAT") + 8
+    bad[at:at + 24] = bytes(24)
+    for damaged, err, pattern in ((bytes(bad), ImageReadError, r"train-00000.tar\[[^]]+\]:\S+\.png: not a readable image"),
+                                  (good[:len(good) // 2], LayoutError, r"train-00000.tar: not a readable tar shard")):
+        shard.write_bytes(damaged)
+        for batch_size in (None, 3):
+            with pytest.raises(err, match=pattern):
+                list(ShardStream(tmp_path / "s", split="train", batch_size=batch_size, shuffle_buffer=0))
+
+
+def test_a_sample_json_lacking_a_field_is_named(data, tmp_path):
+    """A shard written by another tool (or edited) whose sample json lacks a field is one line naming the sample and
+    the field, not a KeyError."""
+    import io
+    import json
+    import tarfile
+
+    from gcdata.errors import LayoutError
+    from gcdata.stream import ShardStream
+
+    assert export_dataset(data / "pairs", tmp_path / "s", ExportConfig(samples_per_shard=50), show_progress=False).ok
+    shard = tmp_path / "s" / ShardStream(tmp_path / "s", split="train").shards[0]
+    buf = io.BytesIO()
+    with tarfile.open(shard) as src, tarfile.open(fileobj=buf, mode="w") as dst:
+        for ti in src.getmembers():
+            body = src.extractfile(ti).read()
+            if ti.name.endswith(".json"):
+                meta = json.loads(body)
+                del meta["anchor_rgb"]
+                body = json.dumps(meta).encode()
+                ti.size = len(body)
+            dst.addfile(ti, io.BytesIO(body))
+    shard.write_bytes(buf.getvalue())
+    for batch_size in (None, 2):
+        with pytest.raises(LayoutError, match=r"train-00000.tar\[[^]]+\]: its json lacks anchor_rgb"):
+            list(ShardStream(tmp_path / "s", split="train", batch_size=batch_size, shuffle_buffer=0))

@@ -111,3 +111,31 @@ def test_complete_training_sample(data):
     assert np.array_equal(chw["known_mask"][0], it["known_mask"])
     with pytest.raises(Exception, match="layout must be one of"):
         PairDataset(data / "pairs", layout="NHWC")
+
+
+@pytest.mark.parametrize("layout", ["HWC", "CHW"])
+@pytest.mark.parametrize("background", ["white", "black"])
+@pytest.mark.parametrize("width", [256, 253])
+def test_compositing_is_the_float32_rule_on_every_colour_and_alpha(tmp_path, layout, background, width):
+    """PairDataset's fast compositing (integer arithmetic in the alpha's box, one rounding) gives, bit for bit, the
+    float32 rule ``(c * a + bg * (255 - a) * 255) * float32(1 / 255^2)`` on all 256 x 256 pairs of colour and alpha,
+    for widths a multiple of 8 or not, and leaves the background outside the box."""
+    from gcdata.dataset import PairDataset
+    from gcdata.imageio import BACKGROUNDS
+
+    c, a = np.meshgrid(np.arange(256), np.arange(256), indexing="ij")
+    rgba = np.zeros((260, width + 4, 4), np.uint8)  # a transparent margin: the box is found, not the whole frame
+    w = min(width, 256)
+    rgba[2:258, 2:2 + w, 0], rgba[2:258, 2:2 + w, 1] = c[:, :w], 255 - c[:, :w]
+    rgba[2:258, 2:2 + w, 2], rgba[2:258, 2:2 + w, 3] = c[:, :w] // 2, a[:, :w]
+    ds = PairDataset.__new__(PairDataset)  # the compositing alone, no folder
+    ds.layout, ds._bg = layout, np.asarray(BACKGROUNDS[background], np.float32)
+    rgb, alpha = ds._rgb(rgba)
+    if layout == "CHW":
+        rgb = rgb.transpose(1, 2, 0)
+    f = rgba.astype(np.float32)
+    bg = np.asarray(BACKGROUNDS[background], np.float32)
+    ref = (f[..., :3] * f[..., 3:] + bg * ((np.float32(255) - f[..., 3:]) * np.float32(255))) * np.float32(1 / 65025)
+    assert rgb.dtype == np.float32 and np.array_equal(rgb, ref.astype(np.float32))
+    assert np.array_equal(alpha, f[..., 3] * np.float32(1 / 255))
+    assert np.all(rgb[:2] == bg) and np.all(alpha[:, -2:] == 0)
