@@ -228,6 +228,21 @@ def anchor_base(anchor: Anchor, options=None) -> np.ndarray:
     return proxy_for(anchor, options).front_depth
 
 
+def depth_net_inputs(size: int, rgb, mask, base_depth, z_ref: float, known_depth=None, known=None) -> np.ndarray:
+    """f_depth's input (8, size, size) for a full-resolution view: colours over white outside ``mask``, the mask, the
+    known depth D' (nothing known when None) and the base depth, each shrunk to the network's size as at the
+    completer boundary."""
+    h, w = mask.shape
+    known = np.zeros((h, w), bool) if known is None else np.asarray(known, bool)
+    known_depth = np.zeros((h, w), np.float32) if known_depth is None else np.asarray(known_depth, np.float32)
+    base_depth = np.asarray(base_depth, np.float32)
+    rgb_s = resize(np.where(mask[..., None], rgb, 1.0), size)
+    mask_s = resize(mask.astype(np.float32), size) >= 0.5
+    kd_s, known_s = resize_masked(known_depth, known, size)
+    bd_s, bv_s = resize_masked(base_depth, base_depth > 0, size)
+    return depth_inputs(rgb_s, mask_s, kd_s, known_s, z_ref, bd_s, bv_s)
+
+
 def predict_depth(model: OnnxModel, camera, rgb, mask, base_depth, known_depth=None, known=None) -> np.ndarray:
     """Full-resolution z-depth of a view from its colours and mask, the classical base depth (0 where it has none)
     and the known depth D' where there is one; D' kept there."""
@@ -238,11 +253,7 @@ def predict_depth(model: OnnxModel, camera, rgb, mask, base_depth, known_depth=N
     base_depth = np.asarray(base_depth, np.float32)
     base_valid = base_depth > 0
     s = model.size
-    rgb_s = resize(np.where(mask[..., None], rgb, 1.0), s)
-    mask_s = resize(mask.astype(np.float32), s) >= 0.5
-    kd_s, known_s = resize_masked(known_depth, known, s)
-    bd_s, bv_s = resize_masked(base_depth, base_valid, s)
-    y = model(depth_inputs(rgb_s, mask_s, kd_s, known_s, z_ref, bd_s, bv_s))
+    y = model(depth_net_inputs(s, rgb, mask, base_depth, z_ref, known_depth, known))
     y = resize(y[0], h)[None] if (h, w) != (s, s) else y
     full = depth_inputs(rgb, mask, known_depth, known, z_ref, base_depth, base_valid)
     depth = compose_depth(full, y) + np.float32(z_ref)

@@ -1,0 +1,213 @@
+"""A D_0 network alone (I_0 -> D_0, nothing known), trained on rendered views as input views, against the inflated
+silhouette prior and the shipped D_0 on the held-out outfits' input views, then in the pipeline (issue 20's lead:
+the component table says D_0 limits the reconstruction).
+
+    .venv/bin/python benchmarks/d0_views.py [--views front|all] [--steps 600] [--variants 160]
+        [--work benchmarks/results/d0_views] [--gt DIR]
+
+1. data (each stage resumes): the ``train`` sources of ``benchmarks/learned_split.json`` and the embedded samples,
+   ``gcdata variants``, ``gcdata render`` at 192 px under uniform light with random lighting, ``gcdata split``;
+2. samples: every view (``--views all``) or the first zigzag view, posed as the protocol's input view
+   (``--views front``), at the networks' 96 px, with the classical prior as the base (as the learned D_0 runs);
+3. training: ``DepthNet`` (gceval/train/nets.py), masked L1 of the composed depth, batch 16, Adam 3e-3 with warm-up
+   and cosine decay, horizontal flips, seed 0; exported to ONNX beside a copy of the shipped f_img;
+4. the held-out outfits' input views (``--gt``: a protocol render of the shared assets, e.g. the leaderboard's):
+   mean |D_0 - depth| on the garment for the prior, the shipped D_0 and this one, per outfit;
+5. ``gceval run --method ours --depth-estimator learned --learned-weights ...`` (the rest classical) on them.
+Writes WORK/report.json. torch comes from the ``train`` extra.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+SIZE = 96
+
+
+def run(cmd: list) -> None:
+    print("$", " ".join(map(str, cmd)), flush=True)
+    subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
+
+
+def make_data(work: Path, assets: Path, variants: int) -> Path:
+    from gcdata.samples import write_samples
+
+    split = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())
+    index = {e["id"]: e for e in json.loads((assets / "index.json").read_text())}
+    train_ids = split["splits"]["train"]
+    assert not (set(split["splits"]["test"]) | set(split.get("held_out_copies", []))) & set(train_ids)
+    inputs = [assets / index[i]["path"] for i in train_ids]
+    inputs += write_samples(work / "samples", seed=0, names=["tshirt", "trousers", "skirt"])
+    run([BIN / "gcdata", "variants", *inputs, work / "variants", "--count", variants, "--seed", 0])
+    run([BIN / "gcdata", "render", *inputs, work / "variants", work / "render", "--resolution", 192, "--spp", 8,
+         "--lighting", "uniform", "--random-lighting", "--workers", 2, "--seed", 0, "--quiet"])
+    run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", 0, "--force"])
+    return work / "render"
+
+
+def d0_inputs(rgba: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(the network's input at SIZE, the input view's mask, the prior's full-resolution depth): what
+    LearnedDepthEstimator gives the network."""
+    from gceval.completers import Anchor
+    from gceval.completers.learned import _over_white, anchor_base, depth_net_inputs, reference_depth
+
+    mask = rgba[..., 3] > 0.5
+    base = anchor_base(Anchor(rgba, camera, seed=0, mask=mask))
+    x = depth_net_inputs(SIZE, _over_white(rgba), mask, base, reference_depth(camera.c2w))
+    return x.astype(np.float32), mask, base
+
+
+def samples(render: Path, split: str, views: str) -> tuple[np.ndarray, np.ndarray]:
+    from gcdata.layout.render import RenderDir
+    from gcdata.splits import split_assets
+    from gceval.completers.learned import reference_depth, resize_masked
+
+    keep = set(split_assets(render, split))
+    xs, ys = [], []
+    for a in RenderDir(render).complete_assets():
+        if a.root.name not in keep:
+            continue
+        for v in a.views():
+            if views == "front" and v.name != "zigzag_000":
+                continue
+            rgba = a.read_rgba(v.files).astype(np.float32)
+            x, _, _ = d0_inputs(rgba, v.camera)
+            d_s, hit_s = resize_masked(a.read_depth(v.files), a.read_mask(v.files).astype(bool), SIZE)
+            z = reference_depth(v.camera.c2w)
+            xs.append(x)
+            ys.append(np.stack([np.where(hit_s, d_s - z, 0.0), hit_s]).astype(np.float32))
+    return np.stack(xs), np.stack(ys)
+
+
+def train(X, Y, VX, VY, steps: int, log: list):
+    import torch
+
+    from gceval.completers.learned import compose_depth
+    from gceval.train.nets import DepthNet
+
+    torch.set_num_threads(2)
+    torch.manual_seed(0)
+    torch.use_deterministic_algorithms(True)
+    net = DepthNet()
+    bs, lr, warm = 16, 3e-3, 50
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+
+    def loss(x, y):
+        pred = compose_depth(x, net(x))
+        m = y[:, 1]
+        return ((pred - y[:, 0]).abs() * m).sum() / m.sum().clamp(min=1.0)
+
+    def val() -> float:
+        net.eval()
+        with torch.no_grad():
+            tot = sum(float(loss(torch.from_numpy(VX[i:i + 32]), torch.from_numpy(VY[i:i + 32]))) * len(VX[i:i + 32])
+                      for i in range(0, len(VX), 32))
+        net.train()
+        return tot / len(VX)
+
+    log.append({"step": 0, "val_masked_l1": val()})
+    print(f"val masked L1 at step 0 (the prior): {log[-1]['val_masked_l1']:.5f}", flush=True)
+    t = time.perf_counter()
+    for step in range(steps):
+        rng = np.random.default_rng([0, step])
+        idx, flip = rng.integers(0, len(X), bs), rng.random(bs) < 0.5
+        x, y = X[idx].copy(), Y[idx].copy()
+        x[flip], y[flip] = x[flip][..., ::-1], y[flip][..., ::-1]
+        for g in opt.param_groups:
+            g["lr"] = lr * (step + 1) / warm if step < warm else \
+                lr * 0.5 * (1 + math.cos(math.pi * (step - warm) / max(1, steps - warm)))
+        l = loss(torch.from_numpy(np.ascontiguousarray(x)), torch.from_numpy(np.ascontiguousarray(y)))
+        opt.zero_grad()
+        l.backward()
+        opt.step()
+        if (step + 1) % 100 == 0 or step + 1 == steps:
+            log.append({"step": step + 1, "train_masked_l1": float(l.detach()), "val_masked_l1": val(),
+                        "s_per_step": (time.perf_counter() - t) / (step + 1)})
+            print(f"step {step + 1}: train {log[-1]['train_masked_l1']:.5f}, val {log[-1]['val_masked_l1']:.5f} "
+                  f"({log[-1]['s_per_step']:.2f} s/step)", flush=True)
+    return net
+
+
+def held_out_errors(gt: Path, weights: Path) -> dict:
+    """Mean |D_0 - depth| on each held-out outfit's input view (garment pixels where the prior is defined)."""
+    from gcdata.layout.render import RenderDir
+    from gceval.completers.learned import _over_white, load_model, predict_depth
+    from gceval.protocol import DEFAULT_PROTOCOL, get_protocol
+
+    view = get_protocol(DEFAULT_PROTOCOL).input_view
+    held = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())["splits"]["test"]
+    models = {"shipped": load_model("f_depth", None), "this": load_model("f_depth", str(weights))}
+    out = {}
+    for aid in held:
+        a = RenderDir(gt).asset(aid)
+        v = a.view(view)
+        rgba = a.read_rgba(v.files).astype(np.float32)
+        depth, hit = a.read_depth(v.files), a.read_mask(v.files).astype(bool)
+        _, mask, base = d0_inputs(rgba, v.camera)
+        m = hit & mask & (base > 0)
+        row = {"prior": float(np.abs(base - depth)[m].mean())}
+        for k, model in models.items():
+            row[k] = float(np.abs(predict_depth(model, v.camera, _over_white(rgba), mask, base) - depth)[m].mean())
+        out[aid] = row
+        print(aid, {k: round(x, 4) for k, x in row.items()}, flush=True)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--views", choices=("front", "all"), default="front")
+    ap.add_argument("--steps", type=int, default=600)
+    ap.add_argument("--variants", type=int, default=160)
+    ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "results" / "d0_views")
+    ap.add_argument("--assets", type=Path, default=ROOT.parent / "shared" / "assets")
+    ap.add_argument("--gt", type=Path, required=True, help="a protocol render of the shared assets (gceval run's "
+                    "ground truth, e.g. RUNS/ground_truth of benchmarks/leaderboard.sh)")
+    a = ap.parse_args()
+    from gcdata.render.variant import setup_backend
+    from gceval.train.trainer import export_onnx
+
+    work = a.work.resolve()
+    render = make_data(work, a.assets, a.variants)
+    setup_backend()  # the prior is a Mitsuba ray cast of the input view's shape proxy
+    cache = work / f"samples_{a.views}.npz"
+    if not cache.is_file():
+        X, Y = samples(render, "train", a.views)
+        VX, VY = samples(render, "val", a.views)
+        np.savez(cache, X=X, Y=Y, VX=VX, VY=VY)
+    z = np.load(cache)
+    X, Y, VX, VY = z["X"], z["Y"], z["VX"], z["VY"]
+    print(f"{len(X)} training views, {len(VX)} validation views ({a.views})", flush=True)
+    log: list = []
+    net = train(X, Y, VX, VY, a.steps, log)
+    weights = work / f"weights_{a.views}"
+    weights.mkdir(exist_ok=True)
+    shutil.copy(ROOT / "gceval" / "completers" / "weights" / "f_img.onnx", weights / "f_img.onnx")
+    export_onnx(net, "f_depth", SIZE, weights / "f_depth.onnx")
+    errors = held_out_errors(a.gt, weights)
+    name = f"d0-{a.views}"
+    run([BIN / "gceval", "run", "--method", "ours", "--depth-estimator", "learned", "--learned-weights", weights,
+         "--data", a.gt, "--split", ROOT / "benchmarks" / "learned_split.json", "--out", work / "eval",
+         "--name", name, "--quiet"])
+    summary = json.loads((work / "eval" / name / "summary.json").read_text())
+    report = {"views": a.views, "steps": a.steps, "training_views": len(X), "validation_views": len(VX),
+              "log": log, "held_out_input_view_l1": errors,
+              "pipeline": {aid: {"psnr": r["reconstruction"]["psnr"], "chamfer": r["reconstruction"]["chamfer"],
+                                 "fscore": r["reconstruction"]["fscore"]}
+                           for aid, r in summary["assets"].items() if r.get("status") == "complete"}}
+    (work / "report.json").write_text(json.dumps(report, indent=2))
+    print(work / "report.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
