@@ -50,13 +50,19 @@ def cmd_render(args, cfg: RenderConfig) -> int:
 def _samples_args(p) -> None:
     p.add_argument("out", type=Path, help="folder to write the sample garments into")
     p.add_argument("--seed", type=int, default=0, help="seed of the procedural fabrics (default 0)")
+    from .samples import GARMENT_NAMES, SAMPLE_NAMES
+
+    p.add_argument("--garments", nargs="+", metavar="NAME", choices=list(dict.fromkeys((*SAMPLE_NAMES, *GARMENT_NAMES))),
+                   help=f"which garments (default: the embedded samples, {' '.join(SAMPLE_NAMES)}); also the "
+                        f"training-data garments {' '.join(n for n in GARMENT_NAMES if n not in SAMPLE_NAMES)} "
+                        f"(long sleeves, shorts, and outfits: a top over a bottom)")
 
 
 @cli.command("samples", "write the embedded sample garments (OBJ+MTL+PNG, GLB) into a folder", arguments=_samples_args)
 def cmd_samples(args, cfg) -> int:
     from .samples import write_samples
 
-    for p in write_samples(args.out, seed=args.seed):
+    for p in write_samples(args.out, seed=args.seed, names=args.garments):
         print(p)
     return 0
 

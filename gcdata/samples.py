@@ -10,6 +10,12 @@ Conventions follow :mod:`gcdata.camera`: metres, **+Y up**, garment front toward
 origin. The wearer's left is +X. Surfaces are thin and open (hems, cuffs, neck and ankle openings are holes), wound
 so that face normals point outwards. OBJ texture coordinates have v pointing up (row 0 of the PNG is v = 1).
 
+Beyond the embedded samples (:data:`SAMPLE_NAMES`, what a fresh machine renders), :data:`GARMENT_NAMES` holds more
+garments for training data: a long-sleeved shirt and shorts (the T-shirt's and the trousers' builders with other
+lengths), and outfits (:data:`OUTFITS`: a top over a bottom, the top's hem over the bottom's waistband, as the shared
+assets' two-piece outfits are). ``gcdata samples --garments NAME...`` writes any of them; ``gcdata variants`` makes
+many more from them.
+
 Geometry is fixed; only the fabrics (pattern, colours, scale) depend on ``seed``, drawn from explicitly passed
 ``numpy.random.Generator`` objects (never the global RNG). The same seed gives byte-identical files.
 """
@@ -24,15 +30,23 @@ import numpy as np
 from .imageio import write_png, write_text_atomic
 from .seeding import named_rng
 
-GARMENT_NAMES = ("tshirt", "trousers", "skirt")
-#: Sample folders written by :func:`write_samples`; ``tshirt_glb`` is the T-shirt as binary glTF.
+#: Outfits: (top, bottom) pieces joined into one garment, the top's hem over the bottom's waistband.
+OUTFITS = {f"{top}_{bottom}": (top, bottom) for top in ("tshirt", "longsleeve")
+           for bottom in ("trousers", "shorts", "skirt")}
+#: Every garment :func:`build_garment` makes: the single pieces, then the outfits.
+GARMENT_NAMES = ("tshirt", "trousers", "skirt", "longsleeve", "shorts", *OUTFITS)
+#: Sample folders written by :func:`write_samples` by default (the embedded samples); ``tshirt_glb`` is the T-shirt
+#: as binary glTF.
 SAMPLE_NAMES = ("tshirt", "trousers", "skirt", "tshirt_glb")
-#: Material (part) names of each garment, in file order.
-PART_NAMES = {
+_PIECE_PARTS = {
     "tshirt": ("body", "sleeves", "collar"),
+    "longsleeve": ("body", "sleeves", "collar"),
     "trousers": ("waistband", "seat", "left_leg", "right_leg"),
+    "shorts": ("waistband", "seat", "left_leg", "right_leg"),
     "skirt": ("waistband", "skirt"),
 }
+#: Material (part) names of each garment, in file order (an outfit's: its top's, then its bottom's).
+PART_NAMES = {**_PIECE_PARTS, **{n: _PIECE_PARTS[t] + _PIECE_PARTS[b] for n, (t, b) in OUTFITS.items()}}
 TEXTURE_SIZE = 512
 
 
@@ -203,10 +217,12 @@ def _split_by_uv(vertices: np.ndarray, part: Part) -> tuple[np.ndarray, np.ndarr
 
 
 # -- garments --------------------------------------------------------------------------------------------------------
-def _tshirt() -> Garment:
+def _tshirt(name: str = "tshirt", sleeve: float = 0.11, cuff: tuple[float, float] = (0.072, 0.068),
+            sleeve_rows: int = 24) -> Garment:
     """T-shirt: body (front and back panels joined at the side and shoulder seams, open hem, neck and armholes),
-    two short sleeves angled down ~45 degrees (A-pose), a narrow collar band around the neck."""
-    b = _Builder("tshirt")
+    two sleeves angled down ~45 degrees (A-pose; ``sleeve``: the straight part's length, m; ``cuff``: the opening's
+    half-height and half-depth, m), a narrow collar band around the neck."""
+    b = _Builder(name)
     y_hem, y_arm, y_sh, y_neck = -0.36, 0.12, 0.30, 0.34
     w_c, w_sh, w_n = 0.26, 0.22, 0.09  # half-widths: chest, shoulder point, neck
     d_chest, d_arm, d_neckf, d_neckb = 0.13, 0.065, 0.075, 0.055  # half-depths
@@ -290,7 +306,7 @@ def _tshirt() -> Garment:
         # centreline in the XY plane, mirrored for the right sleeve (x < 0)
         g0 = np.arctan2(-e1_0[0] * side, e1_0[1])  # direction of the outward normal (for side=+1)
         g1 = np.deg2rad(-45.0)
-        radius, straight, n_s = 0.12, 0.11, 24
+        radius, straight, n_s = 0.12, sleeve, sleeve_rows
         arc = radius * (g0 - g1)
         s = np.linspace(0.0, arc + straight, n_s + 1)
         gam = np.where(s <= arc, g0 - s / radius, g1)
@@ -301,8 +317,8 @@ def _tshirt() -> Garment:
         centre = mid + np.stack([side * cx, cy, np.zeros_like(cx)], axis=1)
         e1 = np.stack([-side * np.sin(gam), np.cos(gam), np.zeros_like(gam)], axis=1)  # "up" across the sleeve
         f = s / s[-1]
-        ra = half + (0.072 - half) * _smoothstep(f * 1.6)
-        rb = d_arm + (0.068 - d_arm) * f
+        ra = half + (cuff[0] - half) * _smoothstep(f * 1.6)
+        rb = d_arm + (cuff[1] - d_arm) * f
         al = np.concatenate([alpha, 2.0 * np.pi - alpha[::-1][1:]])  # matches the armhole order
         rings = (centre[:, None, :] + ra[:, None, None] * np.cos(al)[None, :, None] * e1[:, None, :]
                  + rb[:, None, None] * np.sin(al)[None, :, None] * np.array([0.0, 0.0, 1.0]))
@@ -311,11 +327,12 @@ def _tshirt() -> Garment:
     return b.build()
 
 
-def _trousers() -> Garment:
-    """Trousers: waistband strip, seat (hip) section that splits at the crotch into two leg tubes open at the ankles."""
-    b = _Builder("trousers")
-    m, n_hip, n_leg = 48, 16, 44
-    y_top, y_band, y_crotch, y_ankle = 0.50, 0.455, 0.22, -0.50
+def _trousers(name: str = "trousers", y_ankle: float = -0.50, n_leg: int = 44) -> Garment:
+    """Trousers: waistband strip, seat (hip) section that splits at the crotch into two leg tubes open at the ankles
+    (``y_ankle``: the leg openings' height, m)."""
+    b = _Builder(name)
+    m, n_hip = 48, 16
+    y_top, y_band, y_crotch = 0.50, 0.455, 0.22
     w_hip, d_front, d_back = 0.195, 0.115, 0.13
     theta = -np.pi / 2 + np.pi * np.arange(2 * m + 1) / m  # back centre -> right(+x) -> front -> left -> back
 
@@ -352,9 +369,11 @@ def _trousers() -> Garment:
         lobe = seat[-1][: m + 1] if side > 0 else seat[-1][m:][::-1]
         tl = np.linspace(0.0, 1.0, n_leg + 1)
         y = y_crotch + (y_ankle - y_crotch) * tl
-        rx = np.interp(tl, [0.0, 0.45, 1.0], [c_leg, 0.072, 0.072 * 0.98])
-        rz = np.interp(tl, [0.0, 0.45, 1.0], [r_leg, 0.068, 0.070])
-        cxl = np.interp(tl, [0.0, 1.0], [c_leg, 0.135])
+        # along the full leg (0.72 m, crotch to ankle): a shorter leg is the full leg's upper part
+        u = tl if y_ankle == -0.50 else tl * (y_crotch - y_ankle) / (y_crotch + 0.50)
+        rx = np.interp(u, [0.0, 0.45, 1.0], [c_leg, 0.072, 0.072 * 0.98])
+        rz = np.interp(u, [0.0, 0.45, 1.0], [r_leg, 0.068, 0.070])
+        cxl = np.interp(u, [0.0, 1.0], [c_leg, 0.135])
         ps = psi[: m + 1]
         rings = np.stack([
             side * (cxl[:, None] + rx[:, None] * np.cos(ps)[None]),
@@ -391,7 +410,43 @@ def _skirt() -> Garment:
     return b.build()
 
 
-_BUILDERS = {"tshirt": _tshirt, "trousers": _trousers, "skirt": _skirt}
+def _centred(g: Garment) -> Garment:
+    """The garment moved to be centred in height."""
+    b = g.bounds()
+    g.vertices = g.vertices - np.array([0.0, (b[0, 1] + b[1, 1]) / 2.0, 0.0])
+    return g
+
+
+def _outfit(name: str, top: Garment, bottom: Garment, overlap: float = 0.10) -> Garment:
+    """A top over a bottom as one garment: the bottom moved down so its waistband's top is ``overlap`` (m) above
+    the top's hem, then both moved so the outfit is centred in height (its parts: the top's, then the bottom's)."""
+    tb, bb = top.bounds(), bottom.bounds()
+    bottom_v = bottom.vertices + np.array([0.0, tb[0, 1] + overlap - bb[1, 1], 0.0])
+    n = len(top.vertices)
+    parts = [Part(p.name, p.faces.copy(), p.uv, p.uv_faces) for p in top.parts]
+    parts += [Part(p.name, p.faces + n, p.uv, p.uv_faces) for p in bottom.parts]
+    return _centred(Garment(name, np.concatenate([top.vertices, bottom_v]), parts))
+
+
+def _piece(name: str) -> Garment:
+    """One single garment (not an outfit), by name."""
+    if name == "longsleeve":
+        return _tshirt("longsleeve", sleeve=0.46, cuff=(0.048, 0.045), sleeve_rows=48)
+    if name == "shorts":
+        return _centred(_trousers("shorts", y_ankle=-0.02, n_leg=20))
+    if name == "tshirt":
+        return _tshirt()
+    if name == "trousers":
+        return _trousers()
+    return _skirt()
+
+
+def _build(name: str) -> Garment:
+    """Any garment of GARMENT_NAMES, untextured."""
+    if name in OUTFITS:
+        top, bottom = OUTFITS[name]
+        return _outfit(name, _piece(top), _piece(bottom))
+    return _piece(name)
 
 
 # -- fabrics ---------------------------------------------------------------------------------------------------------
@@ -509,14 +564,17 @@ PART_FABRICS = {
     "tshirt": {"body": "stripes", "sleeves": "dots", "collar": "rib"},
     "trousers": {"waistband": "rib", "seat": "houndstooth", "left_leg": "denim", "right_leg": "plaid"},
     "skirt": {"waistband": "rib", "skirt": "plaid"},
+    "longsleeve": {"body": "plaid", "sleeves": "houndstooth", "collar": "rib"},
+    "shorts": {"waistband": "rib", "seat": "denim", "left_leg": "denim", "right_leg": "denim"},
 }
+PART_FABRICS.update({n: {**PART_FABRICS[t], **PART_FABRICS[b]} for n, (t, b) in OUTFITS.items()})
 
 
 def build_garment(name: str, seed: int = 0, texture_size: int = TEXTURE_SIZE) -> Garment:
     """Build one sample garment in memory (``name`` from :data:`GARMENT_NAMES`), textures drawn from ``seed``."""
-    if name not in _BUILDERS:
+    if name not in GARMENT_NAMES:
         raise ValueError(f"unknown sample garment {name!r}; choose from {', '.join(GARMENT_NAMES)}")
-    g = _BUILDERS[name]()
+    g = _build(name)
     for p in g.parts:
         fabric = FABRICS[PART_FABRICS[name][p.name]]
         img = fabric(named_rng(seed, f"{name}/{p.name}"), texture_size)  # per part: independent of which samples are written
@@ -586,12 +644,14 @@ def write_samples(out_dir: str | Path, seed: int = 0, names: list[str] | None = 
 
     Each garment goes to ``out_dir/<name>/<name>.obj`` (+ ``.mtl`` and ``<name>_<part>.png`` per material);
     ``tshirt_glb`` is the T-shirt as ``out_dir/tshirt_glb/tshirt.glb``. ``names`` picks from :data:`SAMPLE_NAMES`
-    (default: all). The same seed gives byte-identical files."""
+    and :data:`GARMENT_NAMES` (default: the embedded samples, :data:`SAMPLE_NAMES`). The same seed gives
+    byte-identical files."""
     out_dir = Path(out_dir)
     names = list(SAMPLE_NAMES) if names is None else list(names)
-    bad = [n for n in names if n not in SAMPLE_NAMES]
+    known = dict.fromkeys((*SAMPLE_NAMES, *GARMENT_NAMES))
+    bad = [n for n in names if n not in known]
     if bad:
-        raise ValueError(f"unknown sample(s) {', '.join(map(repr, bad))}; choose from {', '.join(SAMPLE_NAMES)}")
+        raise ValueError(f"unknown sample(s) {', '.join(map(repr, bad))}; choose from {', '.join(known)}")
     cache: dict[str, Garment] = {}
     paths = []
     for name in names:
@@ -606,5 +666,5 @@ def write_samples(out_dir: str | Path, seed: int = 0, names: list[str] | None = 
     return paths
 
 
-__all__ = ["GARMENT_NAMES", "SAMPLE_NAMES", "PART_NAMES", "FABRICS", "PART_FABRICS", "Garment", "Part",
+__all__ = ["GARMENT_NAMES", "SAMPLE_NAMES", "OUTFITS", "PART_NAMES", "FABRICS", "PART_FABRICS", "Garment", "Part",
            "build_garment", "write_samples", "write_obj", "write_glb", "obj_text", "glb_bytes"]

@@ -8,7 +8,7 @@ import pytest
 import trimesh
 
 from gcdata import samples
-from gcdata.samples import GARMENT_NAMES, PART_NAMES, SAMPLE_NAMES, build_garment, write_samples
+from gcdata.samples import GARMENT_NAMES, OUTFITS, PART_NAMES, SAMPLE_NAMES, build_garment, write_samples
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -19,6 +19,13 @@ def _files(root: Path) -> dict[str, bytes]:
 def out0(tmp_path_factory):
     root = tmp_path_factory.mktemp("samples0")
     return root, write_samples(root, seed=0)
+
+
+@pytest.fixture(scope="module")
+def out_all(tmp_path_factory):
+    """Every garment build_garment makes, written as the embedded samples are (the training-data ones too)."""
+    root = tmp_path_factory.mktemp("samples_all")
+    return root, write_samples(root, seed=0, names=list(GARMENT_NAMES))
 
 
 @pytest.fixture(scope="module", params=GARMENT_NAMES)
@@ -33,14 +40,15 @@ def _mesh(g) -> trimesh.Trimesh:
 # -- in-memory geometry ----------------------------------------------------------------------------------------------
 def test_parts_and_sizes(garment):
     assert [p.name for p in garment.parts] == list(PART_NAMES[garment.name])
-    assert 3000 <= garment.n_faces <= 20000
+    outfit = garment.name in OUTFITS
+    assert 3000 <= garment.n_faces <= (30000 if outfit else 20000)
     assert np.all(np.isfinite(garment.vertices))
     size = np.ptp(garment.bounds(), axis=0)
     assert np.all(np.abs(garment.bounds().mean(axis=0)) < 0.1)  # centred roughly at the origin
     for p in garment.parts:
         assert p.faces.shape == p.uv_faces.shape and p.faces.shape[1] == 3
         assert p.texture is not None and p.texture.dtype == np.uint8 and p.texture.shape == (512, 512, 3)
-    assert 0.5 < size[1] < 1.1
+    assert (1.1 < size[1] < 1.8) if outfit else (0.5 < size[1] < 1.1)
 
 
 def test_surface_is_clean_open_and_outward(garment):
@@ -128,10 +136,12 @@ def test_fabrics_have_structure():
 
 
 # -- files -----------------------------------------------------------------------------------------------------------
-def test_write_samples_layout(out0):
+def test_write_samples_layout(out0, out_all):
     root, paths = out0
     assert [p.relative_to(root).as_posix() for p in paths] == [
         "tshirt/tshirt.obj", "trousers/trousers.obj", "skirt/skirt.obj", "tshirt_glb/tshirt.glb"]
+    root, paths = out_all
+    assert [p.relative_to(root).as_posix() for p in paths] == [f"{n}/{n}.obj" for n in GARMENT_NAMES]
     for name in GARMENT_NAMES:
         obj = (root / name / f"{name}.obj").read_text()
         mtl = (root / name / f"{name}.mtl").read_text()
@@ -151,8 +161,8 @@ def test_write_samples_layout(out0):
 
 
 @pytest.mark.parametrize("name", GARMENT_NAMES)
-def test_obj_reloads_textured(out0, name):
-    root, _ = out0
+def test_obj_reloads_textured(out_all, name):
+    root, _ = out_all
     scene = trimesh.load(root / name / f"{name}.obj")
     assert isinstance(scene, trimesh.Scene)
     assert set(scene.geometry) == set(PART_NAMES[name])
@@ -226,4 +236,22 @@ def test_names_subset_and_unknown(tmp_path):
         write_samples(tmp_path, names=["poncho"])
     with pytest.raises(ValueError, match="unknown sample garment"):
         build_garment("poncho")
-    assert set(SAMPLE_NAMES) >= set(GARMENT_NAMES)
+    assert {n for n in SAMPLE_NAMES if not n.endswith("_glb")} <= set(GARMENT_NAMES)
+
+
+def test_training_garments_are_the_samples_other_lengths_and_outfits():
+    """Long sleeves reach further than short ones, shorts end above the knee, an outfit is its top over its bottom
+    (the top's hem over the bottom's waistband) and holds both pieces' faces."""
+    def extent(name, part):
+        g = build_garment(name, texture_size=8)
+        return g.vertices[np.unique(g.part(part).faces)]
+
+    assert extent("longsleeve", "sleeves")[:, 0].max() > extent("tshirt", "sleeves")[:, 0].max() + 0.2
+    assert np.ptp(extent("shorts", "left_leg")[:, 1]) < 0.5 * np.ptp(extent("trousers", "left_leg")[:, 1])
+    for name, (top, bottom) in OUTFITS.items():
+        g = build_garment(name, texture_size=8)
+        assert g.n_faces == build_garment(top, texture_size=8).n_faces + build_garment(bottom, texture_size=8).n_faces
+        body, band = extent(name, "body"), extent(name, "waistband")
+        assert body[:, 1].min() < band[:, 1].max() < body[:, 1].min() + 0.15, name  # the hem over the waistband
+        below = [p.name for p in g.parts if p.name not in PART_NAMES[top]]
+        assert min(extent(name, p)[:, 1].min() for p in below) < body[:, 1].min() - 0.1, name  # the bottom below
