@@ -3,18 +3,24 @@ silhouette prior and the shipped D_0 on the held-out outfits' input views, then 
 the component table says D_0 limits the reconstruction).
 
     .venv/bin/python benchmarks/d0_views.py [--views front|all] [--steps 600] [--variants 160]
-        [--work benchmarks/results/d0_views] [--gt DIR]
+        [--garments samples|all] [--work benchmarks/results/d0_views] [--gt DIR]
 
-1. data (each stage resumes): the ``train`` sources of ``benchmarks/learned_split.json`` and the embedded samples,
-   ``gcdata variants``, ``gcdata render`` at 192 px under uniform light with random lighting, ``gcdata split``;
-2. samples: every view (``--views all``) or the first zigzag view, posed as the protocol's input view
-   (``--views front``), at the networks' 96 px, with the classical prior as the base (as the learned D_0 runs);
+1. data (each stage resumes): the ``train`` sources of ``benchmarks/learned_split.json`` and sample garments
+   (``--garments samples``: the embedded T-shirt, trousers and skirt; ``all``: every garment of
+   ``gcdata.samples.GARMENT_NAMES``, long sleeves, shorts and top-over-bottom outfits too), ``gcdata variants``,
+   ``gcdata render`` at 192 px under uniform light with random lighting, ``gcdata split``;
+2. samples: every view of the default trajectories (``--views all``), or the front view alone, posed as the
+   protocol's input view (``--views front``: the render has only that view, azimuth 0, elevation 0, with the render's
+   small random object rotation), at the networks' 96 px, with the classical prior as the base (as the learned D_0
+   runs);
 3. training: ``DepthNet`` (gceval/train/nets.py), masked L1 of the composed depth, batch 16, Adam 3e-3 with warm-up
-   and cosine decay, horizontal flips, seed 0; exported to ONNX beside a copy of the shipped f_img;
+   and cosine decay, horizontal flips, seed 0; exported to ONNX as ``d_0.onnx`` (the D_0 network
+   ``LearnedDepthEstimator`` prefers where a weights folder has one) beside copies of the shipped f_img and f_depth;
 4. the held-out outfits' input views (``--gt``: a protocol render of the shared assets, e.g. the leaderboard's):
    mean |D_0 - depth| on the garment for the prior, the shipped D_0 and this one, per outfit;
 5. ``gceval run --method ours --depth-estimator learned --learned-weights ...`` (the rest classical) on them.
-Writes WORK/report.json. torch comes from the ``train`` extra.
+Writes WORK/report_TAG.json (TAG: views, garments, variants, steps); a finished training is kept (WORK/d0_TAG.pt),
+so the same command run again (say with ``--ship``) only evaluates. torch comes from the ``train`` extra.
 """
 from __future__ import annotations
 
@@ -39,18 +45,23 @@ def run(cmd: list) -> None:
     subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
 
 
-def make_data(work: Path, assets: Path, variants: int) -> Path:
-    from gcdata.samples import write_samples
+def make_data(work: Path, assets: Path, variants: int, views: str, garments: str) -> Path:
+    from gcdata.samples import GARMENT_NAMES, write_samples
 
     split = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())
     index = {e["id"]: e for e in json.loads((assets / "index.json").read_text())}
     train_ids = split["splits"]["train"]
     assert not (set(split["splits"]["test"]) | set(split.get("held_out_copies", []))) & set(train_ids)
     inputs = [assets / index[i]["path"] for i in train_ids]
-    inputs += write_samples(work / "samples", seed=0, names=["tshirt", "trousers", "skirt"])
+    names = ["tshirt", "trousers", "skirt"] if garments == "samples" else list(GARMENT_NAMES)
+    inputs += write_samples(work / "samples", seed=0, names=names)
     run([BIN / "gcdata", "variants", *inputs, work / "variants", "--count", variants, "--seed", 0])
-    run([BIN / "gcdata", "render", *inputs, work / "variants", work / "render", "--resolution", 192, "--spp", 8,
-         "--lighting", "uniform", "--random-lighting", "--workers", 2, "--seed", 0, "--quiet"])
+    poses = []
+    if views == "front":  # the protocol's input view only: a view table of one (azimuth, elevation)
+        (work / "front.yaml").write_text("trajectories: [front]\nview_tables:\n  front: [[0, 0]]\n")
+        poses = ["--config", work / "front.yaml"]
+    run([BIN / "gcdata", "render", *inputs, work / "variants", work / "render", *poses, "--resolution", 192,
+         "--spp", 8, "--lighting", "uniform", "--random-lighting", "--workers", 2, "--seed", 0, "--quiet"])
     run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", 0, "--force"])
     return work / "render"
 
@@ -78,7 +89,7 @@ def samples(render: Path, split: str, views: str) -> tuple[np.ndarray, np.ndarra
         if a.root.name not in keep:
             continue
         for v in a.views():
-            if views == "front" and v.name != "zigzag_000":
+            if views == "front" and v.name not in ("front_000", "zigzag_000"):  # (a render made before view tables)
                 continue
             rgba = a.read_rgba(v.files).astype(np.float32)
             x, _, _ = d0_inputs(rgba, v.camera)
@@ -146,7 +157,7 @@ def held_out_errors(gt: Path, weights: Path) -> dict:
 
     view = get_protocol(DEFAULT_PROTOCOL).input_view
     held = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())["splits"]["test"]
-    models = {"shipped": load_model("f_depth", None), "this": load_model("f_depth", str(weights))}
+    models = {"shipped": load_model("f_depth", None), "this": load_model("d_0", str(weights))}
     out = {}
     for aid in held:
         a = RenderDir(gt).asset(aid)
@@ -168,18 +179,24 @@ def main() -> int:
     ap.add_argument("--views", choices=("front", "all"), default="front")
     ap.add_argument("--steps", type=int, default=600)
     ap.add_argument("--variants", type=int, default=160)
+    ap.add_argument("--garments", choices=("samples", "all"), default="samples",
+                    help="the sample garments among the sources: the embedded three, or every training garment")
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "results" / "d0_views")
     ap.add_argument("--assets", type=Path, default=ROOT.parent / "shared" / "assets")
     ap.add_argument("--gt", type=Path, required=True, help="a protocol render of the shared assets (gceval run's "
                     "ground truth, e.g. RUNS/ground_truth of benchmarks/leaderboard.sh)")
+    ap.add_argument("--ship", action="store_true", help="copy d_0.onnx into the package's weights and add its "
+                    "section to the model card (gceval/completers/weights/)")
     a = ap.parse_args()
+    t_all = time.perf_counter()
     from gcdata.render.variant import setup_backend
     from gceval.train.trainer import export_onnx
 
     work = a.work.resolve()
-    render = make_data(work, a.assets, a.variants)
+    render = make_data(work, a.assets, a.variants, a.views, a.garments)
     setup_backend()  # the prior is a Mitsuba ray cast of the input view's shape proxy
-    cache = work / f"samples_{a.views}.npz"
+    tag = f"{a.views}-{a.garments}-{a.variants}v"
+    cache = work / f"samples_{tag}.npz"
     if not cache.is_file():
         X, Y = samples(render, "train", a.views)
         VX, VY = samples(render, "val", a.views)
@@ -187,26 +204,76 @@ def main() -> int:
     z = np.load(cache)
     X, Y, VX, VY = z["X"], z["Y"], z["VX"], z["VY"]
     print(f"{len(X)} training views, {len(VX)} validation views ({a.views})", flush=True)
-    log: list = []
-    net = train(X, Y, VX, VY, a.steps, log)
-    weights = work / f"weights_{a.views}"
+    tag += f"-{a.steps}s"
+    trained = work / f"d0_{tag}.pt"  # a finished training is kept: a re-run (e.g. with --ship) does not redo it
+    if trained.is_file():
+        import torch
+
+        from gceval.train.nets import DepthNet
+
+        state = torch.load(trained, weights_only=True)
+        net = DepthNet()
+        net.load_state_dict(state["net"])
+        log, train_s = state["log"], state["train_s"]
+        print(f"trained network read from {trained}", flush=True)
+    else:
+        import torch
+
+        log = []
+        t_train = time.perf_counter()
+        net = train(X, Y, VX, VY, a.steps, log)
+        train_s = time.perf_counter() - t_train
+        torch.save({"net": net.state_dict(), "log": log, "train_s": train_s}, str(trained) + ".tmp")
+        Path(str(trained) + ".tmp").replace(trained)
+    weights = work / f"weights_{tag}"
     weights.mkdir(exist_ok=True)
-    shutil.copy(ROOT / "gceval" / "completers" / "weights" / "f_img.onnx", weights / "f_img.onnx")
-    export_onnx(net, "f_depth", SIZE, weights / "f_depth.onnx")
+    for kind in ("f_img", "f_depth"):
+        shutil.copy(ROOT / "gceval" / "completers" / "weights" / f"{kind}.onnx", weights / f"{kind}.onnx")
+    export_onnx(net, "d_0", SIZE, weights / "d_0.onnx")
     errors = held_out_errors(a.gt, weights)
-    name = f"d0-{a.views}"
+    name = f"d0-{tag}"
     run([BIN / "gceval", "run", "--method", "ours", "--depth-estimator", "learned", "--learned-weights", weights,
          "--data", a.gt, "--split", ROOT / "benchmarks" / "learned_split.json", "--out", work / "eval",
          "--name", name, "--quiet"])
     summary = json.loads((work / "eval" / name / "summary.json").read_text())
-    report = {"views": a.views, "steps": a.steps, "training_views": len(X), "validation_views": len(VX),
+    report = {"views": a.views, "garments": a.garments, "variants": a.variants, "steps": a.steps, "training_views": len(X), "validation_views": len(VX),
               "log": log, "held_out_input_view_l1": errors,
               "pipeline": {aid: {"psnr": r["reconstruction"]["psnr"], "chamfer": r["reconstruction"]["chamfer"],
                                  "fscore": r["reconstruction"]["fscore"]}
                            for aid, r in summary["assets"].items() if r.get("status") == "complete"}}
-    (work / "report.json").write_text(json.dumps(report, indent=2))
-    print(work / "report.json")
+    (work / f"report_{tag}.json").write_text(json.dumps(report, indent=2))
+    print(work / f"report_{tag}.json")
+    if a.ship:
+        ship(a, work, weights, net, log, errors, len(X), len(VX), train_s, time.perf_counter() - t_all)
     return 0
+
+
+def ship(a, work: Path, weights: Path, net, log: list, errors: dict, n_train: int, n_val: int, train_s: float,
+         total_s: float) -> None:
+    """d_0.onnx into the package's weights, its entry (``d_0``) into model_card.json and MODEL_CARD.md rewritten."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from train_completers import WEIGHTS, model_card_markdown
+
+    from gceval.train.trainer import machine
+
+    split = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())
+    entry = {"parameters": sum(p.numel() for p in net.parameters()), "input_size": SIZE,
+             "training": {"steps": a.steps, "seed": 0, "batch_size": 16, "lr": 3e-3, "train_views": n_train,
+                          "val_views": n_val, "train_s": round(train_s, 1),
+                          "val_masked_l1_prior": log[0]["val_masked_l1"], "val_masked_l1": log[-1]["val_masked_l1"]},
+             "data": {"views": a.views, "garments": a.garments, "variants": a.variants, "render_resolution": 192,
+                      "spp": 8, "lighting": "uniform, --random-lighting",
+                      "sources": split["splits"]["train"], "held_out": sorted(set(split["splits"]["test"])
+                                                                              | set(split.get("held_out_copies", [])))},
+             "held_out_input_view_l1": errors, "machine": machine(),
+             "recipe": {"command": "benchmarks/d0_views.py " + " ".join(
+                 x if not x.startswith("/") else Path(x).name for x in sys.argv[1:]), "total_wall_s": round(total_s, 1)}}
+    card = json.loads((WEIGHTS / "model_card.json").read_text())
+    card["d_0"] = entry
+    shutil.copy(weights / "d_0.onnx", WEIGHTS / "d_0.onnx")
+    (WEIGHTS / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
+    (WEIGHTS / "MODEL_CARD.md").write_text(model_card_markdown(card))
+    print(f"shipped {WEIGHTS / 'd_0.onnx'} and its model card entry")
 
 
 if __name__ == "__main__":

@@ -99,6 +99,9 @@ def main() -> int:
                 x for i, x in enumerate(sys.argv[1:]) if x != "--note" and (i == 0 or sys.argv[i] != "--note")),
                 "stages": log,
                        "total_wall_s": round(total, 1), "note": a.note}}
+    shipped = WEIGHTS / "model_card.json"
+    if not a.no_ship and shipped.is_file() and "d_0" in json.loads(shipped.read_text()):
+        card["d_0"] = json.loads(shipped.read_text())["d_0"]  # the D_0 network's own recipe (d0_views.py) stays
     (work / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
     md = model_card_markdown(card)
     (work / "MODEL_CARD.md").write_text(md)
@@ -149,7 +152,36 @@ def model_card_markdown(card: dict) -> str:
                       for k, v in losses.items()]
     lines += ["", "Stages (wall time):", ""]
     lines += [f"- `{s['command'].replace(str(ROOT) + '/', '')}`: {s['wall_s']:.0f} s" for s in card["recipe"]["stages"]]
+    if "d_0" in card:
+        lines += [""] + d0_card_markdown(card["d_0"])
     return "\n".join(lines) + "\n"
+
+
+def d0_card_markdown(e: dict) -> list[str]:
+    """The D_0 network's section (``d_0.onnx``, made by benchmarks/d0_views.py)."""
+    t, d, m = e["training"], e["data"], e["machine"]
+    lines = [
+        "## D_0: a network for the input view's depth (`d_0.onnx`)", "",
+        "f_depth's architecture and channel layout, trained for D_0 alone: the input view's colours and mask with "
+        "nothing known, correcting the inflated silhouette's front (`LearnedDepthEstimator` runs it where the "
+        "weights folder holds it; f_depth still completes the other views).", "",
+        f"- Network: {e['parameters']:,} parameters; internal size {e['input_size']} px.",
+        f"- Data: {t['train_views']} training and {t['val_views']} validation input views (`--views {d['views']}`: "
+        f"the front view alone, posed as the protocol's input view), one per garment: the split's train sources "
+        f"({', '.join(d['sources'])}), the sample garments (`--garments {d['garments']}`) and {d['variants']} "
+        f"`gcdata variants` of them; rendered at {d['render_resolution']} px, {d['spp']} spp, {d['lighting']}.",
+        f"- Never trained on: {', '.join(d['held_out'])}.",
+        f"- Training: {t['steps']} steps, seed {t['seed']}, batch {t['batch_size']}, Adam lr {t['lr']} (warm-up, "
+        f"cosine), masked L1 of the composed depth; {t['train_s'] / 60:.1f} min of training. Validation masked L1: "
+        f"{t['val_masked_l1_prior']:.4f} (the prior) -> {t['val_masked_l1']:.4f}.",
+        f"- Machine: {m['platform']}, {m['cpus']} CPUs, torch {m['torch']}"
+        + (f", GPU {m['cuda']}" if m.get("cuda") else "") + ".",
+        f"- Recipe: `{e['recipe']['command']}`, {e['recipe']['total_wall_s'] / 60:.1f} min end to end.", "",
+        "Mean |D_0 - depth| on the held-out outfits' input views (never trained on):", "",
+        "| outfit | the prior | f_depth as D_0 | d_0 |", "| --- | --- | --- | --- |"]
+    lines += [f"| {k} | {v['prior']:.4f} | {v['shipped']:.4f} | {v['this']:.4f} |"
+              for k, v in e["held_out_input_view_l1"].items()]
+    return lines
 
 
 if __name__ == "__main__":

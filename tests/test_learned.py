@@ -173,6 +173,39 @@ def test_untrained_networks_are_the_classical_completers(pairs, tmp_path):
     assert np.abs(c.rgb - l.rgb).max() < 1e-5 and np.abs(c.depth - l.depth).max() < 1e-5
 
 
+def test_a_d0_network_in_the_weights_folder_makes_d0(pairs, tmp_path):
+    """A weights folder with ``d_0.onnx`` runs it for D_0 (here a network whose residual is a constant 0.05: D_0 is
+    the classical one plus 0.05 on the garment), while the depth completer keeps f_depth; a ``d_0.onnx`` of
+    another kind is named."""
+    pytest.importorskip("torch")
+    from gceval.completers import DEPTH_ESTIMATORS
+    from gceval.completers.learned import WeightsError
+    from gceval.config import MethodOptions
+    from gceval.train.nets import DepthNet, ImageNet
+    from gceval.train.trainer import export_onnx
+
+    export_onnx(ImageNet((8, 16, 32)), "f_img", 32, tmp_path / "f_img.onnx")
+    export_onnx(DepthNet((8, 16, 32)), "f_depth", 32, tmp_path / "f_depth.onnx")
+    shifted = DepthNet((8, 16, 32))
+    shifted.unet.head.bias.data.fill_(0.05)
+    export_onnx(shifted, "d_0", 32, tmp_path / "d_0.onnx")
+    anchor, _ = _pair_step(pairs)
+    d0c, m0 = DEPTH_ESTIMATORS.build("classical", MethodOptions()).estimate(anchor)
+    opts = replace(MethodOptions(), learned_weights=str(tmp_path))
+    est = DEPTH_ESTIMATORS.build("learned", opts)
+    assert est.model.kind == "d_0"
+    d0, m = est.estimate(anchor)
+    assert np.array_equal(m, m0) and m0.sum() > 50
+    assert np.allclose(d0[m0] - d0c[m0], 0.05, atol=1e-4)
+    export_onnx(DepthNet((8, 16, 32)), "f_depth", 32, tmp_path / "d_0.onnx")
+    other = tmp_path / "other"
+    other.mkdir()
+    for k in ("f_img", "f_depth", "d_0"):
+        (other / f"{k}.onnx").write_bytes((tmp_path / f"{k}.onnx").read_bytes())
+    with pytest.raises(WeightsError, match=r"d_0.onnx: a 'f_depth' model where 'd_0' is needed"):
+        DEPTH_ESTIMATORS.build("learned", replace(MethodOptions(), learned_weights=str(other)))
+
+
 def test_torch_lpips_equals_numpy(pairs):
     torch = pytest.importorskip("torch")
     from gcdata.dataset import PairDataset

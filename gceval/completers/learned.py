@@ -18,7 +18,8 @@ functions in training, on torch tensors, and at inference, on numpy arrays at fu
   depth z_ref (the z-depth of the world origin in that camera: every protocol garment is centred there), the known
   mask, and the classical base depth (offset from z_ref, and where it is defined) -> a depth-offset residual. D'_i
   is kept where known. :class:`LearnedDepthEstimator` (I_0 -> D_0) is the same model with nothing known and the
-  inflated silhouette's front as its base.
+  inflated silhouette's front as its base -- or, where the weights folder holds ``d_0.onnx``, a network of the same
+  layout trained for D_0 alone, on input views (``benchmarks/d0_views.py``).
 
 The channel layouts below (:data:`IMAGE_INPUTS`, :data:`DEPTH_INPUTS`) are the contract between training and
 inference: :func:`image_inputs` and :func:`depth_inputs` build them from numpy arrays in both, and each ONNX file
@@ -49,7 +50,10 @@ IMAGE_OUTPUTS = ("residual_r", "residual_g", "residual_b", "silhouette_logit_res
 DEPTH_INPUTS = ("rgb_r", "rgb_g", "rgb_b", "mask", "known_depth_offset", "known", "base_depth_offset", "base_valid")
 DEPTH_OUTPUTS = ("depth_offset_residual",)
 SILHOUETTE_BIAS = 2.0  # the base silhouette's share of the silhouette logit (inside +2, outside -2)
-LAYOUTS = {"f_img": (IMAGE_INPUTS, IMAGE_OUTPUTS), "f_depth": (DEPTH_INPUTS, DEPTH_OUTPUTS)}
+#: d_0: a network for D_0 alone (f_depth's layout, trained on input views with nothing known); a weights folder
+#: without one uses f_depth for D_0
+LAYOUTS = {"f_img": (IMAGE_INPUTS, IMAGE_OUTPUTS), "f_depth": (DEPTH_INPUTS, DEPTH_OUTPUTS),
+           "d_0": (DEPTH_INPUTS, DEPTH_OUTPUTS)}
 
 
 class WeightsError(GcdataError):
@@ -193,7 +197,7 @@ _MODELS: dict[tuple, OnnxModel] = {}
 
 
 def load_model(kind: str, folder: str | Path | None = None, threads: int = 1) -> OnnxModel:
-    """The ``kind`` model (f_img or f_depth) of a weights folder (default: the packaged weights), loaded once."""
+    """The ``kind`` model (f_img, f_depth or d_0) of a weights folder (default: the packaged weights), loaded once."""
     folder = Path(folder) if folder else WEIGHTS_DIR
     key = (kind, str(folder.resolve()), threads)
     if key not in _MODELS:
@@ -288,12 +292,14 @@ def _over_white(image: np.ndarray) -> np.ndarray:
 
 
 class LearnedDepthEstimator(DepthEstimator):
-    """D_0 = f_depth on I_0 with nothing known, correcting the inflated silhouette's front (the input view's
-    alpha > 0.5 is its mask)."""
+    """D_0 = f_depth on I_0 with nothing known (or the folder's ``d_0`` network, where it has one), correcting the
+    inflated silhouette's front (the input view's alpha > 0.5 is its mask)."""
 
     def __init__(self, options=None):
         self.options = options
-        self.model = load_model("f_depth", _options_folder(options))
+        folder = _options_folder(options)
+        kind = "d_0" if (Path(folder) if folder else WEIGHTS_DIR).joinpath("d_0.onnx").is_file() else "f_depth"
+        self.model = load_model(kind, folder)
 
     def estimate(self, anchor: Anchor) -> tuple[np.ndarray, np.ndarray]:
         mask = anchor.image[..., 3] > 0.5

@@ -37,7 +37,7 @@ import numpy as np
 from gcdata.config import key, to_dict
 from gcdata.errors import GcdataError
 
-from ..completers.learned import (DEPTH_INPUTS, DEPTH_OUTPUTS, FORMAT, IMAGE_INPUTS, IMAGE_OUTPUTS, IMAGE_POSE_START,
+from ..completers.learned import (FORMAT, IMAGE_POSE_START, LAYOUTS,
                                   anchor_base, classical_base, compose_depth, compose_image, depth_inputs,
                                   image_inputs, pose_channels, reference_depth, resize, resize_masked,
                                   resize_masked_rgb)
@@ -478,7 +478,7 @@ def export_onnx(model, kind: str, size: int, path: Path, extra: dict | None = No
     from gcdata.imageio import write_bytes_atomic
 
     torch = require_torch()
-    inputs, outputs = (IMAGE_INPUTS, IMAGE_OUTPUTS) if kind == "f_img" else (DEPTH_INPUTS, DEPTH_OUTPUTS)
+    inputs, outputs = LAYOUTS[kind]
     model = model.cpu().eval()
     buf = io.BytesIO()
     import warnings
