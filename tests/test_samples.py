@@ -255,3 +255,16 @@ def test_training_garments_are_the_samples_other_lengths_and_outfits():
         assert body[:, 1].min() < band[:, 1].max() < body[:, 1].min() + 0.15, name  # the hem over the waistband
         below = [p.name for p in g.parts if p.name not in PART_NAMES[top]]
         assert min(extent(name, p)[:, 1].min() for p in below) < body[:, 1].min() - 0.1, name  # the bottom below
+
+
+def test_samples_command_writes_the_named_garments(tmp_path, capsys):
+    """`gcdata samples OUT --garments ...` writes those garments (the default stays the embedded samples); an
+    unknown name is refused by the parser, naming the choices."""
+    from gcdata.cli import main
+
+    assert main(["samples", str(tmp_path / "a"), "--garments", "shorts", "tshirt_skirt"]) == 0
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["shorts", "tshirt_skirt"]
+    assert capsys.readouterr().out.split() == [str(tmp_path / "a" / n / f"{n}.obj") for n in ("shorts", "tshirt_skirt")]
+    with pytest.raises(SystemExit):
+        main(["samples", str(tmp_path / "b"), "--garments", "poncho"])
+    assert "invalid choice: 'poncho'" in capsys.readouterr().err and not (tmp_path / "b").exists()
