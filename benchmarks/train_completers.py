@@ -176,7 +176,8 @@ def d0_card_markdown(e: dict) -> list[str]:
         f"{t['val_masked_l1_prior']:.4f} (the prior) -> {t['val_masked_l1']:.4f}.",
         f"- Machine: {m['platform']}, {m['cpus']} CPUs, torch {m['torch']}"
         + (f", GPU {m['cuda']}" if m.get("cuda") else "") + ".",
-        f"- Recipe: `{e['recipe']['command']}`, {e['recipe']['total_wall_s'] / 60:.1f} min end to end.", "",
+        f"- Recipe: `{e['recipe']['command']}`, {e['recipe']['total_wall_s'] / 60:.1f} min end to end (stages an "
+        "earlier run of the same command finished, the training included, are skipped and take seconds).", "",
         "Mean |D_0 - depth| on the held-out outfits' input views (never trained on):", "",
         "| outfit | the prior | f_depth as D_0 | d_0 |", "| --- | --- | --- | --- |"]
     lines += [f"| {k} | {v['prior']:.4f} | {v['shipped']:.4f} | {v['this']:.4f} |"
