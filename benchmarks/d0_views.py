@@ -206,19 +206,18 @@ def main() -> int:
     print(f"{len(X)} training views, {len(VX)} validation views ({a.views})", flush=True)
     tag += f"-{a.steps}s"
     trained = work / f"d0_{tag}.pt"  # a finished training is kept: a re-run (e.g. with --ship) does not redo it
+    import torch
+
+    from gceval.completers.learned import WEIGHTS_DIR
+    from gceval.train.nets import DepthNet
+
     if trained.is_file():
-        import torch
-
-        from gceval.train.nets import DepthNet
-
         state = torch.load(trained, weights_only=True)
         net = DepthNet()
         net.load_state_dict(state["net"])
         log, train_s = state["log"], state["train_s"]
         print(f"trained network read from {trained}", flush=True)
     else:
-        import torch
-
         log = []
         t_train = time.perf_counter()
         net = train(X, Y, VX, VY, a.steps, log)
@@ -228,7 +227,7 @@ def main() -> int:
     weights = work / f"weights_{tag}"
     weights.mkdir(exist_ok=True)
     for kind in ("f_img", "f_depth"):
-        shutil.copy(ROOT / "gceval" / "completers" / "weights" / f"{kind}.onnx", weights / f"{kind}.onnx")
+        shutil.copy(WEIGHTS_DIR / f"{kind}.onnx", weights / f"{kind}.onnx")
     export_onnx(net, "d_0", SIZE, weights / "d_0.onnx")
     errors = held_out_errors(a.gt, weights)
     name = f"d0-{tag}"
@@ -252,7 +251,9 @@ def ship(a, work: Path, weights: Path, net, log: list, errors: dict, n_train: in
          total_s: float) -> None:
     """d_0.onnx into the package's weights, its entry (``d_0``) into model_card.json and MODEL_CARD.md rewritten."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from train_completers import WEIGHTS, model_card_markdown
+    from train_completers import model_card_markdown
+
+    from gceval.completers.learned import WEIGHTS_DIR as WEIGHTS
 
     from gceval.train.trainer import machine
 

@@ -369,7 +369,8 @@ def _trousers(name: str = "trousers", y_ankle: float = -0.50, n_leg: int = 44) -
         lobe = seat[-1][: m + 1] if side > 0 else seat[-1][m:][::-1]
         tl = np.linspace(0.0, 1.0, n_leg + 1)
         y = y_crotch + (y_ankle - y_crotch) * tl
-        # along the full leg (0.72 m, crotch to ankle): a shorter leg is the full leg's upper part
+        # along the full leg (0.72 m, crotch to ankle): a shorter leg is the full leg's upper part (the full leg
+        # keeps tl itself: the rescaled value differs in the last bits, and the embedded trousers keep their bytes)
         u = tl if y_ankle == -0.50 else tl * (y_crotch - y_ankle) / (y_crotch + 0.50)
         rx = np.interp(u, [0.0, 0.45, 1.0], [c_leg, 0.072, 0.072 * 0.98])
         rz = np.interp(u, [0.0, 0.45, 1.0], [r_leg, 0.068, 0.070])
@@ -423,7 +424,7 @@ def _outfit(name: str, top: Garment, bottom: Garment, overlap: float = 0.10) -> 
     tb, bb = top.bounds(), bottom.bounds()
     bottom_v = bottom.vertices + np.array([0.0, tb[0, 1] + overlap - bb[1, 1], 0.0])
     n = len(top.vertices)
-    parts = [Part(p.name, p.faces.copy(), p.uv, p.uv_faces) for p in top.parts]
+    parts = [Part(p.name, p.faces, p.uv, p.uv_faces) for p in top.parts]
     parts += [Part(p.name, p.faces + n, p.uv, p.uv_faces) for p in bottom.parts]
     return _centred(Garment(name, np.concatenate([top.vertices, bottom_v]), parts))
 
