@@ -11,10 +11,10 @@ origin. The wearer's left is +X. Surfaces are thin and open (hems, cuffs, neck a
 so that face normals point outwards. OBJ texture coordinates have v pointing up (row 0 of the PNG is v = 1).
 
 Beyond the embedded samples (:data:`SAMPLE_NAMES`, what a fresh machine renders), :data:`GARMENT_NAMES` holds more
-garments for training data: a long-sleeved shirt and shorts (the T-shirt's and the trousers' builders with other
-lengths), and outfits (:data:`OUTFITS`: a top over a bottom, the top's hem over the bottom's waistband, as the shared
-assets' two-piece outfits are). ``gcdata samples --garments NAME...`` writes any of them; ``gcdata variants`` makes
-many more from them.
+garments for training data: a long-sleeved shirt, shorts, a pencil skirt, a jacket and two dresses (the T-shirt's,
+the trousers' and the skirt's builders with other lengths, widths and flares), and outfits (:data:`OUTFITS`: a top
+over a bottom, the top's hem over the bottom's waistband, as the shared assets' two-piece outfits are).
+``gcdata samples --garments NAME...`` writes any of them; ``gcdata variants`` makes many more from them.
 
 Geometry is fixed; only the fabrics (pattern, colours, scale) depend on ``seed``, drawn from explicitly passed
 ``numpy.random.Generator`` objects (never the global RNG). The same seed gives byte-identical files.
@@ -31,10 +31,14 @@ from .imageio import write_png, write_text_atomic
 from .seeding import named_rng
 
 #: Outfits: (top, bottom) pieces joined into one garment, the top's hem over the bottom's waistband.
+#: (The first six keep their order: a training set drawn from GARMENT_NAMES before the others came stays reproducible.)
 OUTFITS = {f"{top}_{bottom}": (top, bottom) for top in ("tshirt", "longsleeve")
            for bottom in ("trousers", "shorts", "skirt")}
+OUTFITS.update({f"{top}_pencilskirt": (top, "pencilskirt") for top in ("tshirt", "longsleeve")})
+OUTFITS.update({f"jacket_{bottom}": ("jacket", bottom) for bottom in ("trousers", "shorts", "skirt", "pencilskirt")})
 #: Every garment :func:`build_garment` makes: the single pieces, then the outfits.
-GARMENT_NAMES = ("tshirt", "trousers", "skirt", "longsleeve", "shorts", *OUTFITS)
+GARMENT_NAMES = ("tshirt", "trousers", "skirt", "longsleeve", "shorts", "pencilskirt", "jacket", "dress",
+                 "sheathdress", *OUTFITS)
 #: Sample folders written by :func:`write_samples` by default (the embedded samples); ``tshirt_glb`` is the T-shirt
 #: as binary glTF.
 SAMPLE_NAMES = ("tshirt", "trousers", "skirt", "tshirt_glb")
@@ -44,6 +48,10 @@ _PIECE_PARTS = {
     "trousers": ("waistband", "seat", "left_leg", "right_leg"),
     "shorts": ("waistband", "seat", "left_leg", "right_leg"),
     "skirt": ("waistband", "skirt"),
+    "pencilskirt": ("waistband", "skirt"),
+    "jacket": ("body", "sleeves", "collar"),
+    "dress": ("body", "collar"),
+    "sheathdress": ("body", "sleeves", "collar"),
 }
 #: Material (part) names of each garment, in file order (an outfit's: its top's, then its bottom's).
 PART_NAMES = {**_PIECE_PARTS, **{n: _PIECE_PARTS[t] + _PIECE_PARTS[b] for n, (t, b) in OUTFITS.items()}}
@@ -217,17 +225,21 @@ def _split_by_uv(vertices: np.ndarray, part: Part) -> tuple[np.ndarray, np.ndarr
 
 
 # -- garments --------------------------------------------------------------------------------------------------------
-def _tshirt(name: str = "tshirt", sleeve: float = 0.11, cuff: tuple[float, float] = (0.072, 0.068),
-            sleeve_rows: int = 24) -> Garment:
+def _tshirt(name: str = "tshirt", sleeve: float | None = 0.11, cuff: tuple[float, float] = (0.072, 0.068),
+            sleeve_rows: int = 24, hem: tuple[float, float, float] | None = None) -> Garment:
     """T-shirt: body (front and back panels joined at the side and shoulder seams, open hem, neck and armholes),
-    two sleeves angled down ~45 degrees (A-pose; ``sleeve``: the straight part's length, m; ``cuff``: the opening's
-    half-height and half-depth, m), a narrow collar band around the neck."""
+    two sleeves angled down ~45 degrees (A-pose; ``sleeve``: the straight part's length, m, None: no sleeves, the
+    armholes open; ``cuff``: the opening's half-height and half-depth, m), a narrow collar band around the neck.
+    ``hem``: (height, half-width, half-depth), m, of a body longer than the T-shirt's (a jacket's, a dress's): below
+    the T-shirt's hem (-0.36 m) it widens or narrows linearly to that hem."""
     b = _Builder(name)
-    y_hem, y_arm, y_sh, y_neck = -0.36, 0.12, 0.30, 0.34
+    y_hem, y_arm, y_sh, y_neck = -0.36 if hem is None else hem[0], 0.12, 0.30, 0.34
     w_c, w_sh, w_n = 0.26, 0.22, 0.09  # half-widths: chest, shoulder point, neck
     d_chest, d_arm, d_neckf, d_neckb = 0.13, 0.065, 0.075, 0.055  # half-depths
     drop_f, drop_b = 0.08, 0.02  # neckline drops below the neck point, front and back
     n_arm, n_sh, n_neck, n_rows = 14, 6, 20, 36
+    if hem is not None:  # the T-shirt's row spacing (~2 cm) down the longer body
+        n_rows += int(round((-0.36 - y_hem) / 0.02))
 
     # columns around the body, as (x at chest width, front/back sign); the armhole columns are spaced so the armhole
     # is a uniformly sampled ellipse (the sleeve's first ring)
@@ -257,8 +269,12 @@ def _tshirt(name: str = "tshirt", sleeve: float = 0.11, cuff: tuple[float, float
     y = y_hem + (y_top[None, :] - y_hem) * t
     # waist shaping (half-width and half-depth profiles over height)
     prof_y = [y_hem, -0.25, -0.10, 0.02, y_arm]
-    w = np.interp(y, prof_y, [0.250, 0.243, 0.235, 0.252, w_c])
-    dz = np.interp(y, prof_y, [0.125, 0.122, 0.118, 0.126, d_chest])
+    prof_w = [0.250, 0.243, 0.235, 0.252, w_c]
+    prof_d = [0.125, 0.122, 0.118, 0.126, d_chest]
+    if hem is not None:  # the T-shirt's hem is the longer body's hip, then straight on to its own hem
+        prof_y, prof_w, prof_d = [y_hem, -0.36, *prof_y[1:]], [hem[1], *prof_w], [hem[2], *prof_d]
+    w = np.interp(y, prof_y, prof_w)
+    dz = np.interp(y, prof_y, prof_d)
     x = xs[None, :] * w / w_c
     z_body = sign[None, :] * dz * np.sqrt(np.clip(1.0 - (xs[None, :] / w_c) ** 2, 0.0, 1.0))
     hb = 0.16
@@ -289,7 +305,7 @@ def _tshirt(name: str = "tshirt", sleeve: float = 0.11, cuff: tuple[float, float
 
     # sleeves: first ring is the armhole (the body's top row over the armhole columns), then a bend down to -45
     # degrees and a straight, slightly tapering tube
-    for side in (1.0, -1.0):
+    for side in ((1.0, -1.0) if sleeve is not None else ()):
         if side > 0:
             fr = np.arange(nf - 1 - n_arm, nf)  # front: shoulder point -> armpit (x > 0)
             bk = np.arange(nf - 1, nf + n_arm)  # back: armpit -> shoulder point
@@ -306,7 +322,7 @@ def _tshirt(name: str = "tshirt", sleeve: float = 0.11, cuff: tuple[float, float
         # centreline in the XY plane, mirrored for the right sleeve (x < 0)
         g0 = np.arctan2(-e1_0[0] * side, e1_0[1])  # direction of the outward normal (for side=+1)
         g1 = np.deg2rad(-45.0)
-        radius, straight, n_s = 0.12, sleeve, sleeve_rows
+        radius, straight, n_s = 0.12, cast(float, sleeve), sleeve_rows
         arc = radius * (g0 - g1)
         s = np.linspace(0.0, arc + straight, n_s + 1)
         gam = np.where(s <= arc, g0 - s / radius, g1)
@@ -390,17 +406,21 @@ def _trousers(name: str = "trousers", y_ankle: float = -0.50, n_leg: int = 44) -
     return b.build()
 
 
-def _skirt() -> Garment:
-    """A-line skirt: a flared open tube with soft folds towards the hem, and a waistband strip."""
-    b = _Builder("skirt")
+def _skirt(name: str = "skirt", flare: tuple[float, float] = (0.13, 0.115), y_hem: float = -0.28,
+           fold: float = 0.075) -> Garment:
+    """Skirt: an open tube over the hips, then straight to the hem with soft folds towards it, and a waistband
+    strip. ``flare``: how much the half-width and half-depth grow from the waist to the hem beyond the hips, m
+    (the default: an A-line skirt; about zero or less: a pencil skirt); ``y_hem``, m; ``fold``: the folds' relative
+    depth at the hem."""
+    b = _Builder(name)
     n_around, n_rows = 120, 36
-    y_waist, y_band, y_hem = 0.32, 0.37, -0.28
+    y_waist, y_band = 0.32, 0.37
     theta = -np.pi / 2 + 2 * np.pi * np.arange(n_around + 1) / n_around  # seam at the back centre
     t = np.linspace(0.0, 1.0, n_rows + 1)[:, None]
     hip = np.sin(np.clip(t / 0.3, 0.0, 1.0) * np.pi / 2)  # over the hips, then a straight A-line flare
-    w = 0.165 + 0.045 * hip + 0.13 * t
-    d = 0.125 + 0.035 * hip + 0.115 * t
-    folds = 1.0 + 0.075 * t ** 1.5 * np.cos(9 * (theta[None, :] + np.pi / 2))
+    w = 0.165 + 0.045 * hip + flare[0] * t
+    d = 0.125 + 0.035 * hip + flare[1] * t
+    folds = 1.0 + fold * t ** 1.5 * np.cos(9 * (theta[None, :] + np.pi / 2))
     y = y_waist + (y_hem - y_waist) * t + 0.015 * t ** 2 * np.sin(theta[None, :])  # hem a bit lower at the front
     skirt = np.stack([w * folds * np.cos(theta)[None], y + 0 * theta[None], d * folds * np.sin(theta)[None]], -1)
     skirt[:, -1] = skirt[:, 0]
@@ -435,6 +455,16 @@ def _piece(name: str) -> Garment:
         return _tshirt("longsleeve", sleeve=0.46, cuff=(0.048, 0.045), sleeve_rows=48)
     if name == "shorts":
         return _centred(_trousers("shorts", y_ankle=-0.02, n_leg=20))
+    if name == "pencilskirt":  # knee length, narrowing a little to the hem, shallow folds
+        return _centred(_skirt("pencilskirt", flare=(-0.03, -0.02), y_hem=-0.24, fold=0.012))
+    if name == "jacket":  # long sleeves, hip length, looser than the shirts
+        g = _tshirt("jacket", sleeve=0.45, cuff=(0.056, 0.053), sleeve_rows=48, hem=(-0.52, 0.262, 0.132))
+        g.vertices = g.vertices * np.array([1.07, 1.0, 1.12])
+        return _centred(g)
+    if name == "dress":  # sleeveless, flared to a knee-length hem
+        return _centred(_tshirt("dress", sleeve=None, hem=(-0.70, 0.34, 0.20)))
+    if name == "sheathdress":  # short sleeves, straight and close-fitting to a knee-length hem
+        return _centred(_tshirt("sheathdress", cuff=(0.066, 0.062), hem=(-0.68, 0.225, 0.118)))
     if name == "tshirt":
         return _tshirt()
     if name == "trousers":
@@ -567,6 +597,10 @@ PART_FABRICS = {
     "skirt": {"waistband": "rib", "skirt": "plaid"},
     "longsleeve": {"body": "plaid", "sleeves": "houndstooth", "collar": "rib"},
     "shorts": {"waistband": "rib", "seat": "denim", "left_leg": "denim", "right_leg": "denim"},
+    "pencilskirt": {"waistband": "rib", "skirt": "houndstooth"},
+    "jacket": {"body": "houndstooth", "sleeves": "denim", "collar": "rib"},
+    "dress": {"body": "dots", "collar": "rib"},
+    "sheathdress": {"body": "plaid", "sleeves": "stripes", "collar": "rib"},
 }
 PART_FABRICS.update({n: {**PART_FABRICS[t], **PART_FABRICS[b]} for n, (t, b) in OUTFITS.items()})
 

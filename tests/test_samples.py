@@ -248,6 +248,18 @@ def test_training_garments_are_the_samples_other_lengths_and_outfits():
 
     assert extent("longsleeve", "sleeves")[:, 0].max() > extent("tshirt", "sleeves")[:, 0].max() + 0.2
     assert np.ptp(extent("shorts", "left_leg")[:, 1]) < 0.5 * np.ptp(extent("trousers", "left_leg")[:, 1])
+    # a pencil skirt's hem is no wider than its hips (the A-line skirt's is much wider); a jacket is looser and
+    # longer than the long-sleeved shirt; the dresses reach below the T-shirt's hem by more than 0.25 m
+    for name, hem_over_hips in (("pencilskirt", (0.8, 1.0)), ("skirt", (1.3, 2.0))):
+        v = extent(name, "skirt")
+        hips = v[v[:, 1] > v[:, 1].max() - 0.2]
+        hem = v[v[:, 1] < v[:, 1].min() + 0.03]
+        assert hem_over_hips[0] < np.ptp(hem[:, 0]) / np.ptp(hips[:, 0]) < hem_over_hips[1], name
+    jacket, shirt = extent("jacket", "body"), extent("longsleeve", "body")
+    assert np.ptp(jacket[:, 0]) > 1.05 * np.ptp(shirt[:, 0]) and np.ptp(jacket[:, 1]) > np.ptp(shirt[:, 1]) + 0.1
+    for name in ("dress", "sheathdress"):
+        assert np.ptp(extent(name, "body")[:, 1]) > np.ptp(extent("tshirt", "body")[:, 1]) + 0.25, name
+    assert "sleeves" not in PART_NAMES["dress"] and "sleeves" in PART_NAMES["sheathdress"]
     for name, (top, bottom) in OUTFITS.items():
         g = build_garment(name, texture_size=8)
         assert g.n_faces == build_garment(top, texture_size=8).n_faces + build_garment(bottom, texture_size=8).n_faces
