@@ -26,6 +26,7 @@ options:                       # options of the methods
   depth_estimator: null        # initial depth estimator I0 -> D0: a name or module:Class
   learned_silhouette: free     # learned f_img: the view's garment is the network's silhouette (free) or that silhouette inside the classical one (within_base: it may remove pixels, not add them); free scored better on the validation garments
   learned_weights: null        # learned completers: folder holding f_img.onnx and f_depth.onnx (default: the weights shipped with gceval)
+  proxy_front: auto            # `ours`: the shape prior's front surface, which the classical completers (and the learned ones' base) project into every view: the inflated silhouette's, or the input view's estimated depth D_0 with the inflation's thickness behind it (auto: D_0 where the depth estimator is not the inflation's own front, so a learned or the oracle's D_0 shapes every view)
   trajectory: zigzag           # `ours`: zigzag or circular
   step_deg: 60.0               # `ours`: trajectory step, degrees (30, 60, 90, 120)
   random_views: 4              # `ours`: random views completed after the trajectory

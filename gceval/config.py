@@ -89,6 +89,11 @@ class OursOptions(Config):
                      "validation garments")
     learned_weights: str | None = key(None, help="learned completers: folder holding f_img.onnx and f_depth.onnx "
                                                  "(default: the weights shipped with gceval)")
+    proxy_front: Literal["auto", "inflation", "d0"] = key(
+        "auto", help="`ours`: the shape prior's front surface, which the classical completers (and the learned ones' "
+                     "base) project into every view: the inflated silhouette's, or the input view's estimated depth "
+                     "D_0 with the inflation's thickness behind it (auto: D_0 where the depth estimator is not the "
+                     "inflation's own front, so a learned or the oracle's D_0 shapes every view)")
     trajectory: LoopTrajectory = key("zigzag", help="`ours`: zigzag or circular")
     step_deg: float = key(60.0, help="`ours`: trajectory step, degrees (30, 60, 90, 120)", gt=0, le=180)
     random_views: int = key(4, help="`ours`: random views completed after the trajectory", ge=0)

@@ -190,7 +190,7 @@ def test_each_builtin_method_names_the_option_sections_it_reads(capsys):
     keys = [f.name for f in dataclasses.fields(MethodOptions)]
     assert sorted(keys) == sorted({f.name for s in sections for f in dataclasses.fields(s)})
     assert set(keys) == {"completer", "image_completer", "depth_completer", "depth_estimator", "learned_silhouette",
-                         "learned_weights", "trajectory", "step_deg", "random_views", "random_elevation_deg",
+                         "learned_weights", "proxy_front", "trajectory", "step_deg", "random_views", "random_elevation_deg",
                          "proxy_thickness", "proxy_stride", "poisson_depth", "poisson_iters", "trim_distance",
                          "density_trim", "color_subdivisions", "min_component_fraction", "pred", "command",
                          "command_env", "max_faces", "progressive"}

@@ -3,7 +3,9 @@
 The prior (:class:`ShapeProxy`) is the input view's silhouette *inflated* into a closed front/back solid: at a
 pixel at distance d from the silhouette edge, in a region of local half-width R (the largest distance-transform
 value nearby), the solid is ``2 * thickness * sqrt(2 R d - d^2)`` pixels deep -- a round cross-section flattened
-by ``thickness`` -- centred on the plane through the world origin (where the protocol puts every garment). Its
+by ``thickness`` -- centred on the plane through the world origin (where the protocol puts every garment). With
+``proxy_front`` d0 (and auto, the default, for any D_0 but the inflation's own front) its front is the input view's
+estimated depth D_0 instead, the same thickness behind it, so a learned D_0's shape reaches every view's prior. Its
 front is the input view's colours; its back is the same colours seen from behind (the front's mirror image), and a
 rim joins the two along the silhouette. Projected into a new view (Mitsuba ray casts, :mod:`gcdata.render.scene`)
 it gives that view's silhouette, depth and a colour guess:
@@ -25,9 +27,11 @@ from . import Anchor, DepthCompleter, DepthEstimator, ImageCompleter
 
 
 class ShapeProxy:
-    """The inflated-silhouette solid of one input view (see the module docstring)."""
+    """The inflated-silhouette solid of one input view, or its thickness behind a given ``front`` z-depth (D_0)
+    (see the module docstring)."""
 
-    def __init__(self, rgb: np.ndarray, mask: np.ndarray, camera: Camera, thickness: float = 0.8, stride: int = 2):
+    def __init__(self, rgb: np.ndarray, mask: np.ndarray, camera: Camera, thickness: float = 0.8, stride: int = 2,
+                 front: np.ndarray | None = None):
         self.camera = camera
         self.mask = np.asarray(mask, bool)
         d = ndimage.distance_transform_edt(self.mask)
@@ -38,8 +42,13 @@ class ShapeProxy:
         h = np.sqrt(np.maximum(2.0 * np.maximum(local, d) * dd - dd * dd, 0.0))  # half-depth, pixels
         z0 = float(camera.world_to_camera(np.zeros((1, 3)))[0, 2])  # depth of the plane through the origin
         half = thickness * h * z0 / camera.intrinsics.fx  # pixels -> world units at that depth
-        self.front_depth = np.where(self.mask, z0 - half, 0.0).astype(np.float32)
-        self.back_depth = np.where(self.mask, z0 + half, 0.0).astype(np.float32)
+        if front is None:
+            self.front_depth = np.where(self.mask, z0 - half, 0.0).astype(np.float32)
+            self.back_depth = np.where(self.mask, z0 + half, 0.0).astype(np.float32)
+        else:  # an estimated D_0 as the front, the inflation's thickness behind it
+            f = np.asarray(front, np.float64)
+            self.front_depth = np.where(self.mask, f, 0.0).astype(np.float32)
+            self.back_depth = np.where(self.mask, f + 2.0 * half, 0.0).astype(np.float32)
         self.vertices, self.faces, self.colors = self._mesh(np.asarray(rgb, np.float64), stride)
         self._renderer = None
 
@@ -105,21 +114,32 @@ class ShapeProxy:
 
 
 def proxy_for(anchor: Anchor, options=None) -> ShapeProxy:
-    """The anchor's shape proxy, made once per asset and shared by the classical completers."""
-    if "shape_proxy" not in anchor.cache:
-        mask = anchor.mask if anchor.mask is not None else anchor.image[..., 3] > 0.5
-        anchor.cache["shape_proxy"] = ShapeProxy(anchor.rgb, mask, anchor.camera,
-                                                 getattr(options, "proxy_thickness", 0.8),
-                                                 getattr(options, "proxy_stride", 2))
-    return anchor.cache["shape_proxy"]
+    """The anchor's shape proxy, made once per asset and shared by the classical completers; with ``proxy_front``
+    d0 (or auto, where D_0 is not the inflation's own front) and D_0 estimated, the proxy whose front is D_0
+    (before D_0 is known, e.g. for a depth estimator's prior: the inflated one)."""
+    front, depth, cache = getattr(options, "proxy_front", "inflation"), anchor.depth, anchor.cache
+    key = "shape_proxy" if front == "inflation" or depth is None else "shape_proxy_d0"
+    if key in cache:  # every step asks (twice): the cached proxy, nothing recomputed
+        return cache[key]
+    mask = anchor.mask if anchor.mask is not None else anchor.image[..., 3] > 0.5
+    thickness, stride = getattr(options, "proxy_thickness", 0.8), getattr(options, "proxy_stride", 2)
+    if "shape_proxy" not in cache:
+        cache["shape_proxy"] = ShapeProxy(anchor.rgb, mask, anchor.camera, thickness, stride)
+    inflated = cache["shape_proxy"]
+    if depth is not None and key == "shape_proxy_d0":
+        # auto, with the classical D_0 (this proxy's own front): the proxy itself, to the bit
+        own = front == "auto" and np.array_equal(depth, np.where(mask, inflated.front_depth, 0.0))
+        cache[key] = inflated if own else ShapeProxy(anchor.rgb, mask, anchor.camera, thickness, stride, front=depth)
+    return cache[key]
 
 
 def _prior(anchor: Anchor, options, camera: Camera):
     cache = anchor.cache.setdefault("proxy_views", {})
-    key = camera.c2w.tobytes()
+    proxy = proxy_for(anchor, options)
+    key = (id(proxy), camera.c2w.tobytes())  # the proxy too: the inflated one before D_0 is known, D_0's after
     if key not in cache:
         cache.clear()  # one view at a time: the image and the depth completer of a step share it
-        cache[key] = proxy_for(anchor, options).render(camera)
+        cache[key] = proxy.render(camera)
     return cache[key]
 
 
