@@ -7,7 +7,7 @@ the component table says D_0 limits the reconstruction).
 
 1. data (each stage resumes): the ``train`` sources of ``benchmarks/learned_split.json`` and sample garments
    (``--garments samples``: the embedded T-shirt, trousers and skirt; ``all``: every garment of
-   ``gcdata.samples.GARMENT_NAMES``, long sleeves, shorts and top-over-bottom outfits too), ``gcdata variants``,
+   ``gcdata.samples.GARMENT_NAMES``: long sleeves, shorts, a pencil skirt, a jacket, dresses, outfits), ``gcdata variants``,
    ``gcdata render`` at 192 px under uniform light with random lighting, ``gcdata split``;
 2. samples: every view of the default trajectories (``--views all``), or the front view alone, posed as the
    protocol's input view (``--views front``: the render has only that view, azimuth 0, elevation 0, with the render's
@@ -45,16 +45,23 @@ def run(cmd: list) -> None:
     subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
 
 
+def sample_garments(garments: str) -> list[str]:
+    """The sample garments among the training sources (``all``: GARMENT_NAMES of this checkout; a report records
+    them, since the list grew)."""
+    from gcdata.samples import GARMENT_NAMES
+
+    return ["tshirt", "trousers", "skirt"] if garments == "samples" else list(GARMENT_NAMES)
+
+
 def make_data(work: Path, assets: Path, variants: int, views: str, garments: str) -> Path:
-    from gcdata.samples import GARMENT_NAMES, write_samples
+    from gcdata.samples import write_samples
 
     split = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())
     index = {e["id"]: e for e in json.loads((assets / "index.json").read_text())}
     train_ids = split["splits"]["train"]
     assert not (set(split["splits"]["test"]) | set(split.get("held_out_copies", []))) & set(train_ids)
     inputs = [assets / index[i]["path"] for i in train_ids]
-    names = ["tshirt", "trousers", "skirt"] if garments == "samples" else list(GARMENT_NAMES)
-    inputs += write_samples(work / "samples", seed=0, names=names)
+    inputs += write_samples(work / "samples", seed=0, names=sample_garments(garments))
     run([BIN / "gcdata", "variants", *inputs, work / "variants", "--count", variants, "--seed", 0])
     poses = []
     if views == "front":  # the protocol's input view only: a view table of one (azimuth, elevation)
@@ -100,14 +107,14 @@ def samples(render: Path, split: str, views: str) -> tuple[np.ndarray, np.ndarra
     return np.stack(xs), np.stack(ys)
 
 
-def train(X, Y, VX, VY, steps: int, log: list):
+def train(X, Y, VX, VY, steps: int, log: list, seed: int = 0):
     import torch
 
     from gceval.completers.learned import compose_depth
     from gceval.train.nets import DepthNet
 
     torch.set_num_threads(2)
-    torch.manual_seed(0)
+    torch.manual_seed(seed)
     torch.use_deterministic_algorithms(True)
     net = DepthNet()
     bs, lr, warm = 16, 3e-3, 50
@@ -130,7 +137,7 @@ def train(X, Y, VX, VY, steps: int, log: list):
     print(f"val masked L1 at step 0 (the prior): {log[-1]['val_masked_l1']:.5f}", flush=True)
     t = time.perf_counter()
     for step in range(steps):
-        rng = np.random.default_rng([0, step])
+        rng = np.random.default_rng([seed, step])
         idx, flip = rng.integers(0, len(X), bs), rng.random(bs) < 0.5
         x, y = X[idx].copy(), Y[idx].copy()
         x[flip], y[flip] = x[flip][..., ::-1], y[flip][..., ::-1]
@@ -179,6 +186,7 @@ def main() -> int:
     ap.add_argument("--views", choices=("front", "all"), default="front")
     ap.add_argument("--steps", type=int, default=600)
     ap.add_argument("--variants", type=int, default=160)
+    ap.add_argument("--seed", type=int, default=0, help="the training's seed (its initial weights and batches)")
     ap.add_argument("--garments", choices=("samples", "all"), default="samples",
                     help="the sample garments among the sources: the embedded three, or every training garment")
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "results" / "d0_views")
@@ -204,7 +212,7 @@ def main() -> int:
     z = np.load(cache)
     X, Y, VX, VY = z["X"], z["Y"], z["VX"], z["VY"]
     print(f"{len(X)} training views, {len(VX)} validation views ({a.views})", flush=True)
-    tag += f"-{a.steps}s"
+    tag += f"-{a.steps}s" + (f"-seed{a.seed}" if a.seed else "")
     trained = work / f"d0_{tag}.pt"  # a finished training is kept: a re-run (e.g. with --ship) does not redo it
     import torch
 
@@ -220,7 +228,7 @@ def main() -> int:
     else:
         log = []
         t_train = time.perf_counter()
-        net = train(X, Y, VX, VY, a.steps, log)
+        net = train(X, Y, VX, VY, a.steps, log, a.seed)
         train_s = time.perf_counter() - t_train
         torch.save({"net": net.state_dict(), "log": log, "train_s": train_s}, str(trained) + ".tmp")
         Path(str(trained) + ".tmp").replace(trained)
@@ -235,7 +243,8 @@ def main() -> int:
          "--data", a.gt, "--split", ROOT / "benchmarks" / "learned_split.json", "--out", work / "eval",
          "--name", name, "--quiet"])
     summary = json.loads((work / "eval" / name / "summary.json").read_text())
-    report = {"views": a.views, "garments": a.garments, "variants": a.variants, "steps": a.steps, "training_views": len(X), "validation_views": len(VX),
+    report = {"views": a.views, "garments": a.garments, "sample_garments": sample_garments(a.garments),
+              "variants": a.variants, "steps": a.steps, "training_views": len(X), "validation_views": len(VX),
               "log": log, "held_out_input_view_l1": errors,
               "pipeline": {aid: {"psnr": r["reconstruction"]["psnr"], "chamfer": r["reconstruction"]["chamfer"],
                                  "fscore": r["reconstruction"]["fscore"]}
@@ -259,10 +268,11 @@ def ship(a, work: Path, weights: Path, net, log: list, errors: dict, n_train: in
 
     split = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())
     entry = {"parameters": sum(p.numel() for p in net.parameters()), "input_size": SIZE,
-             "training": {"steps": a.steps, "seed": 0, "batch_size": 16, "lr": 3e-3, "train_views": n_train,
+             "training": {"steps": a.steps, "seed": a.seed, "batch_size": 16, "lr": 3e-3, "train_views": n_train,
                           "val_views": n_val, "train_s": round(train_s, 1),
                           "val_masked_l1_prior": log[0]["val_masked_l1"], "val_masked_l1": log[-1]["val_masked_l1"]},
-             "data": {"views": a.views, "garments": a.garments, "variants": a.variants, "render_resolution": 192,
+             "data": {"views": a.views, "garments": a.garments, "sample_garments": sample_garments(a.garments),
+                      "variants": a.variants, "render_resolution": 192,
                       "spp": 8, "lighting": "uniform, --random-lighting",
                       "sources": split["splits"]["train"], "held_out": sorted(set(split["splits"]["test"])
                                                                               | set(split.get("held_out_copies", [])))},

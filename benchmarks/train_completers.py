@@ -150,6 +150,8 @@ def model_card_markdown(card: dict) -> str:
             b = base.get(net) or {}
             lines += [f"| {net} | {k} | {b[k]:.4f} | {v:.4f} |" if k in b else f"| {net} | {k} | – | {v:.4f} |"
                       for k, v in losses.items()]
+    if card.get("scored"):  # pipeline scores added by hand from a benchmark's output (a list of markdown lines)
+        lines += [""] + card["scored"]
     lines += ["", "Stages (wall time):", ""]
     lines += [f"- `{s['command'].replace(str(ROOT) + '/', '')}`: {s['wall_s']:.0f} s" for s in card["recipe"]["stages"]]
     if "d_0" in card:
@@ -182,7 +184,7 @@ def d0_card_markdown(e: dict) -> list[str]:
         "| outfit | the prior | f_depth as D_0 | d_0 |", "| --- | --- | --- | --- |"]
     lines += [f"| {k} | {v['prior']:.4f} | {v['shipped']:.4f} | {v['this']:.4f} |"
               for k, v in e["held_out_input_view_l1"].items()]
-    return lines
+    return lines + ([""] + e["scored"] if e.get("scored") else [])
 
 
 if __name__ == "__main__":

@@ -317,3 +317,10 @@ def test_shipped_weights_load():
     split = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())
     assert held == set(split["splits"]["test"]) | set(split["held_out_copies"])
     assert not held & set(split["splits"]["train"])
+    # the D_0 network (benchmarks/d0_views.py --ship): its own card section, trained on none of the held-out assets
+    d0, entry = load_model("d_0"), card["d_0"]
+    assert d0.kind == "d_0" and d0.size == entry["input_size"]
+    assert set(entry["data"]["held_out"]) == held and not held & set(entry["data"]["sources"])
+    from gcdata.samples import GARMENT_NAMES
+
+    assert set(entry["data"]["sample_garments"]) <= set(GARMENT_NAMES)
