@@ -34,7 +34,9 @@ HELD=(--completer learned --split benchmarks/learned_split.json)
 run --method ours "${HELD[@]}"
 run --method ours "${HELD[@]}" --trajectory circular
 for s in 30 90 120; do run --method ours "${HELD[@]}" --step-deg "$s"; done
-"$BIN/gceval" leaderboard "$RUNS"/{oracle,ours,mirror,ours-learned,ours-learned-circular,ours-learned-step30,ours-learned-step90,ours-learned-step120} \
+# the learned D_0 alone (the rest classical): the learned part that helps
+run --method ours --depth-estimator learned --split benchmarks/learned_split.json
+"$BIN/gceval" leaderboard "$RUNS"/{oracle,ours,mirror,ours-learned,ours-depth-learned,ours-learned-circular,ours-learned-step30,ours-learned-step90,ours-learned-step120} \
   --out "$REPORT/held_out"
 if command -v chromium >/dev/null 2>&1; then
   # the page as a reader opens it (3D viewer on SwiftShader): full-page screenshot, console errors, the viewer's pixels
