@@ -3,11 +3,12 @@ silhouette prior and the shipped D_0 on the held-out outfits' input views, then 
 the component table says D_0 limits the reconstruction).
 
     .venv/bin/python benchmarks/d0_views.py [--views front|all] [--steps 600] [--variants 160]
-        [--garments samples|all] [--work benchmarks/results/d0_views] [--gt DIR]
+        [--garments none|samples|all] [--real-share F] [--work benchmarks/results/d0_views] [--gt DIR]
 
 1. data (each stage resumes): the ``train`` sources of ``benchmarks/learned_split.json`` and sample garments
    (``--garments samples``: the embedded T-shirt, trousers and skirt; ``all``: every garment of
-   ``gcdata.samples.GARMENT_NAMES``: long sleeves, shorts, a pencil skirt, a jacket, dresses, outfits), ``gcdata variants``,
+   ``gcdata.samples.GARMENT_NAMES``: long sleeves, shorts, a pencil skirt, a jacket, dresses, outfits; ``none``: the
+   training outfits alone), ``gcdata variants`` (``--real-share F``: that fraction of them of the training outfits),
    ``gcdata render`` at 192 px under uniform light with random lighting, ``gcdata split``;
 2. samples: every view of the default trajectories (``--views all``), or the front view alone, posed as the
    protocol's input view (``--views front``: the render has only that view, azimuth 0, elevation 0, with the render's
@@ -50,10 +51,14 @@ def sample_garments(garments: str) -> list[str]:
     them, since the list grew)."""
     from gcdata.samples import GARMENT_NAMES
 
-    return ["tshirt", "trousers", "skirt"] if garments == "samples" else list(GARMENT_NAMES)
+    return {"none": [], "samples": ["tshirt", "trousers", "skirt"]}.get(garments, list(GARMENT_NAMES))
 
 
-def make_data(work: Path, assets: Path, variants: int, views: str, garments: str) -> Path:
+def make_data(work: Path, assets: Path, variants: int, views: str, garments: str,
+              real_share: float | None = None) -> Path:
+    """The render of the training views (each stage resumes). ``real_share``: that fraction of the variants from
+    the shared training outfits and the rest from the sample garments (None: every source in turn, so the samples'
+    share is their share of the sources)."""
     from gcdata.samples import write_samples
 
     split = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())
@@ -61,13 +66,20 @@ def make_data(work: Path, assets: Path, variants: int, views: str, garments: str
     train_ids = split["splits"]["train"]
     assert not (set(split["splits"]["test"]) | set(split.get("held_out_copies", []))) & set(train_ids)
     inputs = [assets / index[i]["path"] for i in train_ids]
-    inputs += write_samples(work / "samples", seed=0, names=sample_garments(garments))
-    run([BIN / "gcdata", "variants", *inputs, work / "variants", "--count", variants, "--seed", 0])
+    garment_files = write_samples(work / "samples", seed=0, names=sample_garments(garments)) \
+        if sample_garments(garments) else []
+    groups = [(inputs + garment_files, variants, work / "variants")]
+    if real_share is not None and garment_files:  # two draws, so the real outfits' share is set, not counted
+        n_real = round(variants * real_share)
+        groups = [(inputs, n_real, work / "variants"), (garment_files, variants - n_real, work / "variants_samples")]
+    for sources, count, folder in groups:
+        run([BIN / "gcdata", "variants", *sources, folder, "--count", count, "--seed", 0])
+    inputs += garment_files
     poses = []
     if views == "front":  # the protocol's input view only: a view table of one (azimuth, elevation)
         (work / "front.yaml").write_text("trajectories: [front]\nview_tables:\n  front: [[0, 0]]\n")
         poses = ["--config", work / "front.yaml"]
-    run([BIN / "gcdata", "render", *inputs, work / "variants", work / "render", *poses, "--resolution", 192,
+    run([BIN / "gcdata", "render", *inputs, *[g[2] for g in groups], work / "render", *poses, "--resolution", 192,
          "--spp", 8, "--lighting", "uniform", "--random-lighting", "--workers", 2, "--seed", 0, "--quiet"])
     run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", 0, "--force"])
     return work / "render"
@@ -187,8 +199,12 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=600)
     ap.add_argument("--variants", type=int, default=160)
     ap.add_argument("--seed", type=int, default=0, help="the training's seed (its initial weights and batches)")
-    ap.add_argument("--garments", choices=("samples", "all"), default="samples",
-                    help="the sample garments among the sources: the embedded three, or every training garment")
+    ap.add_argument("--garments", choices=("none", "samples", "all"), default="samples",
+                    help="the sample garments among the sources: none (the real training outfits alone), the "
+                         "embedded three, or every training garment")
+    ap.add_argument("--real-share", type=float, default=None,
+                    help="the fraction of the variants drawn from the shared training outfits, the rest from the "
+                         "sample garments (default: every source in turn)")
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "results" / "d0_views")
     ap.add_argument("--assets", type=Path, default=ROOT.parent / "shared" / "assets")
     ap.add_argument("--gt", type=Path, required=True, help="a protocol render of the shared assets (gceval run's "
@@ -196,14 +212,16 @@ def main() -> int:
     ap.add_argument("--ship", action="store_true", help="copy d_0.onnx into the package's weights and add its "
                     "section to the model card (gceval/completers/weights/)")
     a = ap.parse_args()
+    if a.real_share is not None and not 0.0 <= a.real_share <= 1.0:
+        ap.error(f"--real-share {a.real_share}: a fraction in [0, 1]")
     t_all = time.perf_counter()
     from gcdata.render.variant import setup_backend
     from gceval.train.trainer import export_onnx
 
     work = a.work.resolve()
-    render = make_data(work, a.assets, a.variants, a.views, a.garments)
+    render = make_data(work, a.assets, a.variants, a.views, a.garments, a.real_share)
     setup_backend()  # the prior is a Mitsuba ray cast of the input view's shape proxy
-    tag = f"{a.views}-{a.garments}-{a.variants}v"
+    tag = f"{a.views}-{a.garments}-{a.variants}v" + (f"-real{a.real_share:g}" if a.real_share is not None else "")
     cache = work / f"samples_{tag}.npz"
     if not cache.is_file():
         X, Y = samples(render, "train", a.views)
@@ -244,7 +262,8 @@ def main() -> int:
          "--name", name, "--quiet"])
     summary = json.loads((work / "eval" / name / "summary.json").read_text())
     report = {"views": a.views, "garments": a.garments, "sample_garments": sample_garments(a.garments),
-              "variants": a.variants, "steps": a.steps, "training_views": len(X), "validation_views": len(VX),
+              "variants": a.variants, "real_share": a.real_share, "steps": a.steps, "training_views": len(X),
+              "validation_views": len(VX),
               "log": log, "held_out_input_view_l1": errors,
               "pipeline": {aid: {"psnr": r["reconstruction"]["psnr"], "chamfer": r["reconstruction"]["chamfer"],
                                  "fscore": r["reconstruction"]["fscore"]}
@@ -272,7 +291,7 @@ def ship(a, work: Path, weights: Path, net, log: list, errors: dict, n_train: in
                           "val_views": n_val, "train_s": round(train_s, 1),
                           "val_masked_l1_prior": log[0]["val_masked_l1"], "val_masked_l1": log[-1]["val_masked_l1"]},
              "data": {"views": a.views, "garments": a.garments, "sample_garments": sample_garments(a.garments),
-                      "variants": a.variants, "render_resolution": 192,
+                      "variants": a.variants, "real_share": a.real_share, "render_resolution": 192,
                       "spp": 8, "lighting": "uniform, --random-lighting",
                       "sources": split["splits"]["train"], "held_out": sorted(set(split["splits"]["test"])
                                                                               | set(split.get("held_out_copies", [])))},
