@@ -20,7 +20,8 @@ the component table says D_0 limits the reconstruction).
 4. the held-out outfits' input views (``--gt``: a protocol render of the shared assets, e.g. the leaderboard's):
    mean |D_0 - depth| on the garment for the prior, the shipped D_0 and this one, per outfit;
 5. ``gceval run --method ours --depth-estimator learned --learned-weights ...`` (the rest classical) on them.
-Writes WORK/report_TAG.json (TAG: views, garments, variants, steps); a finished training is kept (WORK/d0_TAG.pt),
+The data goes to WORK/data_VIEWS-GARMENTS-VARIANTSv[-realF]/ (one folder per data setting). Writes
+WORK/report_TAG.json (TAG: views, garments, variants, steps); a finished training is kept (WORK/d0_TAG.pt),
 so the same command run again (say with ``--ship``) only evaluates. torch comes from the ``train`` extra.
 """
 from __future__ import annotations
@@ -73,13 +74,15 @@ def make_data(work: Path, assets: Path, variants: int, views: str, garments: str
         n_real = round(variants * real_share)
         groups = [(inputs, n_real, work / "variants"), (garment_files, variants - n_real, work / "variants_samples")]
     for sources, count, folder in groups:
+        if count == 0:  # --real-share 0 or 1: one group only
+            continue
         run([BIN / "gcdata", "variants", *sources, folder, "--count", count, "--seed", 0])
     inputs += garment_files
     poses = []
     if views == "front":  # the protocol's input view only: a view table of one (azimuth, elevation)
         (work / "front.yaml").write_text("trajectories: [front]\nview_tables:\n  front: [[0, 0]]\n")
         poses = ["--config", work / "front.yaml"]
-    run([BIN / "gcdata", "render", *inputs, *[g[2] for g in groups], work / "render", *poses, "--resolution", 192,
+    run([BIN / "gcdata", "render", *inputs, *[g[2] for g in groups if g[1]], work / "render", *poses, "--resolution", 192,
          "--spp", 8, "--lighting", "uniform", "--random-lighting", "--workers", 2, "--seed", 0, "--quiet"])
     run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", 0, "--force"])
     return work / "render"
@@ -219,9 +222,10 @@ def main() -> int:
     from gceval.train.trainer import export_onnx
 
     work = a.work.resolve()
-    render = make_data(work, a.assets, a.variants, a.views, a.garments, a.real_share)
-    setup_backend()  # the prior is a Mitsuba ray cast of the input view's shape proxy
     tag = f"{a.views}-{a.garments}-{a.variants}v" + (f"-real{a.real_share:g}" if a.real_share is not None else "")
+    # one data folder per data setting: a render takes every variant in its folders, so two settings must not share
+    render = make_data(work / f"data_{tag}", a.assets, a.variants, a.views, a.garments, a.real_share)
+    setup_backend()  # the prior is a Mitsuba ray cast of the input view's shape proxy
     cache = work / f"samples_{tag}.npz"
     if not cache.is_file():
         X, Y = samples(render, "train", a.views)

@@ -128,7 +128,7 @@ def proxy_for(anchor: Anchor, options=None) -> ShapeProxy:
     inflated = cache["shape_proxy"]
     if depth is not None and key == "shape_proxy_d0":
         # auto, with the classical D_0 (this proxy's own front): the proxy itself, to the bit
-        own = front == "auto" and np.array_equal(depth, np.where(mask, inflated.front_depth, 0.0))
+        own = front == "auto" and np.array_equal(depth, inflated.front_depth)  # front_depth is 0 off the mask
         cache[key] = inflated if own else ShapeProxy(anchor.rgb, mask, anchor.camera, thickness, stride, front=depth)
     return cache[key]
 
