@@ -171,8 +171,10 @@ def train(X, Y, VX, VY, steps: int, log: list, seed: int = 0):
     return net
 
 
-def held_out_errors(gt: Path, weights: Path) -> dict:
-    """Mean |D_0 - depth| on each held-out outfit's input view (garment pixels where the prior is defined)."""
+def held_out_errors(gt: Path, weights: Path) -> tuple[dict, dict]:
+    """Mean |D_0 - depth| on each held-out outfit's input view (garment pixels where the prior is defined), and the
+    tilt of D_0 - depth there: the slope down the image of its least-squares plane, normalised depth units per
+    image height (negative: D_0 too near at the bottom, too far at the top)."""
     from gcdata.layout.render import RenderDir
     from gceval.completers.learned import _over_white, load_model, predict_depth
     from gceval.protocol import DEFAULT_PROTOCOL, get_protocol
@@ -180,7 +182,7 @@ def held_out_errors(gt: Path, weights: Path) -> dict:
     view = get_protocol(DEFAULT_PROTOCOL).input_view
     held = json.loads((ROOT / "benchmarks" / "learned_split.json").read_text())["splits"]["test"]
     models = {"shipped": load_model("f_depth", None), "this": load_model("d_0", str(weights))}
-    out = {}
+    out, tilt = {}, {}
     for aid in held:
         a = RenderDir(gt).asset(aid)
         v = a.view(view)
@@ -188,12 +190,15 @@ def held_out_errors(gt: Path, weights: Path) -> dict:
         depth, hit = a.read_depth(v.files), a.read_mask(v.files).astype(bool)
         _, mask, base = d0_inputs(rgba, v.camera)
         m = hit & mask & (base > 0)
-        row = {"prior": float(np.abs(base - depth)[m].mean())}
-        for k, model in models.items():
-            row[k] = float(np.abs(predict_depth(model, v.camera, _over_white(rgba), mask, base) - depth)[m].mean())
-        out[aid] = row
-        print(aid, {k: round(x, 4) for k, x in row.items()}, flush=True)
-    return out
+        yy, xx = np.nonzero(m)
+        plane = np.stack([np.ones(len(yy)), xx / m.shape[1], yy / m.shape[0]], 1)
+        d0 = {"prior": base, **{k: predict_depth(model, v.camera, _over_white(rgba), mask, base)
+                                for k, model in models.items()}}
+        out[aid] = {k: float(np.abs(d - depth)[m].mean()) for k, d in d0.items()}
+        tilt[aid] = {k: float(np.linalg.lstsq(plane, (d - depth)[m], rcond=None)[0][2]) for k, d in d0.items()}
+        print(aid, "L1", {k: round(x, 4) for k, x in out[aid].items()},
+              "tilt", {k: round(x, 3) for k, x in tilt[aid].items()}, flush=True)
+    return out, tilt
 
 
 def main() -> int:
@@ -259,7 +264,7 @@ def main() -> int:
     for kind in ("f_img", "f_depth"):
         shutil.copy(WEIGHTS_DIR / f"{kind}.onnx", weights / f"{kind}.onnx")
     export_onnx(net, "d_0", SIZE, weights / "d_0.onnx")
-    errors = held_out_errors(a.gt, weights)
+    errors, tilts = held_out_errors(a.gt, weights)
     name = f"d0-{tag}"
     run([BIN / "gceval", "run", "--method", "ours", "--depth-estimator", "learned", "--learned-weights", weights,
          "--data", a.gt, "--split", ROOT / "benchmarks" / "learned_split.json", "--out", work / "eval",
@@ -269,6 +274,7 @@ def main() -> int:
               "variants": a.variants, "real_share": a.real_share, "steps": a.steps, "training_views": len(X),
               "validation_views": len(VX),
               "log": log, "held_out_input_view_l1": errors,
+              "held_out_input_view_tilt": tilts,
               "pipeline": {aid: {"psnr": r["reconstruction"]["psnr"], "chamfer": r["reconstruction"]["chamfer"],
                                  "fscore": r["reconstruction"]["fscore"]}
                            for aid, r in summary["assets"].items() if r.get("status") == "complete"}}
