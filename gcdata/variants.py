@@ -1,7 +1,8 @@
 """``gcdata variants INPUTS... OUT``: many garments made from few, for training data.
 
 Real garments are few; a learned completer needs many. Variant ``i`` takes source ``i mod n`` (the asset files
-under INPUTS, sorted) and, from the generator ``named_rng(seed, "variant/<i>/<source id>")``:
+under INPUTS, sorted by resolved path, however they were spelled) and, from the generator
+``named_rng(seed, "variant/<i>/<source id>")``:
 
 * **fabrics**: each UV-mapped part gets, with probability ``fabric_probability``, a procedural fabric of
   :mod:`gcdata.samples` (plaid, stripes, dots, denim, rib, houndstooth) painted into its UVs; the other parts keep
@@ -152,7 +153,9 @@ def write_variants(inputs: list[str | Path], out: str | Path, cfg: VariantsConfi
     from .identity import assign_ids
     from .layout import read_json, write_json
 
-    files = sorted({f for i in inputs for f in find_assets(Path(i))})
+    # by resolved path: "../shared/x.obj" and "/work/shared/x.obj" are one file, and must not reorder the sources
+    # (which source a variant takes); the order of absolute paths is what the shipped weights' data were made with
+    files = sorted({f for i in inputs for f in find_assets(Path(i))}, key=lambda f: str(f.resolve()))
     if not files:
         raise ConfigError(f"{', '.join(map(str, inputs))}: no asset files to make variants of")
     ids = assign_ids(files)
