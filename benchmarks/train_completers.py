@@ -10,7 +10,9 @@ export, and the model card -- into ``gceval/completers/weights/``.
 3. ``gcdata render`` of sources and variants at ``--resolution`` under uniform light with ``--random-lighting``
    (the protocol's ground truth is lit uniformly), random object rotations (the render default, 5 degrees);
 4. ``gcdata split`` (a val split by asset), ``gcdata simulate`` (reconstruction pairs);
-5. ``gceval train-completers`` (configs/train.yaml, the flags below), the ONNX export;
+5. ``gceval train-completers`` (configs/train.yaml, the flags below), the ONNX export; with ``--base-front d0``
+   (the default) the pairs' classical bases come from the prior whose front is the shipped D_0 network's
+   (``d_0.onnx``, made first by ``benchmarks/d0_views.py --ship``), as `ours --completer learned` gives them;
 6. the ONNX files, ``MODEL_CARD.md`` and ``model_card.json`` into the package.
 
 Each stage is the toolkit's own command and resumes (a killed recipe re-run continues); the card records every
@@ -53,6 +55,8 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--base-front", choices=("inflation", "d0"), default="d0",
+                    help="the prior's front in the bases: the inflated silhouette's or the shipped d_0.onnx's D_0")
     ap.add_argument("--train-args", default="", help="more `gceval train-completers` flags, one string")
     ap.add_argument("--no-ship", action="store_true", help="leave the package's weights as they are")
     ap.add_argument("--note", default="", help="a line for the model card (e.g. what an earlier, resumed run did)")
@@ -81,14 +85,14 @@ def main() -> int:
     run([BIN / "gcdata", "simulate", work / "render", work / "pairs", "--report-samples", 0, "--workers", a.workers,
          "--quiet"], log)
     run([BIN / "gceval", "train-completers", work / "pairs", "--out", work / "run", "--steps", a.steps,
-         "--device", a.device, "--seed", a.seed, *a.train_args.split()], log)
+         "--device", a.device, "--seed", a.seed, "--base-front", a.base_front, *a.train_args.split()], log)
     total = time.perf_counter() - t_all
     doc = json.loads((work / "run" / "export" / "training.json").read_text())
     rendered = sorted(p.parent.name for p in (work / "render").glob("*/meta.json"))
     card = {"schema": "gceval-model-card/1", "networks": doc["parameters"], "format": doc["format"],
             "input_size": doc["config"]["input_size"], "training": {k: doc[k] for k in (
                 "steps", "seed", "train_pairs", "train_assets", "anchor_views", "val_pairs", "train_s", "validation",
-                "final_train", "data_fingerprint")}, "validation_classical": doc.get("validation_classical"),
+                "final_train", "data_fingerprint", "base")}, "validation_classical": doc.get("validation_classical"),
             "config": doc["config"], "machine": doc["machine"],
             "data": {"sources": [str(p.relative_to(a.assets)) if a.assets in p.parents else p.name for p in sources]
                      + [f"gcdata samples: {p.parent.name}" for p in samples],

@@ -14,6 +14,8 @@ warmup_steps: 50               # steps of the learning-rate warm-up
 lpips_weight: 0.2              # f_img: weight of the LPIPS term
 silhouette_weight: 0.3         # f_img: weight of the silhouette cross-entropy
 anchor_fraction: 0.25          # f_depth: share of samples that are anchor views, nothing known (D_0)
+base_front: inflation          # the shape prior's front in the pairs' classical bases: the inflated silhouette's, or the anchor's D_0 from d0_weights' d_0.onnx (what `ours --completer learned` gives the networks at inference with proxy_front auto)
+d0_weights: null               # base_front d0: folder holding d_0.onnx (default: the weights shipped with gceval)
 log_every: 25                  # a progress line every this many steps
 checkpoint_every: 100          # steps between checkpoints (and at the end)
 val_every: 100                 # steps between validation passes (and at the end); 0 = only at the end

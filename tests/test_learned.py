@@ -206,6 +206,37 @@ def test_a_d0_network_in_the_weights_folder_makes_d0(pairs, tmp_path):
         DEPTH_ESTIMATORS.build("learned", replace(MethodOptions(), learned_weights=str(other)))
 
 
+def test_d0_bases_are_the_inference_bases(pairs, tmp_path):
+    """base_front d0: the pairs' bases come from the prior whose front is the anchor's D_0 from a d_0 network. With
+    an untrained d_0 (zero residual: D_0 = the inflated front) they are the inflation's bases; with one that moves
+    D_0 back by 0.05 they change for the pairs but not for the anchor views (the D_0 role's base stays the
+    inflated front); a folder without d_0.onnx is named before any work."""
+    pytest.importorskip("torch")
+    from gceval.completers.learned import DEPTH_INPUTS
+    from gceval.train import TrainingError
+    from gceval.train.nets import DepthNet
+    from gceval.train.trainer import export_onnx, load_samples, train_completers
+
+    for name, bias in (("zero", 0.0), ("shift", 0.05)):
+        net = DepthNet((8, 16, 32))
+        net.unet.head.bias.data.fill_(bias)
+        export_onnx(net, "d_0", 32, tmp_path / name / "d_0.onnx")
+    infl = load_samples([pairs], "train", 32)
+    zero = load_samples([pairs], "train", 32, base_front="d0", d0_weights=str(tmp_path / "zero"))
+    shift = load_samples([pairs], "train", 32, base_front="d0", d0_weights=str(tmp_path / "shift"))
+    assert infl is not None and zero is not None and shift is not None
+    n = infl.n_pairs
+    assert np.abs(zero.dep_x - infl.dep_x).max() < 1e-4 and np.abs(zero.img_x - infl.img_x).max() < 1e-4
+    base = list(DEPTH_INPUTS).index("base_depth_offset")
+    moved = np.abs(shift.dep_x[:n, base] - infl.dep_x[:n, base])
+    assert moved.max() > 0.02, moved.max()  # the bases follow D_0
+    assert np.array_equal(shift.dep_x[n:], infl.dep_x[n:])  # anchor views: the inflated front
+    with pytest.raises(TrainingError, match=r"d_0.onnx: no D_0 network here"):
+        train_completers([pairs], _cfg(tmp_path / "run", base_front="d0", d0_weights=str(tmp_path / "none")),
+                         log=lambda s: None)
+    assert not (tmp_path / "run").exists()
+
+
 def test_torch_lpips_equals_numpy(pairs):
     torch = pytest.importorskip("torch")
     from gcdata.dataset import PairDataset
@@ -302,6 +333,27 @@ def test_variants_deterministic(tmp_path):
     v = load_asset(a[0])
     orig = load_asset(src[0])
     assert v.face_count < orig.face_count  # the cut removed faces
+
+
+def test_variants_do_not_depend_on_path_spelling(tmp_path, monkeypatch):
+    """The same sources given by absolute and by relative paths (whose string order differs: "../b" sorts before
+    "skirt", ".../a/skirt" before ".../b") give the same variants, source for source and byte for byte."""
+    import os
+
+    from gcdata.samples import write_samples
+    from gcdata.variants import VariantsConfig, write_variants
+
+    skirt = write_samples(tmp_path / "a", names=["skirt"])[0]
+    tshirt = write_samples(tmp_path / "b", names=["tshirt"])[0]
+    cfg = VariantsConfig(count=2, texture_size=32)
+    absolute = write_variants([skirt, tshirt], tmp_path / "abs", cfg, log=lambda s: None)
+    monkeypatch.chdir(tmp_path / "a")
+    spelled = [Path(os.path.relpath(skirt)), Path(os.path.relpath(tshirt))]
+    assert str(spelled[1]) < str(spelled[0])  # the relative spelling alone would put the T-shirt first
+    relative = write_variants(spelled, tmp_path / "rel", cfg, log=lambda s: None)
+    src = lambda d: [v["source"] for v in json.loads((d / "variants.json").read_text())["variants"]]
+    assert src(tmp_path / "abs") == src(tmp_path / "rel") == ["skirt", "tshirt"]
+    assert [p.read_bytes() for p in absolute] == [p.read_bytes() for p in relative]
 
 
 def test_shipped_weights_load():

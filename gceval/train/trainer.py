@@ -30,7 +30,7 @@ import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Literal
 
 import numpy as np
 
@@ -66,6 +66,12 @@ class TrainConfig:
     lpips_weight: float = key(0.2, help="f_img: weight of the LPIPS term")
     silhouette_weight: float = key(0.3, help="f_img: weight of the silhouette cross-entropy")
     anchor_fraction: float = key(0.25, help="f_depth: share of samples that are anchor views, nothing known (D_0)")
+    base_front: Literal["inflation", "d0"] = key(
+        "inflation", help="the shape prior's front in the pairs' classical bases: the inflated silhouette's, or the "
+                          "anchor's D_0 from d0_weights' d_0.onnx (what `ours --completer learned` gives the networks "
+                          "at inference with proxy_front auto)")
+    d0_weights: str | None = key(None, help="base_front d0: folder holding d_0.onnx (default: the weights shipped "
+                                            "with gceval)")
     log_every: int = key(25, help="a progress line every this many steps")
     checkpoint_every: int = key(100, help="steps between checkpoints (and at the end)")
     val_every: int = key(100, help="steps between validation passes (and at the end); 0 = only at the end")
@@ -87,13 +93,36 @@ class TrainConfig:
                 raise ValueError(f"key '{k}': at least 1, got {getattr(self, k)}")
         if not (0.0 <= self.anchor_fraction <= 1.0):
             raise ValueError(f"key 'anchor_fraction': in [0, 1], got {self.anchor_fraction}")
+        if self.base_front not in ("inflation", "d0"):
+            raise ValueError(f"key 'base_front': inflation or d0, got {self.base_front!r}")
 
     def settings(self) -> dict:
         """What the weights depend on (a checkpoint resumes only under the same settings)."""
         d = to_dict(self)
-        for k in ("out", "force", "log_every", "val_every", "max_val_pairs", "checkpoint_every"):
+        for k in ("out", "force", "log_every", "val_every", "max_val_pairs", "checkpoint_every", "base_front",
+                  "d0_weights"):
             d.pop(k)
+        if self.base_front != "inflation":  # (inflation: the settings of runs made before base_front, which resume)
+            d["base"] = base_tag(self.base_front, self.d0_weights)  # the D_0 network by its bytes, not its folder
         return d
+
+
+def _d0_file(folder: str | None) -> Path:
+    from ..completers.learned import WEIGHTS_DIR
+
+    return (Path(folder) if folder else WEIGHTS_DIR) / "d_0.onnx"
+
+
+def base_tag(front: str, d0_weights: str | None) -> str:
+    """What the classical bases depend on beyond the pairs: the prior's front, and for d0 the D_0 network's sha256
+    (its first 16 hex digits)."""
+    if front == "inflation":
+        return "inflation"
+    path = _d0_file(d0_weights)
+    if not path.is_file():
+        raise TrainingError(f"{path}: no D_0 network here (base_front d0 needs d_0.onnx; make one with "
+                            "benchmarks/d0_views.py)")
+    return "d0:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
 # -- data ----------------------------------------------------------------------------------------------------------
@@ -144,10 +173,11 @@ def _camera(K: np.ndarray, c2w: np.ndarray, size: tuple[int, int]):
                   np.asarray(c2w, np.float64))
 
 
-def _with_base(item: dict, anchors: dict) -> dict:
+def _with_base(item: dict, anchors: dict, options=None) -> dict:
     """A pair item plus the classical completers' answer for its view (``base_rgb``, ``base_mask``, ``base_depth``)
     and the classical D_0 of its anchor (``anchor_base_depth``): what inference gives the networks. The anchor's
-    shape proxy is made once per anchor view."""
+    shape proxy is made once per anchor view. ``options`` (:class:`gceval.config.OursOptions`) with proxy_front d0:
+    the proxy's front is the anchor's D_0 from the learned depth estimator, as at inference."""
     from gcdata.progressive.engine import StepInput
     from gcdata.progressive.splat import SplatResult
     from gcdata.views import View
@@ -162,6 +192,10 @@ def _with_base(item: dict, anchors: dict) -> dict:
         straight = np.where(a > 0, (item["anchor_rgb"] - (1.0 - a)) / np.maximum(a, 1e-6), 0.0)  # un-composite
         image = np.concatenate([np.clip(straight, 0.0, 1.0), a], axis=-1).astype(np.float32)
         anchors[key_] = Anchor(image, _camera(item["K"], item["anchor_c2w"], hw), seed=0, mask=item["anchor_mask"])
+        if getattr(options, "proxy_front", "inflation") == "d0":
+            from ..completers.learned import LearnedDepthEstimator
+
+            anchors[key_].depth = LearnedDepthEstimator(options).estimate(anchors[key_])[0]
     anchor = anchors[key_]
     cam = _camera(item["K"], item["target_c2w"], hw)
     known = item["known_mask"]
@@ -171,14 +205,17 @@ def _with_base(item: dict, anchors: dict) -> dict:
     step = StepInput(item["step"], View(item["view"], "pair", item["step"], 0.0, 0.0, cam), warped,
                      anchor.rgb, item["R"], item["T"])
     out = dict(item)
-    out["base_rgb"], out["base_mask"], out["base_depth"] = classical_base(anchor, step)
-    out["anchor_base_depth"] = anchor_base(anchor)
+    out["base_rgb"], out["base_mask"], out["base_depth"] = classical_base(anchor, step, options)
+    out["anchor_base_depth"] = anchor_base(anchor)  # the D_0 role's base: always the inflated front
     return out
 
 
-def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | None = None) -> Samples | None:
-    """The pairs of ``split`` (None: all) of every folder, in the networks' layouts with their classical bases;
-    None when there are none."""
+def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | None = None,
+                 base_front: str = "inflation", d0_weights: str | None = None) -> Samples | None:
+    """The pairs of ``split`` (None: all) of every folder, in the networks' layouts with their classical bases
+    (``base_front``: see :class:`TrainConfig`); None when there are none."""
+    from ..config import OursOptions
+
     from gcdata.dataset import PairDataset
     from gcdata.render.variant import setup_backend
 
@@ -186,6 +223,7 @@ def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | N
     img_x: list[np.ndarray]
     img_x, pose, img_y, dep_x, dep_y, anc_x, anc_y, assets = [], [], [], [], [], [], [], []
     anchors: dict = {}
+    options = OursOptions(proxy_front="d0", learned_weights=d0_weights) if base_front == "d0" else None
     for root in pairs:
         has_splits = (root / "splits.json").is_file()
         if split == "val" and not has_splits:
@@ -195,7 +233,7 @@ def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | N
         for i in range(len(ds)):
             if limit is not None and len(img_x) >= limit:
                 break
-            it = _shrink(_with_base(ds[i], anchors), size)
+            it = _shrink(_with_base(ds[i], anchors, options), size)
             dist = float(np.linalg.norm(it["anchor_c2w"][:3, 3]))
             p = pose_channels(it["R"], it["T"], dist)
             x = image_inputs(it["warped_rgb"], it["known_mask"], it["anchor_rgb"], p, it["base_rgb"],
@@ -223,14 +261,16 @@ def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | N
     return Samples(f(img_x), f(pose), f(img_y), f(dep_x + anc_x), f(dep_y + anc_y), len(img_x), assets)
 
 
-def cached_samples(out: Path, pairs: list[Path], split: str, size: int, limit: int | None = None) -> Samples | None:
+def cached_samples(out: Path, pairs: list[Path], split: str, size: int, limit: int | None = None,
+                   base_front: str = "inflation", d0_weights: str | None = None) -> Samples | None:
     """:func:`load_samples`, kept in ``out/samples_<split>.npz`` for the next start (a resumed run, another seed):
-    the classical bases cost a ray cast per pair. The file is used only for the same data, size and format."""
+    the classical bases cost a ray cast per pair. The file is used only for the same data, size, bases and format."""
     import io
 
     from gcdata.imageio import write_bytes_atomic
 
-    tag = f"{_data_fingerprint(pairs)}/{size}/{limit}/{FORMAT}"
+    base = base_tag(base_front, d0_weights)
+    tag = f"{_data_fingerprint(pairs)}/{size}/{limit}/{FORMAT}" + ("" if base == "inflation" else f"/{base}")
     path = out / f"samples_{split}.npz"
     if path.is_file():
         try:
@@ -242,7 +282,7 @@ def cached_samples(out: Path, pairs: list[Path], split: str, size: int, limit: i
                                    int(z["n_pairs"]), [str(a) for a in z["assets"]])
         except (OSError, ValueError, KeyError):
             pass  # a damaged cache is remade
-    data = load_samples(pairs, split, size, limit)
+    data = load_samples(pairs, split, size, limit, base_front, d0_weights)
     buf = io.BytesIO()
     if data is None:
         np.savez(buf, tag=tag, n_pairs=0)
@@ -516,13 +556,15 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
     if not dirs:
         raise TrainingError("give at least one PAIRS folder (a `gcdata simulate` output)")
     _check_pairs(dirs)
+    base_tag(cfg.base_front, cfg.d0_weights)  # a missing D_0 network named before anything is written
     out = Path(cfg.out)
     t_load = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
-    data = cached_samples(out, dirs, "train", cfg.input_size)
+    bases = (cfg.base_front, cfg.d0_weights)
+    data = cached_samples(out, dirs, "train", cfg.input_size, None, *bases)
     if data is None:
         raise TrainingError(f"{', '.join(map(str, dirs))}: no reconstruction pairs in the train split")
-    val = cached_samples(out, dirs, "val", cfg.input_size, cfg.max_val_pairs)
+    val = cached_samples(out, dirs, "val", cfg.input_size, cfg.max_val_pairs, *bases)
     log(f"data: {data.n_pairs} train pairs ({len(data.assets)} assets, {data.n_anchors} anchor views), "
         f"{val.n_pairs if val else 0} val pairs, at {cfg.input_size} px ({time.perf_counter() - t_load:.1f} s)")
     settings = {**cfg.settings(), "data": _data_fingerprint(dirs)}
@@ -569,6 +611,7 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
     loss_curve(tr.history, out / "loss_curve.png")
     final_val = tr.history["val"][-1] if tr.history["val"] else None
     doc = {"config": to_dict(cfg), "pairs": [str(p) for p in dirs], "data_fingerprint": settings["data"],
+           "base": base_tag(cfg.base_front, cfg.d0_weights),
            "train_pairs": data.n_pairs, "train_assets": len(data.assets), "anchor_views": data.n_anchors,
            "val_pairs": val.n_pairs if val else 0, "steps": cfg.steps, "seed": cfg.seed,
            "train_s": round(tr.history.get("train_s", 0.0), 1), "machine": machine(),
