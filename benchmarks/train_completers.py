@@ -5,14 +5,15 @@ export, and the model card -- into ``gceval/completers/weights/``.
 
 1. sources: the ``train`` assets of ``benchmarks/learned_split.json`` (the split of the shared assets, decided once,
    by asset; its ``test`` outfits and every format copy of them are never used here) and the embedded sample
-   garments (``gcdata samples``: T-shirt, trousers, skirt);
+   garments (``gcdata samples``: T-shirt, trousers, skirt; ``--garments all``: every garment and outfit it makes);
 2. ``gcdata variants``: ``--variants`` garments made from those (procedural fabrics, smooth deformations, plane cuts);
 3. ``gcdata render`` of sources and variants at ``--resolution`` under uniform light with ``--random-lighting``
    (the protocol's ground truth is lit uniformly), random object rotations (the render default, 5 degrees);
 4. ``gcdata split`` (a val split by asset), ``gcdata simulate`` (reconstruction pairs);
-5. ``gceval train-completers`` (configs/train.yaml, the flags below), the ONNX export; with ``--base-front d0``
-   (the default) the pairs' classical bases come from the prior whose front is the shipped D_0 network's
-   (``d_0.onnx``, made first by ``benchmarks/d0_views.py --ship``), as `ours --completer learned` gives them;
+5. ``gceval train-completers`` (configs/train.yaml, the flags below), the ONNX export; the pairs' classical bases
+   come from the inflated-silhouette prior (the shipped f_img and f_depth), or with ``--base-front d0`` from the
+   prior whose front is the shipped D_0 network's (``d_0.onnx``, made by ``benchmarks/d0_views.py --ship``), as
+   `ours --completer learned` gives them at inference;
 6. the ONNX files, ``MODEL_CARD.md`` and ``model_card.json`` into the package.
 
 Each stage is the toolkit's own command and resumes (a killed recipe re-run continues); the card records every
@@ -55,7 +56,10 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--device", default="cpu")
-    ap.add_argument("--base-front", choices=("inflation", "d0"), default="d0",
+    ap.add_argument("--garments", choices=("samples", "all"), default="samples",
+                    help="the sample garments among the sources: the T-shirt, trousers and skirt (the shipped "
+                         "weights'), or every garment and outfit of `gcdata samples` (as d0_views.py --garments all)")
+    ap.add_argument("--base-front", choices=("inflation", "d0"), default="inflation",
                     help="the prior's front in the bases: the inflated silhouette's or the shipped d_0.onnx's D_0")
     ap.add_argument("--train-args", default="", help="more `gceval train-completers` flags, one string")
     ap.add_argument("--no-ship", action="store_true", help="leave the package's weights as they are")
@@ -72,7 +76,9 @@ def main() -> int:
     sources = [a.assets / index[i]["path"] for i in train_ids]
     from gcdata.samples import write_samples
 
-    samples = write_samples(work / "samples", seed=a.seed, names=["tshirt", "trousers", "skirt"])
+    from d0_views import sample_garments  # this folder's sibling script: one list of the sample garments
+
+    samples = write_samples(work / "samples", seed=a.seed, names=sample_garments(a.garments))
     inputs = sources + samples
     run([BIN / "gcdata", "variants", *inputs, work / "variants", "--count", a.variants, "--seed", a.seed], log)
     # --no-rays-in-box: whole-frame rays, as when the shipped weights were made (rays through the box, the render
@@ -129,9 +135,10 @@ def model_card_markdown(card: dict) -> str:
         "# Model card: gceval's learned completers (f_img, f_depth)", "",
         "Small fully convolutional U-Nets (`gceval/train/nets.py`) run with onnxruntime by "
         "`gceval run --method ours --completer learned` (`gceval/completers/learned.py`). Each network corrects "
-        "the classical completer: the classical answer for the view (the inflated-silhouette prior's colours, "
-        "silhouette and depth) is an input, and the network's output is a residual added to it where nothing is "
-        "known; the output head starts at zero, so step 0 is the classical completer.", "",
+        "the classical completer: the classical answer for the view (the shape prior's colours, silhouette and "
+        "depth; " + _base_words(t.get("base", "inflation")) + ") is an input, and the network's output is a "
+        "residual added to it where nothing is known; the output head starts at zero, so step 0 is the classical "
+        "completer.", "",
         f"- Networks: f_img {card['networks'].get('f_img', 0):,} parameters, f_depth "
         f"{card['networks'].get('f_depth', 0):,}; internal size {card['input_size']} px; format {card['format']}.",
         f"- Data: {t['train_pairs']} training pairs from {t['train_assets']} garments ({t['anchor_views']} anchor "
@@ -161,6 +168,14 @@ def model_card_markdown(card: dict) -> str:
     if "d_0" in card:
         lines += [""] + d0_card_markdown(card["d_0"])
     return "\n".join(lines) + "\n"
+
+
+def _base_words(base: str) -> str:
+    """The prior's front the bases were made with (training.json's ``base``)."""
+    if base == "inflation":
+        return "its front the inflated silhouette's"
+    return (f"its front the input view's D_0 from the D_0 network below (`d_0.onnx`, sha256 {base.split(':')[-1]}...), "
+            "as `--completer learned` makes it")
 
 
 def d0_card_markdown(e: dict) -> list[str]:
