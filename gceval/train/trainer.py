@@ -93,8 +93,6 @@ class TrainConfig:
                 raise ValueError(f"key '{k}': at least 1, got {getattr(self, k)}")
         if not (0.0 <= self.anchor_fraction <= 1.0):
             raise ValueError(f"key 'anchor_fraction': in [0, 1], got {self.anchor_fraction}")
-        if self.base_front not in ("inflation", "d0"):
-            raise ValueError(f"key 'base_front': inflation or d0, got {self.base_front!r}")
 
     def settings(self) -> dict:
         """What the weights depend on (a checkpoint resumes only under the same settings)."""
@@ -173,11 +171,11 @@ def _camera(K: np.ndarray, c2w: np.ndarray, size: tuple[int, int]):
                   np.asarray(c2w, np.float64))
 
 
-def _with_base(item: dict, anchors: dict, options=None) -> dict:
+def _with_base(item: dict, anchors: dict, options=None, estimator=None) -> dict:
     """A pair item plus the classical completers' answer for its view (``base_rgb``, ``base_mask``, ``base_depth``)
     and the classical D_0 of its anchor (``anchor_base_depth``): what inference gives the networks. The anchor's
-    shape proxy is made once per anchor view. ``options`` (:class:`gceval.config.OursOptions`) with proxy_front d0:
-    the proxy's front is the anchor's D_0 from the learned depth estimator, as at inference."""
+    shape proxy is made once per anchor view. With ``estimator`` (a depth estimator, and ``options`` of proxy_front
+    d0), the proxy's front is the anchor's D_0 from it, as at inference."""
     from gcdata.progressive.engine import StepInput
     from gcdata.progressive.splat import SplatResult
     from gcdata.views import View
@@ -192,10 +190,8 @@ def _with_base(item: dict, anchors: dict, options=None) -> dict:
         straight = np.where(a > 0, (item["anchor_rgb"] - (1.0 - a)) / np.maximum(a, 1e-6), 0.0)  # un-composite
         image = np.concatenate([np.clip(straight, 0.0, 1.0), a], axis=-1).astype(np.float32)
         anchors[key_] = Anchor(image, _camera(item["K"], item["anchor_c2w"], hw), seed=0, mask=item["anchor_mask"])
-        if getattr(options, "proxy_front", "inflation") == "d0":
-            from ..completers.learned import LearnedDepthEstimator
-
-            anchors[key_].depth = LearnedDepthEstimator(options).estimate(anchors[key_])[0]
+        if estimator is not None:
+            anchors[key_].depth = estimator.estimate(anchors[key_])[0]
     anchor = anchors[key_]
     cam = _camera(item["K"], item["target_c2w"], hw)
     known = item["known_mask"]
@@ -214,6 +210,7 @@ def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | N
                  base_front: str = "inflation", d0_weights: str | None = None) -> Samples | None:
     """The pairs of ``split`` (None: all) of every folder, in the networks' layouts with their classical bases
     (``base_front``: see :class:`TrainConfig`); None when there are none."""
+    from ..completers.learned import LearnedDepthEstimator
     from ..config import OursOptions
 
     from gcdata.dataset import PairDataset
@@ -224,6 +221,7 @@ def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | N
     img_x, pose, img_y, dep_x, dep_y, anc_x, anc_y, assets = [], [], [], [], [], [], [], []
     anchors: dict = {}
     options = OursOptions(proxy_front="d0", learned_weights=d0_weights) if base_front == "d0" else None
+    estimator = LearnedDepthEstimator(options) if options is not None else None  # loaded once, for every anchor
     for root in pairs:
         has_splits = (root / "splits.json").is_file()
         if split == "val" and not has_splits:
@@ -233,7 +231,7 @@ def load_samples(pairs: list[Path], split: str | None, size: int, limit: int | N
         for i in range(len(ds)):
             if limit is not None and len(img_x) >= limit:
                 break
-            it = _shrink(_with_base(ds[i], anchors, options), size)
+            it = _shrink(_with_base(ds[i], anchors, options, estimator), size)
             dist = float(np.linalg.norm(it["anchor_c2w"][:3, 3]))
             p = pose_channels(it["R"], it["T"], dist)
             x = image_inputs(it["warped_rgb"], it["known_mask"], it["anchor_rgb"], p, it["base_rgb"],
@@ -556,7 +554,7 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
     if not dirs:
         raise TrainingError("give at least one PAIRS folder (a `gcdata simulate` output)")
     _check_pairs(dirs)
-    base_tag(cfg.base_front, cfg.d0_weights)  # a missing D_0 network named before anything is written
+    base = base_tag(cfg.base_front, cfg.d0_weights)  # a missing D_0 network named before anything is written
     out = Path(cfg.out)
     t_load = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
@@ -611,7 +609,7 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
     loss_curve(tr.history, out / "loss_curve.png")
     final_val = tr.history["val"][-1] if tr.history["val"] else None
     doc = {"config": to_dict(cfg), "pairs": [str(p) for p in dirs], "data_fingerprint": settings["data"],
-           "base": base_tag(cfg.base_front, cfg.d0_weights),
+           "base": base,
            "train_pairs": data.n_pairs, "train_assets": len(data.assets), "anchor_views": data.n_anchors,
            "val_pairs": val.n_pairs if val else 0, "steps": cfg.steps, "seed": cfg.seed,
            "train_s": round(tr.history.get("train_s", 0.0), 1), "machine": machine(),
