@@ -235,6 +235,14 @@ def test_d0_bases_are_the_inference_bases(pairs, tmp_path):
         train_completers([pairs], _cfg(tmp_path / "run", base_front="d0", d0_weights=str(tmp_path / "none")),
                          log=lambda s: None)
     assert not (tmp_path / "run").exists()
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "d_0.onnx").write_bytes(b"not a model")
+    from gceval.completers.learned import WeightsError
+
+    with pytest.raises(WeightsError, match=r"d_0.onnx: not a readable ONNX model"):
+        train_completers([pairs], _cfg(tmp_path / "run", base_front="d0", d0_weights=str(tmp_path / "bad")),
+                         log=lambda s: None)
+    assert not (tmp_path / "run").exists()
 
 
 def test_torch_lpips_equals_numpy(pairs):

@@ -555,6 +555,10 @@ def train_completers(pairs: list[str | Path], cfg: TrainConfig, log: Callable[[s
         raise TrainingError("give at least one PAIRS folder (a `gcdata simulate` output)")
     _check_pairs(dirs)
     base = base_tag(cfg.base_front, cfg.d0_weights)  # a missing D_0 network named before anything is written
+    if cfg.base_front == "d0":  # and an unreadable one (loaded once: the bases' estimator finds it loaded)
+        from ..completers.learned import load_model
+
+        load_model("d_0", cfg.d0_weights)
     out = Path(cfg.out)
     t_load = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
