@@ -6,10 +6,11 @@ the held-out outfits of ``benchmarks/learned_split.json`` (never trained on, not
 
 Runs ``gceval run --method ours --completer learned``, ``--completer classical`` and ``--method mirror`` (one shared
 protocol ground truth; each run resumes), then prints per asset and on average the reconstruction PSNR / LPIPS /
-Chamfer and the novel-view PSNR / LPIPS, the paired tests of the leaderboard (:func:`gceval.leaderboard.paired_test`:
-sign-flip permutation and sign test, two-sided) of learned against classical and against mirror, the per-asset
-method time ratio learned / classical, and the issue's goals, each met or not. ``--oracle-components`` adds the
-component table: `ours` with one learned completer swapped for the oracle's at a time.
+Chamfer / F-score and the novel-view PSNR / LPIPS, the paired tests of the leaderboard
+(:func:`gceval.leaderboard.paired_test`: sign-flip permutation and sign test, two-sided) of learned against
+classical and against mirror, the per-asset method time ratio learned / classical, and the issue's goals, each met
+or not. ``--oracle-components`` adds the component table: `ours` with one learned completer swapped for the oracle's
+at a time.
 """
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 METRICS = [("reconstruction", "psnr", "recon PSNR", +1, 2), ("reconstruction", "lpips", "recon LPIPS", -1, 4),
-           ("reconstruction", "chamfer", "Chamfer", -1, 5), ("nvs", "psnr", "NVS PSNR", +1, 2),
+           ("reconstruction", "chamfer", "Chamfer", -1, 5), ("reconstruction", "fscore", "F-score", +1, 3),
+           ("nvs", "psnr", "NVS PSNR", +1, 2),
            ("nvs", "lpips", "NVS LPIPS", -1, 4)]
 
 
