@@ -3,13 +3,16 @@ silhouette prior and the shipped D_0 on the held-out outfits' input views, then 
 the component table says D_0 limits the reconstruction).
 
     .venv/bin/python benchmarks/d0_views.py [--views front|all] [--steps 600] [--variants 160]
-        [--garments none|samples|all] [--real-share F] [--work benchmarks/results/d0_views] [--gt DIR]
+        [--garments none|samples|all] [--real-share F] [--val-by asset|garment] [--work benchmarks/results/d0_views]
+        [--gt DIR]
 
 1. data (each stage resumes): the ``train`` sources of ``benchmarks/learned_split.json`` and sample garments
    (``--garments samples``: the embedded T-shirt, trousers and skirt; ``all``: every garment of
    ``gcdata.samples.GARMENT_NAMES``: long sleeves, shorts, a pencil skirt, a jacket, dresses, outfits; ``none``: the
    training outfits alone), ``gcdata variants`` (``--real-share F``: that fraction of them of the training outfits),
-   ``gcdata render`` at 192 px under uniform light with random lighting, ``gcdata split``;
+   ``gcdata render`` at 192 px under uniform light with random lighting, ``gcdata split`` (``--val-by asset``: 6% of
+   the assets, variants of training garments; ``garment``: 15% of the garments, each with all its variants, trained
+   on by none of them -- ``gcdata split --groups``);
 2. samples: every view of the default trajectories (``--views all``), or the front view alone, posed as the
    protocol's input view (``--views front``: the render has only that view, azimuth 0, elevation 0, with the render's
    small random object rotation), at the networks' 96 px, with the classical prior as the base (as the learned D_0
@@ -56,7 +59,7 @@ def sample_garments(garments: str) -> list[str]:
 
 
 def make_data(work: Path, assets: Path, variants: int, views: str, garments: str,
-              real_share: float | None = None) -> Path:
+              real_share: float | None = None, val_by: str = "asset") -> Path:
     """The render of the training views (each stage resumes). ``real_share``: that fraction of the variants from
     the shared training outfits and the rest from the sample garments (None: every source in turn, so the samples'
     share is their share of the sources)."""
@@ -84,7 +87,9 @@ def make_data(work: Path, assets: Path, variants: int, views: str, garments: str
         poses = ["--config", work / "front.yaml"]
     run([BIN / "gcdata", "render", *inputs, *[g[2] for g in groups if g[1]], work / "render", *poses, "--resolution", 192,
          "--spp", 8, "--lighting", "uniform", "--random-lighting", "--workers", 2, "--seed", 0, "--quiet"])
-    run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", 0, "--force"])
+    by = ["--val", 0.06] if val_by == "asset" else \
+        ["--val", 0.15, "--groups", *[g[2] / "variants.json" for g in groups if g[1]]]
+    run([BIN / "gcdata", "split", work / "render", *by, "--test", 0, "--seed", 0, "--force"])
     return work / "render"
 
 
@@ -213,6 +218,9 @@ def main() -> int:
     ap.add_argument("--real-share", type=float, default=None,
                     help="the fraction of the variants drawn from the shared training outfits, the rest from the "
                          "sample garments (default: every source in turn)")
+    ap.add_argument("--val-by", choices=("asset", "garment"), default="asset",
+                    help="the validation split: 6%% of the assets (variants of training garments; the shipped "
+                         "D_0's), or 15%% of the garments with all their variants (garments never trained on)")
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "results" / "d0_views")
     ap.add_argument("--assets", type=Path, default=ROOT.parent / "shared" / "assets")
     ap.add_argument("--gt", type=Path, required=True, help="a protocol render of the shared assets (gceval run's "
@@ -224,12 +232,14 @@ def main() -> int:
         ap.error(f"--real-share {a.real_share}: a fraction in [0, 1]")
     t_all = time.perf_counter()
     from gcdata.render.variant import setup_backend
+    from gcdata.splits import split_groups
     from gceval.train.trainer import export_onnx
 
     work = a.work.resolve()
     tag = f"{a.views}-{a.garments}-{a.variants}v" + (f"-real{a.real_share:g}" if a.real_share is not None else "")
     # one data folder per data setting: a render takes every variant in its folders, so two settings must not share
-    render = make_data(work / f"data_{tag}", a.assets, a.variants, a.views, a.garments, a.real_share)
+    render = make_data(work / f"data_{tag}", a.assets, a.variants, a.views, a.garments, a.real_share, a.val_by)
+    tag += "-valgarment" if a.val_by == "garment" else ""  # the data are the same; the split (and what trains) not
     setup_backend()  # the prior is a Mitsuba ray cast of the input view's shape proxy
     cache = work / f"samples_{tag}.npz"
     if not cache.is_file():
@@ -272,7 +282,8 @@ def main() -> int:
     summary = json.loads((work / "eval" / name / "summary.json").read_text())
     report = {"views": a.views, "garments": a.garments, "sample_garments": sample_garments(a.garments),
               "variants": a.variants, "real_share": a.real_share, "steps": a.steps, "training_views": len(X),
-              "validation_views": len(VX),
+              "validation_views": len(VX), "val_by": a.val_by,
+              "validation_garments": split_groups(render, "val"),
               "log": log, "held_out_input_view_l1": errors,
               "held_out_input_view_tilt": tilts,
               "pipeline": {aid: {"psnr": r["reconstruction"]["psnr"], "chamfer": r["reconstruction"]["chamfer"],

@@ -9,7 +9,9 @@ export, and the model card -- into ``gceval/completers/weights/``.
 2. ``gcdata variants``: ``--variants`` garments made from those (procedural fabrics, smooth deformations, plane cuts);
 3. ``gcdata render`` of sources and variants at ``--resolution`` under uniform light with ``--random-lighting``
    (the protocol's ground truth is lit uniformly), random object rotations (the render default, 5 degrees);
-4. ``gcdata split`` (a val split by asset), ``gcdata simulate`` (reconstruction pairs);
+4. ``gcdata split`` (the val split: ``--val-by asset``, 6% of the assets, variants of training garments, as the
+   shipped weights were validated; ``garment``: 20% of the garments, each with every variant of it, none trained
+   on -- ``gcdata split --groups``), ``gcdata simulate`` (reconstruction pairs);
 5. ``gceval train-completers`` (configs/train.yaml, the flags below), the ONNX export; the pairs' classical bases
    come from the inflated-silhouette prior (the shipped f_img and f_depth), or with ``--base-front d0`` from the
    prior whose front is the shipped D_0 network's (``d_0.onnx``, made by ``benchmarks/d0_views.py --ship``), as
@@ -61,6 +63,9 @@ def main() -> int:
                          "weights'), or every garment and outfit of `gcdata samples` (as d0_views.py --garments all)")
     ap.add_argument("--base-front", choices=("inflation", "d0"), default="inflation",
                     help="the prior's front in the bases: the inflated silhouette's or the shipped d_0.onnx's D_0")
+    ap.add_argument("--val-by", choices=("asset", "garment"), default="asset",
+                    help="the validation split: 6%% of the assets (the shipped weights'), or 20%% of the garments "
+                         "with every variant of them (garments never trained on)")
     ap.add_argument("--train-args", default="", help="more `gceval train-completers` flags, one string")
     ap.add_argument("--no-ship", action="store_true", help="leave the package's weights as they are")
     ap.add_argument("--note", default="", help="a line for the model card (e.g. what an earlier, resumed run did)")
@@ -75,6 +80,7 @@ def main() -> int:
     assert not held_out & set(train_ids), "a held-out asset in the train list"
     sources = [a.assets / index[i]["path"] for i in train_ids]
     from gcdata.samples import write_samples
+    from gcdata.splits import split_groups
 
     from d0_views import sample_garments  # this folder's sibling script: one list of the sample garments
 
@@ -87,7 +93,8 @@ def main() -> int:
          "--spp", a.spp, "--lighting", "uniform", "--random-lighting", "--no-rays-in-box", "--workers", a.workers,
          "--seed", a.seed, "--quiet"], log)
     # --force: the split is drawn again (seeded: the same assets give the same split) when --variants grows
-    run([BIN / "gcdata", "split", work / "render", "--val", 0.06, "--test", 0, "--seed", a.seed, "--force"], log)
+    by = ["--val", 0.06] if a.val_by == "asset" else ["--val", 0.2, "--groups", work / "variants" / "variants.json"]
+    run([BIN / "gcdata", "split", work / "render", *by, "--test", 0, "--seed", a.seed, "--force"], log)
     run([BIN / "gcdata", "simulate", work / "render", work / "pairs", "--report-samples", 0, "--workers", a.workers,
          "--quiet"], log)
     run([BIN / "gceval", "train-completers", work / "pairs", "--out", work / "run", "--steps", a.steps,
@@ -104,7 +111,9 @@ def main() -> int:
                      + [f"gcdata samples: {p.parent.name}" for p in samples],
                      "variants": a.variants, "render_resolution": a.resolution, "spp": a.spp,
                      "lighting": "uniform, --random-lighting", "rendered_assets": len(rendered),
-                     "split_file": str(SPLIT.relative_to(ROOT)), "held_out": sorted(held_out)},
+                     "split_file": str(SPLIT.relative_to(ROOT)), "held_out": sorted(held_out),
+                     **({"val_by": "garment", "validation_garments": split_groups(work / "render", "val")}
+                        if a.val_by == "garment" else {})},
             "recipe": {"command": "benchmarks/train_completers.py " + " ".join(
                 x for i, x in enumerate(sys.argv[1:]) if x != "--note" and (i == 0 or sys.argv[i] != "--note")),
                 "stages": log,
@@ -152,7 +161,9 @@ def model_card_markdown(card: dict) -> str:
         f"- Recipe: `{card['recipe']['command']}`, {card['recipe']['total_wall_s'] / 60:.1f} min end to end "
         "(data, training, export; stages that an earlier run finished are skipped and take seconds)."
         + (f" {card['recipe']['note']}" if card["recipe"].get("note") else ""), "",
-        "Validation losses (the val split's pairs; val garments are variants of training sources), before training "
+        "Validation losses (the val split's pairs; " + (
+            f"val garments: {', '.join(d['validation_garments'])}, each with every variant of it, none trained on"
+            if d.get("val_by") == "garment" else "val garments are variants of training sources") + "), before training "
         "(step 0: the classical completers) and after:", "",
         "| network | loss | classical (step 0) | trained |", "| --- | --- | --- | --- |"]
     base = card.get("validation_classical") or {}

@@ -7,6 +7,11 @@ assets when the evaluated folder has one.
 
 The draw: asset ids sorted, permuted by ``named_rng(seed, "splits")``; the first ``round(n * test)`` are test, the
 next ``round(n * val)`` val, the rest train. The seed, fractions and method are recorded in the file.
+
+Variants of one garment (``gcdata variants``) are one garment: ``--groups VARIANTS_JSON...`` splits every variant
+with its source (matched by the asset's recorded source ``sha256``), so validation scores garments never trained
+on, not re-dyed, re-shaped copies of them. Then the draw permutes the sorted group ids instead, ``n`` counts
+groups, and the file records each grouped asset's group.
 """
 from __future__ import annotations
 
@@ -29,26 +34,57 @@ class SplitConfig(Config):
     val: float = key(0.1, help="fraction of assets in the val split", ge=0, lt=1)
     test: float = key(0.1, help="fraction of assets in the test split", ge=0, lt=1)
     force: bool = key(False, help="draw the split again although splits.json exists")
+    groups: list[str] = key(help="variants.json files of `gcdata variants`: each variant goes to its source garment's "
+                                 "split (fractions then count garments, not assets)", factory=list)
 
     def validate(self) -> None:
         if self.val + self.test >= 1.0:
             raise ConfigError(f"keys 'val' + 'test': must leave assets for training, got {self.val} + {self.test}")
 
 
-def draw_splits(asset_ids: list[str], seed: int, val: float, test: float) -> dict[str, list[str]]:
-    """The split of ``asset_ids`` (see the module docstring); every id in exactly one split, each list sorted."""
+def draw_splits(asset_ids: list[str], seed: int, val: float, test: float,
+                groups: dict[str, str] | None = None) -> dict[str, list[str]]:
+    """The split of ``asset_ids`` (see the module docstring); every id in exactly one split, each list sorted.
+    ``groups`` ({asset id: group id}; an asset not in it is its own group) keeps each group in one split."""
     ids = sorted(set(asset_ids))
-    order = [ids[i] for i in named_rng(seed, "splits").permutation(len(ids))]
-    n_test, n_val = round(len(ids) * test), round(len(ids) * val)
-    return {"train": sorted(order[n_test + n_val:]), "val": sorted(order[n_test:n_test + n_val]),
-            "test": sorted(order[:n_test])}
+    group_of = {a: (groups or {}).get(a, a) for a in ids}
+    names = sorted(set(group_of.values()))  # without groups: the ids themselves, the draw as before groups existed
+    order = [names[i] for i in named_rng(seed, "splits").permutation(len(names))]
+    n_test, n_val = round(len(names) * test), round(len(names) * val)
+    which = {g: "test" if k < n_test else "val" if k < n_test + n_val else "train" for k, g in enumerate(order)}
+    return {n: sorted(a for a in ids if which[group_of[a]] == n) for n in SPLIT_NAMES}
 
 
-def splits_document(asset_ids: list[str], cfg: SplitConfig) -> dict:
-    return {"schema": SCHEMA, "seed": cfg.seed, "fractions": {"val": cfg.val, "test": cfg.test},
-            "method": "sorted asset ids permuted by numpy default_rng(SeedSequence([seed, crc32('splits')])); first "
-                      "round(n*test) test, next round(n*val) val, rest train",
-            "splits": draw_splits(asset_ids, cfg.seed, cfg.val, cfg.test)}
+def splits_document(asset_ids: list[str], cfg: SplitConfig, groups: dict[str, str] | None = None) -> dict:
+    doc = {"schema": SCHEMA, "seed": cfg.seed, "fractions": {"val": cfg.val, "test": cfg.test},
+           "method": "sorted asset ids permuted by numpy default_rng(SeedSequence([seed, crc32('splits')])); first "
+                     "round(n*test) test, next round(n*val) val, rest train",
+           "splits": draw_splits(asset_ids, cfg.seed, cfg.val, cfg.test, groups)}
+    if groups:
+        doc["method"] = ("sorted group ids (groups.assets; an asset not there is its own group) permuted by numpy "
+                         "default_rng(SeedSequence([seed, crc32('splits')])); first round(n*test) groups test, next "
+                         "round(n*val) val, rest train")
+        doc["groups"] = {"by": "source garment of gcdata variants (an asset's source sha256 looked up in the files)",
+                         "files": list(cfg.groups), "assets": dict(sorted(groups.items()))}
+    return doc
+
+
+def asset_groups(assets, files: list[str]) -> dict[str, str]:
+    """{asset id: source garment id} for the ``assets`` (AssetFolders of a render or pairs dataset) made by, or
+    used as a source of, the variants in ``files``; ConfigError naming a file that matches none of them."""
+    from .variants import variant_sources
+
+    metas = {a.asset_id: a.meta() for a in assets}
+    # a render's meta records the asset file's hash as source.sha256, a pairs folder's as render_source.sha256
+    sha = {aid: (m.get("source") or m.get("render_source") or {}).get("sha256") for aid, m in metas.items()}
+    out: dict[str, str] = {}
+    for f in files:
+        sources = variant_sources(f)
+        hits = {aid: sources[h] for aid, h in sha.items() if h in sources}
+        if not hits:
+            raise ConfigError(f"key 'groups': {f}: none of its variants or sources is an asset of this dataset")
+        out.update(hits)
+    return out
 
 
 def read_splits(path: str | Path) -> dict[str, list[str]]:
@@ -81,6 +117,17 @@ def split_assets(path: str | Path, name: str) -> list[str]:
     return read_splits(path)[name]
 
 
+def split_groups(path: str | Path, name: str) -> list[str]:
+    """The garments of split ``name``: its assets' group ids where the split was drawn with ``groups`` (an
+    ungrouped asset is its own), sorted."""
+    from .layout import read_json
+
+    path = Path(path)
+    doc = read_json(path / SPLITS_FILE if path.is_dir() else path)
+    grouped = doc.get("groups", {}).get("assets", {})
+    return sorted({grouped.get(a, a) for a in split_assets(path, name)})
+
+
 def write_dataset_splits(dataset: str | Path, cfg: SplitConfig) -> tuple[Path, dict]:
     """Write ``DATASET/splits.json`` from the complete assets of a render or pairs dataset; an existing file is kept
     (and returned) unless ``cfg.force``."""
@@ -92,10 +139,12 @@ def write_dataset_splits(dataset: str | Path, cfg: SplitConfig) -> tuple[Path, d
     if out.is_file() and not cfg.force:
         read_splits(out)
         return out, read_json(out)
-    ids = [a.asset_id for a in RenderDir(root).complete_assets()]  # render and pairs folders mark assets alike
+    assets = RenderDir(root).complete_assets()  # render and pairs folders mark assets alike
+    ids = [a.asset_id for a in assets]
     if not ids:
         raise LayoutError(f"{root}: no complete asset (a `gcdata render` or `gcdata simulate` output folder)")
-    doc = splits_document(ids, cfg)
+    groups = asset_groups(assets, cfg.groups) if cfg.groups else None
+    doc = splits_document(ids, cfg, groups)
     write_json(out, doc)
     from .card import refresh_card
 

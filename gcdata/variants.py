@@ -30,6 +30,8 @@ from .config import key
 from .errors import ConfigError
 from .seeding import named_rng
 
+VARIANTS_SCHEMA = "gcdata-variants/1"
+
 
 @dataclass
 class VariantsConfig:
@@ -177,9 +179,40 @@ def write_variants(inputs: list[str | Path], out: str | Path, cfg: VariantsConfi
         parts, rec = make_variant(cache[f], i, cfg)
         write_glb(parts, path)
         records[name] = {"name": name, **rec}
-        write_json(doc_path, {"schema": "gcdata-variants/1", "seed": cfg.seed,
+        write_json(doc_path, {"schema": VARIANTS_SCHEMA, "seed": cfg.seed,
                               "config": {k: v for k, v in cfg.__dict__.items() if k != "force"},
                               "variants": [records[k] for k in sorted(records)]})
         log(f"{path}")
         paths.append(path)
     return paths
+
+
+def variant_sources(variants_json: str | Path) -> dict[str, str]:
+    """{sha256 of an asset file: the source garment's id} for every variant a ``variants.json`` lists and for its
+    sources (where their files still exist): what tells, from an asset's recorded ``sha256``, which garment it was
+    made from -- so a split can keep every variant of a garment with it (:mod:`gcdata.splits`)."""
+    from .identity import content_key
+    from .layout import LayoutError, check_fields, read_json
+
+    path = Path(variants_json)
+    if path.is_dir():
+        path = path / "variants.json"
+    if not path.is_file():
+        raise LayoutError(f"{path}: file not found (a `gcdata variants` output's variants.json)")
+    doc = check_fields(read_json(path), {"schema": "string", "variants": "list[object]"},
+                       f"{path} (a {VARIANTS_SCHEMA} file)")
+    if doc["schema"] != VARIANTS_SCHEMA:
+        raise LayoutError(f"{path}: key 'schema': expected {VARIANTS_SCHEMA!r}, got {doc['schema']!r}")
+    out: dict[str, str] = {}
+    hashed: set[str] = set()
+    for i, rec in enumerate(doc["variants"]):
+        check_fields(rec, {"name": "string", "source": "string"}, f"{path}: variants[{i}]")
+        glb = path.parent / rec["name"] / f"{rec['name']}.glb"
+        if not glb.is_file():
+            raise LayoutError(f"{glb}: file not found (listed in {path}; run `gcdata variants` again)")
+        out[content_key(glb)] = rec["source"]
+        src = rec.get("source_file")
+        if isinstance(src, str) and src not in hashed and Path(src).is_file():  # each source hashed once
+            hashed.add(src)
+            out.setdefault(content_key(src), rec["source"])
+    return out

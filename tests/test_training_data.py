@@ -4,6 +4,7 @@ gceval, CHW)."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -139,3 +140,42 @@ def test_compositing_is_the_float32_rule_on_every_colour_and_alpha(tmp_path, lay
     assert rgb.dtype == np.float32 and np.array_equal(rgb, ref.astype(np.float32))
     assert np.array_equal(alpha, f[..., 3] * np.float32(1 / 255))
     assert np.all(rgb[:2] == bg) and np.all(alpha[:, -2:] == 0)
+
+
+def test_split_groups_keep_every_variant_with_its_garment(tmp_path, capsys):
+    """``gcdata split --groups variants.json``: a garment's variants and the garment itself land in one split (found
+    by the rendered files' hashes, not by their names), the draw counts garments and is reproducible from what the
+    file records; a variants.json that made none of the dataset's assets is one line naming it."""
+    from gcdata.render import load_render_config, render_dataset
+    from gcdata.samples import write_samples
+    from gcdata.splits import draw_splits, read_splits
+    from gcdata.variants import VariantsConfig, write_variants
+
+    sources = write_samples(tmp_path / "src", names=["skirt", "tshirt", "trousers"], seed=0)
+    write_variants(sources, tmp_path / "variants", VariantsConfig(count=9, seed=0), log=lambda s: None)
+    cfg = load_render_config(None, {"resolution": 24, "spp": 1, "random_views": 0, "trajectories": ["front"],
+                                    "view_tables": {"front": [[0, 0]]}})
+    s = render_dataset([tmp_path / "src", tmp_path / "variants"], tmp_path / "render", cfg, False)
+    assert s.ok, s.text()
+    render = tmp_path / "render"
+    assert gcdata_main(["split", str(render), "--val", "0.34", "--test", "0.34", "--seed", "1",
+                        "--groups", str(tmp_path / "variants" / "variants.json")]) == 0
+    doc = json.loads((render / "splits.json").read_text())
+    groups = doc["groups"]["assets"]
+    assert len(groups) == 12 and set(groups.values()) == {"skirt", "tshirt", "trousers"}  # 3 garments + 9 variants
+    where = {a: n for n, ids in read_splits(render).items() for a in ids}
+    for garment in ("skirt", "tshirt", "trousers"):
+        members = [a for a, g in groups.items() if g == garment]
+        assert garment in members and len(members) == 4 and len({where[a] for a in members}) == 1
+    assert sorted(len(v) for v in doc["splits"].values()) == [4, 4, 4]  # one garment in each split
+    assert draw_splits(list(where), doc["seed"], 0.34, 0.34, groups) == read_splits(render)
+
+    other = tmp_path / "other"  # a variant of a copy of the skirt, the copy gone: nothing in it was rendered
+    shutil.copytree(sources[0].parent, tmp_path / "copy")
+    write_variants([tmp_path / "copy"], other, VariantsConfig(count=1, seed=5), log=lambda s: None)
+    shutil.rmtree(tmp_path / "copy")
+    capsys.readouterr()
+    assert gcdata_main(["split", str(render), "--force", "--groups", str(other / "variants.json")]) != 0
+    err = capsys.readouterr().err
+    assert "variants.json" in err and "none of its variants" in err and len(err.strip().splitlines()) == 1
+    assert json.loads((render / "splits.json").read_text()) == doc  # the refused draw wrote nothing
