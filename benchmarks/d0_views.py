@@ -176,12 +176,30 @@ def train(X, Y, VX, VY, steps: int, log: list, seed: int = 0):
     return net
 
 
+def view_d0_errors(a, view, models: dict) -> tuple[dict, dict]:
+    """Mean |D_0 - depth| on the garment pixels of one rendered view (where the prior is defined), for the prior and
+    each of ``models`` ({name: a D_0 network}), and the tilt of D_0 - depth there: the slope down the image of its
+    least-squares plane, normalised depth units per image height (negative: D_0 too near at the bottom, too far at
+    the top)."""
+    from gceval.completers.learned import _over_white, predict_depth
+
+    rgba = a.read_rgba(view.files).astype(np.float32)
+    depth, hit = a.read_depth(view.files), a.read_mask(view.files).astype(bool)
+    _, mask, base = d0_inputs(rgba, view.camera)
+    m = hit & mask & (base > 0)
+    yy, xx = np.nonzero(m)
+    plane = np.stack([np.ones(len(yy)), xx / m.shape[1], yy / m.shape[0]], 1)
+    d0 = {"prior": base, **{k: predict_depth(model, view.camera, _over_white(rgba), mask, base)
+                            for k, model in models.items()}}
+    l1 = {k: float(np.abs(d - depth)[m].mean()) for k, d in d0.items()}
+    tilt = {k: float(np.linalg.lstsq(plane, (d - depth)[m], rcond=None)[0][2]) for k, d in d0.items()}
+    return l1, tilt
+
+
 def held_out_errors(gt: Path, weights: Path) -> tuple[dict, dict]:
-    """Mean |D_0 - depth| on each held-out outfit's input view (garment pixels where the prior is defined), and the
-    tilt of D_0 - depth there: the slope down the image of its least-squares plane, normalised depth units per
-    image height (negative: D_0 too near at the bottom, too far at the top)."""
+    """:func:`view_d0_errors` of the prior, the shipped network and this one on each held-out outfit's input view."""
     from gcdata.layout.render import RenderDir
-    from gceval.completers.learned import _over_white, load_model, predict_depth
+    from gceval.completers.learned import load_model
     from gceval.protocol import DEFAULT_PROTOCOL, get_protocol
 
     view = get_protocol(DEFAULT_PROTOCOL).input_view
@@ -190,17 +208,7 @@ def held_out_errors(gt: Path, weights: Path) -> tuple[dict, dict]:
     out, tilt = {}, {}
     for aid in held:
         a = RenderDir(gt).asset(aid)
-        v = a.view(view)
-        rgba = a.read_rgba(v.files).astype(np.float32)
-        depth, hit = a.read_depth(v.files), a.read_mask(v.files).astype(bool)
-        _, mask, base = d0_inputs(rgba, v.camera)
-        m = hit & mask & (base > 0)
-        yy, xx = np.nonzero(m)
-        plane = np.stack([np.ones(len(yy)), xx / m.shape[1], yy / m.shape[0]], 1)
-        d0 = {"prior": base, **{k: predict_depth(model, v.camera, _over_white(rgba), mask, base)
-                                for k, model in models.items()}}
-        out[aid] = {k: float(np.abs(d - depth)[m].mean()) for k, d in d0.items()}
-        tilt[aid] = {k: float(np.linalg.lstsq(plane, (d - depth)[m], rcond=None)[0][2]) for k, d in d0.items()}
+        out[aid], tilt[aid] = view_d0_errors(a, a.view(view), models)
         print(aid, "L1", {k: round(x, 4) for k, x in out[aid].items()},
               "tilt", {k: round(x, 3) for k, x in tilt[aid].items()}, flush=True)
     return out, tilt
