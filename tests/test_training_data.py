@@ -148,7 +148,7 @@ def test_split_groups_keep_every_variant_with_its_garment(tmp_path, capsys):
     file records; a variants.json that made none of the dataset's assets is one line naming it."""
     from gcdata.render import load_render_config, render_dataset
     from gcdata.samples import write_samples
-    from gcdata.splits import draw_splits, read_splits
+    from gcdata.splits import draw_splits, read_splits, split_groups
     from gcdata.variants import VariantsConfig, write_variants
 
     sources = write_samples(tmp_path / "src", names=["skirt", "tshirt", "trousers"], seed=0)
@@ -169,6 +169,7 @@ def test_split_groups_keep_every_variant_with_its_garment(tmp_path, capsys):
         assert garment in members and len(members) == 4 and len({where[a] for a in members}) == 1
     assert sorted(len(v) for v in doc["splits"].values()) == [4, 4, 4]  # one garment in each split
     assert draw_splits(list(where), doc["seed"], 0.34, 0.34, groups) == read_splits(render)
+    assert sorted(split_groups(render, n)[0] for n in ("train", "val", "test")) == ["skirt", "trousers", "tshirt"]
 
     other = tmp_path / "other"  # a variant of a copy of the skirt, the copy gone: nothing in it was rendered
     shutil.copytree(sources[0].parent, tmp_path / "copy")
