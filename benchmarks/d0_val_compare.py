@@ -8,7 +8,7 @@ its val garments are held back whole, and a network trained on other data may ha
 marks nothing: pass renders whose val garments none of the networks trained on). Each val asset's front view is
 scored by :func:`d0_views.view_d0_errors` (mean |D_0 - depth| at the render's resolution); a garment's figure is the
 mean over its variants' views, and the summary is the mean over garments, so a garment with many variants counts
-once. ``shipped``: the package's ``d_0.onnx``.
+once. ``shipped``: the package's ``d_0.onnx``; ``A+B``: the mean of those networks' D_0 (an ensemble).
 """
 from __future__ import annotations
 
@@ -20,6 +20,18 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+class MeanModel:
+    """Networks of one size called as one: the mean of their outputs (D_0 is linear in the output, so this is the
+    mean of their D_0)."""
+
+    def __init__(self, models: list):
+        self.models, self.size = models, models[0].size
+        assert all(m.size == self.size for m in models), "an ensemble of networks of one input size"
+
+    def __call__(self, x):
+        return np.mean([m(x) for m in self.models], axis=0)
 
 
 def main() -> int:
@@ -37,7 +49,8 @@ def main() -> int:
     from gceval.completers.learned import load_model
 
     setup_backend()  # the prior is a Mitsuba ray cast of the input view's shape proxy
-    models = {w: load_model("d_0", None if w == "shipped" else w) for w in a.weights}
+    models = {w: MeanModel([load_model("d_0", None if f == "shipped" else f) for f in w.split("+")])
+              for w in a.weights}
     per_garment: dict[str, dict[str, list[float]]] = {}
     for render in a.renders:
         doc = json.loads((render / "splits.json").read_text())
