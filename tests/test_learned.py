@@ -206,6 +206,34 @@ def test_a_d0_network_in_the_weights_folder_makes_d0(pairs, tmp_path):
         DEPTH_ESTIMATORS.build("learned", replace(MethodOptions(), learned_weights=str(other)))
 
 
+def test_mean_onnx_is_the_mean_of_its_members(tmp_path):
+    """``mean_onnx``: one network whose output is its members' mean (biases 0.02 and 0.06 give 0.04 more than an
+    untrained member), recorded as an ensemble; members of another kind are refused."""
+    pytest.importorskip("torch")
+    from gceval.completers.learned import OnnxModel
+    from gceval.train.nets import DepthNet
+    from gceval.train.trainer import export_onnx, mean_onnx
+
+    members = []
+    for i, bias in enumerate((0.02, 0.06)):
+        net = DepthNet((8, 16, 32))
+        net.unet.head.bias.data.fill_(bias)
+        members.append(export_onnx(net, "d_0", 32, tmp_path / f"m{i}.onnx"))
+    plain = OnnxModel(export_onnx(DepthNet((8, 16, 32)), "d_0", 32, tmp_path / "plain.onnx"), "d_0")
+    mean = OnnxModel(mean_onnx(members, tmp_path / "d_0.onnx"), "d_0")
+    x = np.random.default_rng(0).random((8, 32, 32)).astype(np.float32)
+    a, b = OnnxModel(members[0], "d_0")(x), OnnxModel(members[1], "d_0")(x)
+    assert np.allclose(mean(x), (a + b) / 2, atol=1e-6) and np.allclose(mean(x) - plain(x), 0.04, atol=1e-5)
+    import onnx
+
+    meta = {p.key: p.value for p in onnx.load(str(tmp_path / "d_0.onnx")).metadata_props}
+    assert len(json.loads(meta["ensemble"])) == 2 and meta["kind"] == "d_0"
+    other = export_onnx(DepthNet((8, 16, 32)), "f_depth", 32, tmp_path / "f_depth.onnx")
+    with pytest.raises(ValueError, match="f_depth.onnx: another kind"):
+        mean_onnx([members[0], other], tmp_path / "bad.onnx")
+    assert not (tmp_path / "bad.onnx").exists()
+
+
 def test_d0_bases_are_the_inference_bases(pairs, tmp_path):
     """base_front d0: the pairs' bases come from the prior whose front is the anchor's D_0 from a d_0 network. With
     an untrained d_0 (zero residual: D_0 = the inflated front) they are the inflation's bases; with one that moves

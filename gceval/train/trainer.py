@@ -537,6 +537,50 @@ def export_onnx(model, kind: str, size: int, path: Path, extra: dict | None = No
     return path
 
 
+def mean_onnx(paths: list[Path], path: Path, extra: dict | None = None) -> Path:
+    """One ONNX network whose output is the mean of ``paths``' outputs (an ensemble of networks of one kind, size
+    and layout; each graph's names prefixed, all fed the one input). The first network's metadata, plus
+    ``ensemble`` (the members' sha256) and ``extra``. onnx's compose module merges graphs only by wiring one's
+    outputs to another's inputs, so the parallel graphs and the mean are put together here."""
+    import hashlib
+
+    import onnx
+    from onnx import compose, helper
+
+    from gcdata.imageio import write_bytes_atomic
+
+    if len(paths) < 2:
+        raise ValueError("an ensemble of at least two networks")
+    models = [onnx.load(str(p)) for p in paths]
+    first = models[0]
+    meta = {p.key: p.value for p in first.metadata_props}
+    for p, m in zip(paths, models):
+        other = {q.key: q.value for q in m.metadata_props}
+        if any(other.get(k) != meta.get(k) for k in ("format", "kind", "input_size", "inputs", "outputs")):
+            raise ValueError(f"{p}: another kind, size or layout than {paths[0]}")
+    x, y = first.graph.input[0], first.graph.output[0]
+    nodes, inits, outs = [], [], []
+    for i, m in enumerate(models):
+        g = compose.add_prefix(m, f"m{i}_").graph
+        for n in g.node:  # the member's input is the shared one
+            n.input[:] = [x.name if v == g.input[0].name else v for v in n.input]
+        nodes += list(g.node)
+        inits += list(g.initializer)
+        outs.append(g.output[0].name)
+    inits.append(helper.make_tensor("mean_scale", onnx.TensorProto.FLOAT, [], [1.0 / len(models)]))
+    nodes += [helper.make_node("Sum", outs, ["mean_sum"]), helper.make_node("Mul", ["mean_sum", "mean_scale"], [y.name])]
+    model = helper.make_model(helper.make_graph(nodes, "mean", [x], [y], inits), opset_imports=first.opset_import)
+    model.ir_version = first.ir_version
+    meta["ensemble"] = json.dumps([hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in paths])
+    meta.update({k: json.dumps(v) for k, v in (extra or {}).items()})
+    for k in sorted(meta):
+        q = model.metadata_props.add()
+        q.key, q.value = k, meta[k]
+    onnx.checker.check_model(model)
+    write_bytes_atomic(path, model.SerializeToString())
+    return path
+
+
 def machine() -> dict:
     torch = require_torch()
     return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
