@@ -214,6 +214,19 @@ def held_out_errors(gt: Path, weights: Path) -> tuple[dict, dict]:
     return out, tilt
 
 
+def score_held_out(gt: Path, weights: Path, eval_dir: Path, name: str) -> tuple[dict, dict, dict]:
+    """A weights folder's D_0 on the held-out outfits: :func:`held_out_errors`, then ``gceval run --method ours
+    --depth-estimator learned`` (the rest classical) into ``eval_dir/name``; its per-outfit PSNR, Chamfer, F-score."""
+    errors, tilts = held_out_errors(gt, weights)
+    run([BIN / "gceval", "run", "--method", "ours", "--depth-estimator", "learned", "--learned-weights", weights,
+         "--data", gt, "--split", ROOT / "benchmarks" / "learned_split.json", "--out", eval_dir, "--name", name,
+         "--quiet"])
+    summary = json.loads((eval_dir / name / "summary.json").read_text())
+    return errors, tilts, {aid: {"psnr": r["reconstruction"]["psnr"], "chamfer": r["reconstruction"]["chamfer"],
+                                 "fscore": r["reconstruction"]["fscore"]}
+                           for aid, r in summary["assets"].items() if r.get("status") == "complete"}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--views", choices=("front", "all"), default="front")
@@ -282,21 +295,14 @@ def main() -> int:
     for kind in ("f_img", "f_depth"):
         shutil.copy(WEIGHTS_DIR / f"{kind}.onnx", weights / f"{kind}.onnx")
     export_onnx(net, "d_0", SIZE, weights / "d_0.onnx")
-    errors, tilts = held_out_errors(a.gt, weights)
-    name = f"d0-{tag}"
-    run([BIN / "gceval", "run", "--method", "ours", "--depth-estimator", "learned", "--learned-weights", weights,
-         "--data", a.gt, "--split", ROOT / "benchmarks" / "learned_split.json", "--out", work / "eval",
-         "--name", name, "--quiet"])
-    summary = json.loads((work / "eval" / name / "summary.json").read_text())
+    errors, tilts, pipeline = score_held_out(a.gt, weights, work / "eval", f"d0-{tag}")
     report = {"views": a.views, "garments": a.garments, "sample_garments": sample_garments(a.garments),
               "variants": a.variants, "real_share": a.real_share, "steps": a.steps, "training_views": len(X),
               "validation_views": len(VX), "val_by": a.val_by,
               "validation_garments": split_groups(render, "val"),
               "log": log, "held_out_input_view_l1": errors,
               "held_out_input_view_tilt": tilts,
-              "pipeline": {aid: {"psnr": r["reconstruction"]["psnr"], "chamfer": r["reconstruction"]["chamfer"],
-                                 "fscore": r["reconstruction"]["fscore"]}
-                           for aid, r in summary["assets"].items() if r.get("status") == "complete"}}
+              "pipeline": pipeline}
     (work / f"report_{tag}.json").write_text(json.dumps(report, indent=2))
     print(work / f"report_{tag}.json")
     if a.ship:
