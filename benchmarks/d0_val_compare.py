@@ -35,7 +35,7 @@ class MeanModel:
 
 
 def main() -> int:
-    from d0_views import view_d0_errors  # this folder's sibling script: one scoring of a D_0
+    from d0_views import FRONT_VIEWS, view_d0_errors  # this folder's sibling script: one scoring of a D_0
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("renders", nargs="+", type=Path)
@@ -45,7 +45,7 @@ def main() -> int:
     a = ap.parse_args()
     from gcdata.layout.render import RenderDir
     from gcdata.render.variant import setup_backend
-    from gcdata.splits import read_splits
+    from gcdata.splits import read_groups, read_splits
     from gceval.completers.learned import load_model
 
     setup_backend()  # the prior is a Mitsuba ray cast of the input view's shape proxy
@@ -53,11 +53,10 @@ def main() -> int:
               for w in a.weights}
     per_garment: dict[str, dict[str, list[float]]] = {}
     for render in a.renders:
-        doc = json.loads((render / "splits.json").read_text())
-        groups = doc.get("groups", {}).get("assets", {})
+        groups = read_groups(render)
         for aid in read_splits(render)["val"]:
             asset = RenderDir(render).asset(aid)
-            views = [v for v in asset.views() if v.name in ("front_000", "zigzag_000")]
+            views = [v for v in asset.views() if v.name in FRONT_VIEWS]
             if not views:
                 raise SystemExit(f"{asset.root}: no front view (a d0_views.py render has front_000)")
             l1, _ = view_d0_errors(asset, views[0], models)

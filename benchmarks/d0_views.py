@@ -43,6 +43,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 SIZE = 96
+FRONT_VIEWS = ("front_000", "zigzag_000")  # the input view's name in a front-only render (zigzag_000: one made before view tables)
 
 
 def run(cmd: list) -> None:
@@ -116,7 +117,7 @@ def samples(render: Path, split: str, views: str) -> tuple[np.ndarray, np.ndarra
         if a.root.name not in keep:
             continue
         for v in a.views():
-            if views == "front" and v.name not in ("front_000", "zigzag_000"):  # (a render made before view tables)
+            if views == "front" and v.name not in FRONT_VIEWS:
                 continue
             rgba = a.read_rgba(v.files).astype(np.float32)
             x, _, _ = d0_inputs(rgba, v.camera)

@@ -117,14 +117,18 @@ def split_assets(path: str | Path, name: str) -> list[str]:
     return read_splits(path)[name]
 
 
-def split_groups(path: str | Path, name: str) -> list[str]:
-    """The garments of split ``name``: its assets' group ids where the split was drawn with ``groups`` (an
-    ungrouped asset is its own), sorted."""
+def read_groups(path: str | Path) -> dict[str, str]:
+    """{asset id: group id} of a splits.json (or its folder) drawn with ``groups``; {} for one drawn without."""
     from .layout import read_json
 
     path = Path(path)
-    doc = read_json(path / SPLITS_FILE if path.is_dir() else path)
-    grouped = doc.get("groups", {}).get("assets", {})
+    return dict(read_json(path / SPLITS_FILE if path.is_dir() else path).get("groups", {}).get("assets", {}))
+
+
+def split_groups(path: str | Path, name: str) -> list[str]:
+    """The garments of split ``name``: its assets' group ids where the split was drawn with ``groups`` (an
+    ungrouped asset is its own), sorted."""
+    grouped = read_groups(path)
     return sorted({grouped.get(a, a) for a in split_assets(path, name)})
 
 
